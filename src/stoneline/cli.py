@@ -1,0 +1,276 @@
+"""Command line: parse, call the pipeline, print, exit code.  Nothing else.
+
+Exit codes: 0 ok, 1 internal error, 2 bad usage or parameter, 3 unreadable or
+invalid input.  A failure prints one line and leaves no output file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import InvalidInputError, InvalidParameterError, StonelineError
+
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INPUT = 0, 1, 2, 3
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose usage errors raise instead of exiting."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        raise InvalidParameterError(message)
+
+
+def _direction(text: str) -> tuple:
+    axes = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1)}
+    t = text.strip().lower()
+    if t.lstrip("+-") in axes:
+        v = np.array(axes[t.lstrip("+-")], float) * (-1 if t.startswith("-") else 1)
+        return tuple(v)
+    try:
+        v = tuple(float(c) for c in t.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an axis like +z or x,y,z, got {text!r}") from None
+    if len(v) != 3:
+        raise argparse.ArgumentTypeError(f"expected an axis like +z or x,y,z, got {text!r}")
+    return v
+
+
+def _add_detect_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("detection")
+    g.add_argument("--preset", choices=("default", "paper"), default="default",
+                   help="starting values: 'paper' = the paper's exact settings")
+    g.add_argument("--neighbors", type=int, help="expected neighbour count for the automatic radius (default 16)")
+    g.add_argument("--radius", type=float, help="neighbourhood radius in the input's units (default: automatic)")
+    g.add_argument("--weights", choices=("robust", "paper", "none"), help="centroid weighting (default robust)")
+    g.add_argument("--mu-r", type=float, help="roughness weight scale, input units (default: unit-free)")
+    g.add_argument("--mu-theta", type=float, help="normal-difference weight scale (default: balance rule)")
+    g.add_argument("--percentile", type=float, help="feature threshold as a percentile of |s| (paper: 80)")
+    g.add_argument("--sigma", type=float, help="automatic threshold mean+SIGMA*std of |s| (default 1.5)")
+    g.add_argument("--boundary-angle", type=float, help="angle criterion in degrees (default 90)")
+    g.add_argument("--use-normals", action="store_true", default=None, help="trust the input's normals")
+    g.add_argument("--toward", type=_direction, help="orientation seed direction when no viewpoint (default +z)")
+    g.add_argument("--sample", type=int, metavar="N", help="sample N points on a mesh's surface instead of its vertices")
+
+
+def _detect_params(args):
+    from .pipeline import PRESETS
+
+    params = PRESETS[args.preset]
+    overrides = {
+        name: getattr(args, name)
+        for name in ("neighbors", "radius", "weights", "mu_r", "mu_theta", "percentile", "sigma",
+                     "boundary_angle", "use_normals", "toward")
+        if getattr(args, name) is not None
+    }
+    return replace(params, **overrides)
+
+
+def _check_output(out: Path, inputs: list[Path], suffix: str | None = None) -> None:
+    """Refuse an output path that is unusable or would overwrite an input."""
+    if suffix and out.suffix.lower() != suffix:
+        raise InvalidParameterError(f"-o/--output must end in {suffix}, got {str(out)!r}")
+    if out.is_dir():
+        raise InvalidParameterError(f"-o/--output {str(out)!r} is a directory; give a file name")
+    if not out.absolute().parent.is_dir():
+        raise InvalidParameterError(f"-o/--output: directory {str(out.parent)!r} does not exist")
+    for src in inputs:
+        same = out.resolve() == src.resolve() or (out.exists() and src.exists() and os.path.samefile(src, out))
+        if same:
+            raise InvalidParameterError(f"-o/--output {str(out)!r} is the input file; refusing to overwrite it")
+
+
+def _load(path: Path, sample: int | None):
+    from .io import read_cloud, sample_surface
+
+    cloud = read_cloud(path)
+    if sample is not None:
+        if sample < 4:
+            raise InvalidParameterError(f"--sample must be >= 4, got {sample}")
+        cloud = sample_surface(cloud, sample, seed=0)
+    return cloud
+
+
+def _summary(name: str, n: int, det, seconds: float) -> str:
+    from .detect import BOUNDARY, RIDGE, VALLEY
+
+    c = np.bincount(det.labels, minlength=4)
+    extra = f", {det.info['dropped_nonfinite']} non-finite dropped" if det.info.get("dropped_nonfinite") else ""
+    return (f"{name}: {n} points, radius {det.radius:.6g}, ridge {c[RIDGE]}, valley {c[VALLEY]}, "
+            f"boundary {c[BOUNDARY]}{extra}, {seconds:.2f} s")
+
+
+def run_detect(input_path: Path, output: Path, params, sample: int | None, picture: Path | None = None,
+               quiet: bool = False) -> dict:
+    """Read, detect, write the labelled PLY (and optionally a PNG); return the info."""
+    from .detect import LABEL_NAMES
+    from .drawing.preview import label_colors, plot_labels
+    from .io import atomic_output, write_ply
+    from .pipeline import detect_cloud
+
+    t0 = time.perf_counter()
+    cloud = _load(input_path, sample)
+    det = detect_cloud(cloud, params)
+    xyz = cloud.global_xyz()
+    rgb = label_colors(det.labels)
+    vertex = {
+        "x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2],
+        "nx": det.normals[:, 0].astype(np.float32), "ny": det.normals[:, 1].astype(np.float32),
+        "nz": det.normals[:, 2].astype(np.float32),
+        "score": det.score.astype(np.float32), "label": det.labels,
+        "red": rgb[:, 0], "green": rgb[:, 1], "blue": rgb[:, 2],
+    }
+    comments = [
+        f"stoneline {__version__} detect",
+        f"input {input_path.name}",
+        "labels 0 none 1 ridge 2 valley 3 boundary",
+        f"radius {det.radius:.9g} threshold {det.threshold:.9g}",
+        "params " + json.dumps(det.info["params"], separators=(",", ":")),
+    ]
+    write_ply(output, vertex, comments=comments)
+    if picture is not None:
+        with atomic_output(picture) as tmp:
+            plot_labels(cloud.xyz, det.labels, tmp, title=f"{input_path.name}: {', '.join(f'{LABEL_NAMES[k]}' for k in (1, 2, 3))}")
+    seconds = time.perf_counter() - t0
+    if not quiet:
+        print(_summary(output.name, len(cloud), det, seconds))
+        print(f"  radius {det.radius:.6g} ({'given' if params.radius else 'automatic, mean ' + format(det.info['mean_neighbors'], '.1f') + ' neighbours'}), "
+              f"normals: {det.info['orientation']}")
+    return det.info
+
+
+def cmd_detect(args) -> int:
+    params = _detect_params(args)
+    _check_output(args.output, [args.input], ".ply")
+    run_detect(args.input, args.output, params, args.sample, quiet=args.quiet)
+    return EXIT_OK
+
+
+def cmd_evaluate(args) -> int:
+    from .evaluate import crease_scores
+    from .io import read_cloud
+
+    feats = read_cloud(args.features)
+    if "label" not in feats.fields:
+        raise InvalidInputError(f"{args.features.name}: no 'label' property (expected a stoneline detect output)")
+    pred = np.asarray(feats.fields["label"]).astype(np.uint8)
+    truth = load_truth(args.truth, feats.xyz + feats.offset)
+    s = crease_scores(pred, truth)
+    if args.json:
+        print(json.dumps({k: (None if v is None else float(v)) for k, v in s.items()}))
+    else:
+        agree = "n/a" if s["kind_agreement"] is None else f"{s['kind_agreement']:.3f}"
+        print(f"{args.features.name} vs {args.truth.name}: precision {s['precision']:.3f}, recall {s['recall']:.3f}, "
+              f"F1 {s['f1']:.3f}, ridge/valley agreement {agree} ({s['n_pred']} detected, {s['n_true']} true)")
+    return EXIT_OK
+
+
+def load_truth(path: Path, points: np.ndarray) -> np.ndarray:
+    """Per-point truth for ``points`` ((n, 3) global coordinates) from ``path``.
+
+    A PLY with a ``label`` property or the ground-truth colour code of the
+    PCEDNet data (same points, same order); or a mesh, whose sharp edges
+    (dihedral > 30 deg, convex = ridge, concave = valley) give the truth.
+    """
+    from .evaluate import truth_from_colors, truth_labels_from_mesh
+    from .io import read_cloud
+
+    truth = read_cloud(path)
+    if truth.faces is not None and len(truth.faces):
+        return truth_labels_from_mesh(points, truth.global_xyz(), truth.faces)
+    if len(truth) != len(points):
+        raise InvalidInputError(f"{path.name}: {len(truth)} points, but the features have {len(points)}")
+    if "label" in truth.fields:
+        return np.asarray(truth.fields["label"]).astype(np.uint8)
+    if truth.colors is not None:
+        return truth_from_colors(truth.colors)
+    raise InvalidInputError(f"{path.name}: no labels, colours or faces to take the truth from")
+
+
+def cmd_demo(args) -> int:
+    from importlib.resources import as_file, files
+
+    out: Path = args.output
+    if out.exists() and not out.is_dir():
+        raise InvalidParameterError(f"-o/--output {str(out)!r} exists and is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    with as_file(files("stoneline") / "data" / "lion_takanawa_94k.ply") as scan:
+        run_detect(Path(scan), out / "lion_features.ply", _detect_params(args), None,
+                   picture=out / "lion_features.png", quiet=args.quiet)
+    if not args.quiet:
+        print(f"wrote {out / 'lion_features.ply'} and {out / 'lion_features.png'}")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="stoneline", description="Archaeological line drawings from 3D scans of sculptures.")
+    p.add_argument("--version", action="version", version=f"stoneline {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    d = sub.add_parser("detect", help="label ridge, valley and boundary points of a scan",
+                       description="Label ridge, valley and boundary points; write a binary PLY in input order.")
+    d.add_argument("input", type=Path, help="scan: ply pcd xyz txt pts csv npy las laz e57 obj stl off")
+    d.add_argument("-o", "--output", type=Path, required=True, help="output PLY")
+    d.add_argument("-q", "--quiet", action="store_true")
+    _add_detect_options(d)
+    d.set_defaults(func=cmd_detect)
+
+    e = sub.add_parser("evaluate", help="precision, recall and F1 of detected points against a truth")
+    e.add_argument("features", type=Path, help="a 'stoneline detect' output PLY")
+    e.add_argument("--truth", type=Path, required=True,
+                   help="labelled PLY (label property or ground-truth colours) or a mesh with sharp edges")
+    e.add_argument("--json", action="store_true", help="print the scores as JSON")
+    e.set_defaults(func=cmd_evaluate)
+
+    m = sub.add_parser("demo", help="run detect on the bundled lion scan")
+    m.add_argument("-o", "--output", type=Path, default=Path("stoneline-demo"), help="output directory")
+    m.add_argument("-q", "--quiet", action="store_true")
+    _add_detect_options(m)
+    m.set_defaults(func=cmd_demo)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: ``stoneline ...``; returns the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help()
+            return EXIT_USAGE
+        return args.func(args)
+    except SystemExit as e:  # --help / --version
+        return int(e.code or 0)
+    except InvalidParameterError as e:
+        print(f"stoneline: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except InvalidInputError as e:
+        print(f"stoneline: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    except StonelineError as e:
+        print(f"stoneline: error: {e}", file=sys.stderr)
+        return EXIT_INTERNAL
+    except MemoryError:
+        print("stoneline: error: out of memory", file=sys.stderr)
+        return EXIT_INTERNAL
+    except KeyboardInterrupt:
+        print("stoneline: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # last resort: one line, no traceback
+        if os.environ.get("STONELINE_DEBUG"):
+            raise
+        print(f"stoneline: internal error: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''} "
+              "(set STONELINE_DEBUG=1 for a traceback)", file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+def _entry() -> None:  # console script
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Pictures and drawings made from the method's results."""

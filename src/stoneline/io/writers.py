@@ -1,0 +1,144 @@
+"""PLY writer and the atomic-output helper."""
+
+from __future__ import annotations
+
+import os
+import uuid
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InvalidParameterError
+
+#: numpy dtypes PLY can store as they are (the PLY type follows the dtype).
+_PLY_KINDS = {
+    np.dtype(np.int8): "char", np.dtype(np.uint8): "uchar",
+    np.dtype(np.int16): "short", np.dtype(np.uint16): "ushort",
+    np.dtype(np.int32): "int", np.dtype(np.uint32): "uint",
+    np.dtype(np.float32): "float", np.dtype(np.float64): "double",
+}
+
+
+@contextmanager
+def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
+    """Write a file atomically.
+
+    Yields a temporary path in the same directory as ``path``
+    (``.<name>.tmp-<pid>-<random>``); when the ``with`` block ends normally
+    the temporary file is renamed onto ``path`` (``os.replace``, atomic on
+    POSIX and Windows); on any exception it is deleted and ``path`` is left
+    untouched.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The final output file.
+
+    Yields
+    ------
+    tmp : Path
+        Where to write.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            tmp.unlink()
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def _structured(kind: str, columns: Mapping[str, np.ndarray]) -> np.ndarray:
+    """Pack named 1-D columns into a little-endian structured array."""
+    if not columns:
+        raise InvalidParameterError(f"write_ply: {kind!r} element has no properties")
+    arrays = {}
+    n = None
+    for name, values in columns.items():
+        a = np.asarray(values)
+        if a.ndim != 1:
+            raise InvalidParameterError(
+                f"write_ply: {kind}.{name} must be 1-D, found shape {a.shape}"
+            )
+        if n is None:
+            n = len(a)
+        elif len(a) != n:
+            raise InvalidParameterError(
+                f"write_ply: {kind}.{name} has {len(a)} values, expected {n}"
+            )
+        a = a.astype(a.dtype.newbyteorder("="), copy=False)
+        if a.dtype == np.bool_:
+            a = a.astype(np.uint8)
+        elif a.dtype in (np.dtype(np.int64), np.dtype(np.uint64)):
+            # PLY has no 64-bit integers: narrow to int32 when the values fit.
+            if a.size and (a.min() < np.iinfo(np.int32).min or a.max() > np.iinfo(np.int32).max):
+                raise InvalidParameterError(
+                    f"write_ply: {kind}.{name} holds values beyond the int32 range of PLY"
+                )
+            a = a.astype(np.int32)
+        elif a.dtype not in _PLY_KINDS:
+            raise InvalidParameterError(
+                f"write_ply: {kind}.{name} has dtype {a.dtype}, which PLY cannot store "
+                f"(use one of: {', '.join(str(d) for d in _PLY_KINDS)})"
+            )
+        arrays[str(name)] = a
+    rec = np.empty(n, dtype=[(nm, a.dtype.newbyteorder("<")) for nm, a in arrays.items()])
+    for nm, a in arrays.items():
+        rec[nm] = a
+    return rec
+
+
+def write_ply(
+    path: str | os.PathLike,
+    vertex: Mapping[str, np.ndarray],
+    comments: Sequence[str] = (),
+    edges: Mapping[str, np.ndarray] | None = None,
+) -> None:
+    """Write a binary little-endian PLY file, atomically.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Output file (replaced if it exists).
+    vertex : dict of str to (n,) ndarray
+        The ``vertex`` element's properties, in order.  The dtype picks the
+        PLY type: float64 -> double, float32 -> float, uint8 -> uchar,
+        int32 -> int (also int8/int16/uint16/uint32; bool -> uchar;
+        int64/uint64 -> int when the values fit).
+    comments : sequence of str, default=()
+        Header comment lines (one line each).
+    edges : dict of str to (e,) ndarray, optional
+        A second element ``edge`` (e.g. ``vertex1``, ``vertex2``, ``kind``,
+        ``polyline``), same dtype rules.
+
+    Raises
+    ------
+    InvalidParameterError
+        Ragged or multi-dimensional columns, unsupported dtypes, a comment
+        with a line break, or an output path that cannot be written.
+    """
+    from plyfile import PlyData, PlyElement
+
+    comments = [str(c) for c in comments]
+    for c in comments:
+        if "\n" in c or "\r" in c:
+            raise InvalidParameterError(f"write_ply: comment {c[:40]!r} holds a line break")
+    elements = [PlyElement.describe(_structured("vertex", vertex), "vertex")]
+    if edges is not None:
+        elements.append(PlyElement.describe(_structured("edge", edges), "edge"))
+    ply = PlyData(elements, text=False, byte_order="<", comments=comments)
+    path = Path(path)
+    try:
+        with atomic_output(path) as tmp:
+            with open(tmp, "wb") as fh:
+                ply.write(fh)
+    except OSError as exc:
+        raise InvalidParameterError(
+            f"{path}: cannot write output ({exc.strerror or exc})"
+        ) from None

@@ -1,0 +1,172 @@
+"""Neighbourhoods: KD-tree, automatic radius, fixed-width neighbour arrays.
+
+DESIGN §2.1 and the paper's "Parameter sensitivity analysis": the radius r of
+Eq. (1) is chosen so that the mean neighbour count is close to an expected
+value (default 16, the paper's best).  Neighbourhoods are stored as a
+fixed-width ``(n, k)`` int32 index array, sorted by distance, padded with -1;
+column 0 is the point itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .errors import InvalidInputError, InvalidParameterError
+
+
+@dataclass(frozen=True)
+class Neighborhoods:
+    """Radius neighbourhoods of every point.
+
+    Attributes
+    ----------
+    idx : (n, k) int32 ndarray
+        Neighbour indices sorted by distance, column 0 the point itself,
+        padded with -1 past ``counts[i]``.
+    dist : (n, k) float64 ndarray
+        Distances matching ``idx`` (``inf`` in the padding).
+    counts : (n,) int32 ndarray
+        Number of valid entries per row (at least 1: the point).
+    radius : float
+        The neighbourhood radius r.
+    truncated : int
+        Number of points whose neighbourhood filled all k slots, so that
+        farther points within r may have been dropped (the k nearest are kept).
+    """
+
+    idx: np.ndarray
+    dist: np.ndarray
+    counts: np.ndarray
+    radius: float
+    truncated: int
+
+
+def build_tree(points: np.ndarray) -> cKDTree:
+    """KD-tree over ``points`` ((n, 3) float ndarray)."""
+    return cKDTree(points, balanced_tree=False, compact_nodes=False)
+
+
+def estimate_radius(
+    points: np.ndarray,
+    expected_neighbors: int = 16,
+    *,
+    tree: cKDTree | None = None,
+    sample_size: int = 4000,
+    rel_tol: float = 0.03,
+    max_iter: int = 25,
+    seed: int = 0,
+) -> float:
+    """Radius whose mean neighbour count (self included) is ``expected_neighbors``.
+
+    Starts from the bounding box: its surface area stands in for the object's
+    area, giving r0 = sqrt(k A / (pi n)).  Neighbours are counted on a random
+    sample of points and r is rescaled by sqrt(target / mean) (counts grow like
+    r^2 on a surface) until the mean is within ``rel_tol``.
+
+    Parameters
+    ----------
+    points : (n, 3) float ndarray
+    expected_neighbors : int, default=16
+    tree : cKDTree, optional
+        A tree over ``points`` to reuse.
+    sample_size : int, default=4000
+    rel_tol : float, default=0.03
+    max_iter : int, default=25
+    seed : int, default=0
+
+    Returns
+    -------
+    r : float
+    """
+    n = len(points)
+    if expected_neighbors < 3:
+        raise InvalidParameterError(
+            f"--neighbors must be >= 3, got {expected_neighbors}"
+        )
+    if n < expected_neighbors:
+        raise InvalidInputError(
+            f"cloud has {n} points, fewer than the expected neighbour count {expected_neighbors}"
+        )
+    if tree is None:
+        tree = build_tree(points)
+    rng = np.random.default_rng(seed)
+    sample = points[rng.choice(n, size=min(n, sample_size), replace=False)]
+    ext = np.ptp(points, axis=0)
+    ext = np.where(ext > 0, ext, ext.max() * 1e-3)
+    area = 2.0 * (ext[0] * ext[1] + ext[1] * ext[2] + ext[0] * ext[2])
+    if not np.isfinite(area) or area <= 0:
+        raise InvalidInputError("all points are identical: no extent to measure")
+    r = float(np.sqrt(expected_neighbors * area / (np.pi * n)))
+    lo, hi = 0.0, np.inf  # bracket, so oscillation on odd clouds still converges
+    for _ in range(max_iter):
+        mean = float(tree.query_ball_point(sample, r, return_length=True, workers=-1).mean())
+        if abs(mean - expected_neighbors) <= rel_tol * expected_neighbors:
+            break
+        if mean < expected_neighbors:
+            lo = r
+            new = r * np.sqrt(expected_neighbors / max(mean, 1.0))
+        else:
+            hi = r
+            new = r * np.sqrt(expected_neighbors / mean)
+        if not lo < new < hi:
+            new = 0.5 * (lo + hi) if np.isfinite(hi) else 2.0 * r
+        r = float(new)
+    return r
+
+
+def radius_neighbors(
+    points: np.ndarray,
+    radius: float,
+    max_neighbors: int,
+    *,
+    tree: cKDTree | None = None,
+) -> Neighborhoods:
+    """All neighbours within ``radius`` (at most ``max_neighbors``, nearest first).
+
+    Parameters
+    ----------
+    points : (n, 3) float ndarray
+    radius : float
+    max_neighbors : int
+        Width k of the arrays; a point with more neighbours keeps the k nearest.
+    tree : cKDTree, optional
+
+    Returns
+    -------
+    Neighborhoods
+    """
+    if not radius > 0:
+        raise InvalidParameterError(f"--radius must be > 0, got {radius}")
+    if tree is None:
+        tree = build_tree(points)
+    n = len(points)
+    k = int(min(max_neighbors, n))
+    dist, idx = tree.query(points, k=k, distance_upper_bound=radius, workers=-1)
+    if k == 1:
+        dist, idx = dist[:, None], idx[:, None]
+    valid = idx < n
+    counts = valid.sum(axis=1).astype(np.int32)
+    idx = np.where(valid, idx, -1).astype(np.int32)
+    # the point itself is its own nearest neighbour, unless it has duplicates;
+    # put it in column 0 so kernels can rely on it
+    self_col = np.argmax(idx == np.arange(n)[:, None], axis=1)
+    rows = np.nonzero(self_col)[0]
+    if len(rows):
+        c = self_col[rows]
+        idx[rows, c] = idx[rows, 0]
+        idx[rows, 0] = rows
+        dist[rows, c] = dist[rows, 0]
+        dist[rows, 0] = 0.0
+    truncated = int(np.count_nonzero(valid[:, -1])) if k == max_neighbors else 0
+    return Neighborhoods(idx=idx, dist=dist, counts=counts, radius=float(radius), truncated=truncated)
+
+
+def mean_spacing(points: np.ndarray, *, tree: cKDTree | None = None) -> float:
+    """Mean distance from each point to its nearest other point."""
+    if tree is None:
+        tree = build_tree(points)
+    d, _ = tree.query(points, k=2, workers=-1)
+    return float(np.mean(d[:, 1]))
