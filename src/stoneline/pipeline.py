@@ -222,7 +222,8 @@ def detect_points(
 
     t = time.perf_counter()
     gap = boundary.max_angle_gap(points, nrm, nbh.idx, nbh.counts)
-    labels[boundary.boundary_mask(gap, params.boundary_angle)] = detect.BOUNDARY
+    # a crease point stays a crease point; the rest of the border is boundary
+    labels[boundary.boundary_mask(gap, params.boundary_angle) & (labels == detect.NONE)] = detect.BOUNDARY
     sec["boundary"] = time.perf_counter() - t
     info["undefined_normals"] = int(np.count_nonzero(~np.isfinite(nrm[:, 0])))
     return Detection(labels=labels, score=score, normals=nrm, radius=float(radius), threshold=xi, info=info)

@@ -24,15 +24,17 @@ def _read_plydata(path: Path):
     from plyfile import PlyData, PlyElementParseError
 
     # Triangles (then quads) first: those lists can be memory-mapped, which
-    # avoids plyfile's per-face Python loop; other polygons take the slow path.
+    # avoids plyfile's per-face Python loop.  Other polygons (or a wrong
+    # guess) take plyfile's general path, which also reports real truncation;
+    # elements without list properties are memory-mapped on every path.
     for k in (3, 4):
         known = {"face": {p: k for p in _FACE_PROPS}}
         try:
             return PlyData.read(str(path), mmap="c", known_list_len=known)
         except PlyElementParseError as exc:
-            if "unexpected list length" not in str(exc):
+            if exc.element is None or exc.element.name != "face":
                 raise
-    return PlyData.read(str(path), mmap=False)
+    return PlyData.read(str(path), mmap="c")
 
 
 def _element(ply, name: str):
