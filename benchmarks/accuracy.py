@@ -66,6 +66,8 @@ VARIANTS = {
     "--preset paper (mu_r=1e-3 absolute, 80th percentile)": PRESETS["paper"],
     "robust weights, 24 neighbours, mean+1.5sd": replace(PRESETS["default"], neighbors=24),
     "robust weights, 12 neighbours, mean+1.5sd": replace(PRESETS["default"], neighbors=12),
+    "robust weights, mean+1.5sd, no floor (min_depth 0)": replace(PRESETS["default"], min_depth=0.0),
+    "robust weights, mean+1.5sd, min_depth 0.05": replace(PRESETS["default"], min_depth=0.05),
     "robust weights, mean+1.0sd": replace(PRESETS["default"], sigma=1.0),
     "robust weights, mean+2.0sd": replace(PRESETS["default"], sigma=2.0),
 }

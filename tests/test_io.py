@@ -6,7 +6,6 @@ sample_surface samples the surface."""
 from __future__ import annotations
 
 import os
-import struct
 
 import numpy as np
 import pytest
@@ -53,13 +52,11 @@ def _plyfile_vertex(xyz, nrm, rgb, xyz_type="f8"):
     return v
 
 
-@pytest.mark.parametrize("text", [False, True], ids=["binary", "ascii"])
-@pytest.mark.parametrize("byte_order", ["<", ">"])
+@pytest.mark.parametrize(("text", "byte_order"), [(False, "<"), (False, ">"), (True, "=")],
+                         ids=["binary_le", "binary_be", "ascii"])
 def test_ply_roundtrip_double(tmp_path, text, byte_order):
     from plyfile import PlyData, PlyElement
 
-    if text and byte_order == ">":
-        pytest.skip("byte order is irrelevant for ASCII")
     xyz, nrm, rgb = _cloud()
     path = tmp_path / "cloud.ply"
     PlyData([PlyElement.describe(_plyfile_vertex(xyz, nrm, rgb), "vertex")],
@@ -108,7 +105,6 @@ def test_ply_mesh_polygons_fan_triangulated(tmp_path):
     v = np.zeros(5, dtype=[("x", "f4"), ("y", "f4"), ("z", "f4")])
     v["x"] = [0, 1, 1, 0, 2]
     v["y"] = [0, 0, 1, 1, 0]
-    faces = np.empty(2, dtype=[("vertex_indices", "i4", (None,))]) if False else None
     f = np.empty(2, dtype=[("vertex_indices", object)])
     f["vertex_indices"] = [np.array([0, 1, 2, 3], "i4"), np.array([1, 4, 2], "i4")]
     for text in (False, True):
@@ -118,7 +114,6 @@ def test_ply_mesh_polygons_fan_triangulated(tmp_path):
                 text=text).write(str(path))
         c = read_cloud(path)
         np.testing.assert_array_equal(c.faces, [[0, 1, 2], [0, 2, 3], [1, 4, 2]])
-    del faces
 
 
 def test_ply_triangle_mesh_and_tristrips(tmp_path):
@@ -142,6 +137,47 @@ def test_ply_triangle_mesh_and_tristrips(tmp_path):
     np.testing.assert_array_equal(read_cloud(path).faces, [[0, 1, 2], [2, 1, 3], [2, 3, 4]])
 
 
+def test_ply_ascii_fast_path_matches_plyfile(tmp_path):
+    from plyfile import PlyData, PlyElement
+
+    from stoneline.io.ply import _read_ascii_fast, _read_with_plyfile
+
+    xyz, nrm, rgb = _cloud(n=30)
+    tri = np.empty(10, dtype=[("vertex_indices", "i4", (3,))])
+    tri["vertex_indices"] = np.arange(30).reshape(10, 3)
+    path = tmp_path / "mesh_ascii.ply"
+    PlyData([PlyElement.describe(_plyfile_vertex(xyz, nrm, rgb), "vertex"),
+             PlyElement.describe(tri, "face")], text=True).write(str(path))
+    fast = _read_ascii_fast(path)
+    assert fast is not None  # the vectorised path handled it
+    slow = _read_with_plyfile(path)
+    assert list(fast[0]) == list(slow[0])
+    for k in fast[0]:
+        np.testing.assert_array_equal(fast[0][k], slow[0][k])
+        assert fast[0][k].dtype.kind == slow[0][k].dtype.kind
+    np.testing.assert_array_equal(fast[1], slow[1])
+    c = read_cloud(path)
+    np.testing.assert_array_equal(c.faces, np.arange(30).reshape(10, 3))
+    np.testing.assert_array_equal(c.colors, rgb)
+
+    # a blank line inside the body: left to plyfile, which rejects it
+    text = path.read_text().replace("end_header\n", "end_header\n\n", 1)
+    blank = tmp_path / "blank.ply"
+    blank.write_text(text)
+    assert _read_ascii_fast(blank) is None
+    with pytest.raises(InvalidInputError, match="malformed ASCII PLY") as ei:
+        read_cloud(blank)
+    _assert_one_line_naming(ei, blank)
+
+    lines = path.read_text().splitlines(keepends=True)
+    hdr = next(i for i, ln in enumerate(lines) if ln.startswith("end_header"))
+    trunc = tmp_path / "trunc_ascii.ply"
+    trunc.write_text("".join(lines[: hdr + 1 + 20]))
+    expected = r"truncated ASCII PLY \(expected 30 vertices, found 20\)"
+    with pytest.raises(InvalidInputError, match=expected):
+        read_cloud(trunc)
+
+
 def test_ply_errors(tmp_path):
     from plyfile import PlyData, PlyElement
 
@@ -151,7 +187,8 @@ def test_ply_errors(tmp_path):
     raw = good.read_bytes()
     trunc = tmp_path / "lion.ply"
     trunc.write_bytes(raw[: len(raw) - 100])
-    with pytest.raises(InvalidInputError, match=r"truncated binary PLY \(expected 40 vertices") as ei:
+    expected = r"lion.ply: truncated binary PLY \(expected 40 vertices"
+    with pytest.raises(InvalidInputError, match=expected) as ei:
         read_cloud(trunc)
     _assert_one_line_naming(ei, trunc)
 
@@ -323,6 +360,9 @@ def test_text_errors(tmp_path):
     with pytest.raises(InvalidInputError, match="3 numeric columns") as ei:
         read_cloud(two)
     _assert_one_line_naming(ei, two)
+    extras = tmp_path / "extras.csv"  # ragged extra columns: coordinates still read
+    extras.write_text("1,2,3,9\n4,5,6\n")
+    np.testing.assert_array_equal(read_cloud(extras).xyz, [[1, 2, 3], [4, 5, 6]])
     ragged = tmp_path / "ragged.csv"
     ragged.write_text("1,2,3\n4,5\n")
     with pytest.raises(InvalidInputError) as ei:
@@ -415,7 +455,8 @@ def test_e57_two_scans_with_pose(tmp_path):
     t1 = GEO + np.array([10.0, 0.0, 0.0])
     path = tmp_path / "scans.e57"
     with pye57.E57(str(path), mode="w") as e57:
-        for local, rgb, q, t in ((local0, rgb0, quat, t0), (local1, rgb1, np.array([1.0, 0, 0, 0]), t1)):
+        identity = np.array([1.0, 0.0, 0.0, 0.0])
+        for local, rgb, q, t in ((local0, rgb0, quat, t0), (local1, rgb1, identity, t1)):
             e57.write_scan_raw(
                 {"cartesianX": local[:, 0], "cartesianY": local[:, 1], "cartesianZ": local[:, 2],
                  "colorRed": rgb[:, 0], "colorGreen": rgb[:, 1], "colorBlue": rgb[:, 2],
@@ -627,9 +668,3 @@ def test_atomic_output(tmp_path):
         tmp.write_bytes(b"new")
     assert path.read_bytes() == b"new"
     assert os.listdir(tmp_path) == ["result.ply"]
-
-
-def test_pcd_packed_struct_helper_consistency():
-    # _pack_rgb in the tests matches PCL's packing (r << 16 | g << 8 | b)
-    v = _pack_rgb(np.array([[1, 2, 3]], np.uint8))[0]
-    assert v == struct.unpack("<I", bytes([3, 2, 1, 0]))[0]

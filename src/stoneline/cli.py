@@ -55,6 +55,7 @@ def _add_detect_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--mu-theta", type=float, help="normal-difference weight scale (default: balance rule)")
     g.add_argument("--percentile", type=float, help="feature threshold as a percentile of |s| (paper: 80)")
     g.add_argument("--sigma", type=float, help="automatic threshold mean+SIGMA*std of |s| (default 1.5)")
+    g.add_argument("--min-depth", type=float, help="threshold floor as a fraction of the radius (default 0.03)")
     g.add_argument("--boundary-angle", type=float, help="angle criterion in degrees (default 90)")
     g.add_argument("--use-normals", action="store_true", default=None, help="trust the input's normals")
     g.add_argument("--toward", type=_direction, help="orientation seed direction when no viewpoint (default +z)")
@@ -68,7 +69,7 @@ def _detect_params(args):
     overrides = {
         name: getattr(args, name)
         for name in ("neighbors", "radius", "weights", "mu_r", "mu_theta", "percentile", "sigma",
-                     "boundary_angle", "use_normals", "toward")
+                     "min_depth", "boundary_angle", "use_normals", "toward")
         if getattr(args, name) is not None
     }
     return replace(params, **overrides)

@@ -162,27 +162,12 @@ def log_weights(r: np.ndarray, theta: np.ndarray, mu_r: float, mu_theta: float) 
     return r / mu_r + theta / mu_theta - 2.0
 
 
-def threshold_labels(score: np.ndarray, percentile: float) -> tuple[np.ndarray, float]:
-    """Ridge/valley labels from the signed score (Eqs. 15-16).
-
-    Feature points have |s_i| above the ``percentile`` of |s| (over finite
-    scores); s < 0 is a ridge, s > 0 a valley.
-
-    Returns
-    -------
-    labels : (n,) uint8 ndarray
-        0 none, 1 ridge, 2 valley.
-    threshold : float
-        The threshold xi on |s|.
-    """
+def percentile_threshold(score: np.ndarray, percentile: float) -> float:
+    """The paper's threshold xi: the ``percentile`` of |s| over finite scores."""
     if not 0.0 < percentile < 100.0:
         raise InvalidParameterError(f"--percentile must be in (0, 100), got {percentile}")
-    D = np.abs(score)
-    finite = np.isfinite(D)
-    if not finite.any():
-        return np.zeros(len(score), dtype=np.uint8), float("nan")
-    xi = float(np.percentile(D[finite], percentile))
-    return labels_above(score, xi), xi
+    D = np.abs(score[np.isfinite(score)])
+    return float(np.percentile(D, percentile)) if len(D) else float("nan")
 
 
 def labels_above(score: np.ndarray, threshold: float) -> np.ndarray:

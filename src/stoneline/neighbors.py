@@ -29,7 +29,10 @@ class Neighborhoods:
     dist : (n, k) float64 ndarray
         Distances matching ``idx`` (``inf`` in the padding).
     counts : (n,) int32 ndarray
-        Number of valid entries per row (at least 1: the point).
+        Number of entries within ``radius`` per row (at least 1: the point);
+        they are a prefix of the row.
+    counts_reach : (n,) int32 ndarray
+        Number of valid entries per row, out to ``reach`` x ``radius``.
     radius : float
         The neighbourhood radius r.
     truncated : int
@@ -40,6 +43,7 @@ class Neighborhoods:
     idx: np.ndarray
     dist: np.ndarray
     counts: np.ndarray
+    counts_reach: np.ndarray
     radius: float
     truncated: int
 
@@ -123,8 +127,13 @@ def radius_neighbors(
     max_neighbors: int,
     *,
     tree: cKDTree | None = None,
+    reach: float = 1.0,
 ) -> Neighborhoods:
     """All neighbours within ``radius`` (at most ``max_neighbors``, nearest first).
+
+    With ``reach`` > 1 the arrays also hold the neighbours out to
+    ``reach * radius`` (still at most ``max_neighbors``); ``counts`` marks the
+    prefix within ``radius``, so one KD-tree pass serves both.
 
     Parameters
     ----------
@@ -133,6 +142,7 @@ def radius_neighbors(
     max_neighbors : int
         Width k of the arrays; a point with more neighbours keeps the k nearest.
     tree : cKDTree, optional
+    reach : float, default=1.0
 
     Returns
     -------
@@ -144,11 +154,12 @@ def radius_neighbors(
         tree = build_tree(points)
     n = len(points)
     k = int(min(max_neighbors, n))
-    dist, idx = tree.query(points, k=k, distance_upper_bound=radius, workers=-1)
+    dist, idx = tree.query(points, k=k, distance_upper_bound=reach * radius, workers=-1)
     if k == 1:
         dist, idx = dist[:, None], idx[:, None]
     valid = idx < n
-    counts = valid.sum(axis=1).astype(np.int32)
+    counts_reach = valid.sum(axis=1).astype(np.int32)
+    counts = (dist < radius).sum(axis=1).astype(np.int32)
     idx = np.where(valid, idx, -1).astype(np.int32)
     # the point itself is its own nearest neighbour, unless it has duplicates;
     # put it in column 0 so kernels can rely on it
@@ -160,8 +171,9 @@ def radius_neighbors(
         idx[rows, 0] = rows
         dist[rows, c] = dist[rows, 0]
         dist[rows, 0] = 0.0
-    truncated = int(np.count_nonzero(valid[:, -1])) if k == max_neighbors else 0
-    return Neighborhoods(idx=idx, dist=dist, counts=counts, radius=float(radius), truncated=truncated)
+    truncated = int(np.count_nonzero(dist[:, -1] < radius)) if k == max_neighbors else 0
+    return Neighborhoods(idx=idx, dist=dist, counts=counts, counts_reach=counts_reach,
+                         radius=float(radius), truncated=truncated)
 
 
 def mean_spacing(points: np.ndarray, *, tree: cKDTree | None = None) -> float:

@@ -17,6 +17,8 @@ from .cloud import PointCloud
 from .errors import InvalidInputError, InvalidParameterError
 
 WEIGHTINGS = ("robust", "paper", "none")
+#: The angle criterion looks this many radii far (DESIGN §2.7).
+BOUNDARY_REACH = 1.5
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,10 @@ class DetectParams:
         automatic rule xi = mean(|s|) + ``sigma`` std(|s|).
     sigma : float, default=1.5
         Multiplier of the automatic threshold rule.
+    min_depth : float, default=0.03
+        Floor of the threshold as a fraction of r: xi >= min_depth * r, so a
+        smooth or flat cloud gets no feature points from a relative rule
+        (|s|/r ~ 0.42 sin(psi/2) at a crease of turning angle psi: 0.03 ~ 8 deg).
     boundary_angle : float, default=90.0
         Angle criterion epsilon in degrees (DESIGN §2.7).
     use_normals : bool, default=False
@@ -62,6 +68,7 @@ class DetectParams:
     mu_theta: float | None = None
     percentile: float | None = None
     sigma: float = 1.5
+    min_depth: float = 0.03
     boundary_angle: float = 90.0
     use_normals: bool = False
     toward: tuple = (0.0, 0.0, 1.0)
@@ -86,6 +93,8 @@ class DetectParams:
             raise bad("percentile", "in (0, 100)", self.percentile)
         if not (np.isfinite(self.sigma) and self.sigma >= 0):
             raise bad("sigma", "a number >= 0", self.sigma)
+        if not (np.isfinite(self.min_depth) and self.min_depth >= 0):
+            raise bad("min-depth", "a number >= 0", self.min_depth)
         if not 0.0 < self.boundary_angle <= 180.0:
             raise bad("boundary-angle", "in (0, 180] degrees", self.boundary_angle)
         t = np.asarray(self.toward, dtype=float)
@@ -104,7 +113,7 @@ class DetectParams:
 #: 90 deg: the paper's 20 deg flags every point (DESIGN §2.7).
 PRESETS = {
     "default": DetectParams(),
-    "paper": DetectParams(neighbors=16, percentile=80.0, weights="paper", mu_r=1e-3),
+    "paper": DetectParams(neighbors=16, percentile=80.0, weights="paper", mu_r=1e-3, min_depth=0.0),
 }
 
 
@@ -185,7 +194,10 @@ def detect_points(
     t = time.perf_counter()
     tree = neighbors.build_tree(points)
     radius = params.radius or neighbors.estimate_radius(points, params.neighbors, tree=tree)
-    nbh = neighbors.radius_neighbors(points, radius, params.width, tree=tree)
+    # one pass: Omega(p) within r for the method, out to BOUNDARY_REACH r for
+    # the angle criterion (16 neighbours leave > 90 deg gaps on ~30 % of
+    # randomly sampled interior points; ~30 neighbours on ~1 %)
+    nbh = neighbors.radius_neighbors(points, radius, params.width, tree=tree, reach=BOUNDARY_REACH)
     del tree
     sec["neighbors"] = time.perf_counter() - t
     info["mean_neighbors"] = float(nbh.counts.mean())
@@ -214,14 +226,15 @@ def detect_points(
     del centroids
     score = _score(points, nrm, nbh, R, params, info)
     if params.percentile is not None:
-        labels, xi = detect.threshold_labels(score, params.percentile)
+        xi = detect.percentile_threshold(score, params.percentile)
     else:
         xi = detect.sigma_threshold(score, params.sigma)
-        labels = detect.labels_above(score, xi)
+    xi = max(xi, params.min_depth * radius)
+    labels = detect.labels_above(score, xi)
     sec["score"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    gap = boundary.max_angle_gap(points, nrm, nbh.idx, nbh.counts)
+    gap = boundary.max_angle_gap(points, nrm, nbh.idx, nbh.counts_reach)
     # a crease point stays a crease point; the rest of the border is boundary
     labels[boundary.boundary_mask(gap, params.boundary_angle) & (labels == detect.NONE)] = detect.BOUNDARY
     sec["boundary"] = time.perf_counter() - t

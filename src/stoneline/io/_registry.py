@@ -118,7 +118,10 @@ def read_cloud(path: str | os.PathLike) -> PointCloud:
     if reader is None:
         what = f"unknown extension {ext!r}" if ext else "no file extension"
         raise fail(path, f"{what}; supported: {supported_extensions()}")
-    _check_path(path)
+    try:
+        _check_path(path)
+    except OSError as exc:
+        raise fail(path, f"cannot access ({exc.strerror or exc})") from None
     fmt = FORMAT_NAMES.get(ext, ext[1:].upper())
     try:
         cloud = reader(path)

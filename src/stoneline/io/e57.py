@@ -35,7 +35,7 @@ def read_e57(path: Path) -> PointCloud:
     try:
         e57 = pye57.E57(str(path), mode="r")
     except pye57.libe57.E57Exception as exc:
-        raise fail(path, f"not a valid E57 file ({exc})") from None
+        raise fail(path, f"not a valid E57 file ({_short(exc)})") from None
     with e57:
         nscan = e57.scan_count
         if nscan == 0:
@@ -67,3 +67,8 @@ def read_e57(path: Path) -> PointCloud:
     if all("intensity" in d for d in parts):
         fields["intensity"] = np.concatenate([np.asarray(d["intensity"]) for d in parts])
     return make_cloud(path, xyz, colors=colors, fields=fields, viewpoint=viewpoint)
+
+
+def _short(exc: BaseException) -> str:
+    """libE57's message without its multi-line debug dump."""
+    return str(exc).split("****")[0].strip() or type(exc).__name__

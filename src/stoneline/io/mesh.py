@@ -41,11 +41,23 @@ def read_mesh(path: Path) -> PointCloud:
     """
     import trimesh
 
+    fmt = path.suffix[1:].upper()
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    if fmt in ("OBJ", "OFF") and b"\x00" in head:
+        raise fail(path, f"not a valid {fmt} file (binary content in a text format)")
+    if fmt == "STL" and not head.lstrip().lower().startswith(b"solid"):
+        size = path.stat().st_size
+        count = int.from_bytes(head[80:84], "little") if len(head) >= 84 else -1
+        if size != 84 + 50 * count:
+            what = f" of {count} triangles" if count >= 0 else ""
+            raise fail(path, f"not a valid STL file (no ASCII 'solid' header, and its "
+                             f"{size} bytes do not make a binary STL{what})")
     try:
         # maintain_order keeps every OBJ vertex, in file order (also unreferenced ones)
         loaded = trimesh.load(str(path), process=False, maintain_order=True)
-    except (ValueError, KeyError, IndexError, TypeError) as exc:
-        raise fail(path, f"not a valid {path.suffix[1:].upper()} mesh ({exc})") from None
+    except (ValueError, KeyError, IndexError, TypeError, ImportError) as exc:
+        raise fail(path, f"not a valid {fmt} file ({type(exc).__name__}: {exc})") from None
     geoms = [g for g in _geometries(loaded) if hasattr(g, "vertices") and len(g.vertices)]
     if not geoms:
         raise fail(path, "mesh file holds zero vertices")

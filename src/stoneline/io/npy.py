@@ -26,6 +26,9 @@ def read_npy(path: Path) -> PointCloud:
     -------
     cloud : PointCloud
     """
+    with open(path, "rb") as fh:
+        if fh.read(6) != b"\x93NUMPY":
+            raise fail(path, "not a .npy file (no NUMPY magic)")
     try:
         arr = np.load(path, allow_pickle=False, mmap_mode=None)
     except ValueError as exc:
@@ -42,7 +45,9 @@ def read_npy(path: Path) -> PointCloud:
         used = {lower[c] for c in "xyz"}
         normals = None
         if all(c in lower for c in ("nx", "ny", "nz")):
-            normals = np.stack([np.asarray(arr[lower[c]], np.float64) for c in ("nx", "ny", "nz")], 1)
+            normals = np.stack(
+                [np.asarray(arr[lower[c]], np.float64) for c in ("nx", "ny", "nz")], axis=1
+            )
             used.update(lower[c] for c in ("nx", "ny", "nz"))
         colors = None
         for triple in (("red", "green", "blue"), ("r", "g", "b")):

@@ -161,6 +161,11 @@ def read_pcd(path: Path) -> PointCloud:
     for c in ("x", "y", "z"):
         if c not in names:
             raise fail(path, f"PCD file has no {c!r} field")
+    if mode == "binary_compressed":
+        raise fail(path, "PCD 'DATA binary_compressed' is not supported; "
+                   "re-save as binary or ascii (e.g. pcl_convert_pcd_ascii_binary)")
+    if npts == 0:
+        raise fail(path, "PCD file holds zero points")
 
     if mode == "binary":
         need = npts * dtype.itemsize
@@ -177,14 +182,9 @@ def read_pcd(path: Path) -> PointCloud:
     elif mode == "ascii":
         cols = _read_ascii(path, raw[start:], dtype, names, counts, npts)
         ascii_rgb = True
-    elif mode == "binary_compressed":
-        raise fail(path, "PCD 'DATA binary_compressed' is not supported; "
-                   "re-save as binary or ascii (e.g. pcl_convert_pcd_ascii_binary)")
     else:
         raise fail(path, f"unknown PCD DATA mode {mode!r}")
 
-    if npts == 0:
-        raise fail(path, "PCD file holds zero points")
     xyz = np.stack([np.asarray(cols[c], dtype=np.float64) for c in ("x", "y", "z")], axis=1)
     used = {"x", "y", "z"}
     normals = None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io as _io
 from pathlib import Path
 
 import numpy as np
@@ -128,12 +129,41 @@ def read_ply(path: Path) -> PointCloud:
         vertex property -> ``fields``; ``face`` (``vertex_indices`` or
         ``vertex_index``, fan-triangulated) or ``tristrips`` -> ``faces``.
     """
+    got = _read_ascii_fast(path)
+    if got is None:
+        got = _read_with_plyfile(path)
+    cols, faces = got
+    missing = [c for c in _XYZ if c not in cols]
+    if missing:
+        raise fail(path, f"PLY 'vertex' element has no {'/'.join(missing)} property")
+    xyz = np.stack([np.asarray(cols[c], dtype=np.float64) for c in _XYZ], axis=1)
+    used = set(_XYZ)
+    normals = None
+    for triple in _NORMAL_NAMES:
+        if all(t in cols for t in triple):
+            normals = np.stack([np.asarray(cols[t], dtype=np.float64) for t in triple], axis=1)
+            used.update(triple)
+            break
+    colors = None
+    for triple in _COLOR_NAMES:
+        if all(t in cols for t in triple):
+            colors = to_uint8_colors(np.stack([native(cols[t]) for t in triple], axis=1))
+            used.update(triple)
+            break
+    fields = {nm: native(col) for nm, col in cols.items() if nm not in used}
+    return make_cloud(path, xyz, normals=normals, colors=colors, fields=fields, faces=faces)
+
+
+def _read_with_plyfile(path: Path) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+    """Vertex columns (scalar properties, in file order) and triangles, via plyfile."""
     from plyfile import PlyElementParseError, PlyHeaderParseError, PlyListProperty
 
     try:
         ply = _read_plydata(path)
     except PlyHeaderParseError as exc:
         raise fail(path, f"not a valid PLY file (bad header: {exc})") from None
+    except UnicodeDecodeError:
+        raise fail(path, "not a valid PLY file (header is not ASCII text)") from None
     except PlyElementParseError as exc:
         kind = "ASCII" if _is_text_ply(path) else "binary"
         if "end-of-file" in exc.message:
@@ -149,31 +179,11 @@ def read_ply(path: Path) -> PointCloud:
     vertex = _element(ply, "vertex")
     if vertex is None:
         raise fail(path, "PLY file has no 'vertex' element")
-    data = vertex.data
-    names = [p.name for p in vertex.properties]
-    missing = [c for c in _XYZ if c not in names]
-    if missing:
-        raise fail(path, f"PLY 'vertex' element has no {'/'.join(missing)} property")
-    xyz = np.empty((len(data), 3), dtype=np.float64)
-    for i, c in enumerate(_XYZ):
-        xyz[:, i] = data[c]
-    used = set(_XYZ)
-
-    normals = None
-    for triple in _NORMAL_NAMES:
-        if all(t in names for t in triple):
-            normals = np.stack([np.asarray(data[t], dtype=np.float64) for t in triple], axis=1)
-            used.update(triple)
-            break
-    colors = None
-    for triple in _COLOR_NAMES:
-        if all(t in names for t in triple):
-            colors = to_uint8_colors(np.stack([native(data[t]) for t in triple], axis=1))
-            used.update(triple)
-            break
-    scalar_names = {p.name for p in vertex.properties if not isinstance(p, PlyListProperty)}
-    fields = {nm: native(data[nm]) for nm in names if nm not in used and nm in scalar_names}
-
+    cols = {
+        p.name: vertex.data[p.name]
+        for p in vertex.properties
+        if not isinstance(p, PlyListProperty)
+    }
     faces = None
     face_el = _element(ply, "face")
     if face_el is not None and face_el.count > 0:
@@ -186,7 +196,101 @@ def read_ply(path: Path) -> PointCloud:
             prop = next((p for p in _FACE_PROPS if p in strips.data.dtype.names), None)
             if prop is not None:
                 faces = _strips_to_triangles(strips.data[prop])
-    return make_cloud(path, xyz, normals=normals, colors=colors, fields=fields, faces=faces)
+    return cols, faces
+
+
+_PLY_DTYPES = {
+    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
+    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
+    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+}
+
+
+def _read_ascii_fast(path: Path) -> tuple[dict[str, np.ndarray], np.ndarray | None] | None:
+    """Vectorised reader for the common ASCII PLY layout, or None to use plyfile.
+
+    plyfile parses ASCII bodies line by line in Python (several seconds per
+    million points).  This handles, with ``np.loadtxt``, an ASCII file whose
+    first element is ``vertex`` with scalar properties only, optionally
+    followed by a ``face`` element with one list property whose rows all
+    have the same length.  Anything else, and any parse problem, returns
+    None so that plyfile reads the file (and reports errors precisely).
+    Float properties are kept as float64 text values.
+    """
+    with open(path, "rb") as fh:
+        head = fh.read(1 << 16)
+    if not head.startswith(b"ply") or b"format ascii" not in head[:200]:
+        return None
+    end = head.find(b"end_header")
+    if end < 0:
+        return None
+    elements: list[tuple[str, int, list[tuple[str, str | None]]]] = []
+    try:
+        for line in head[:end].decode("ascii").splitlines()[1:]:
+            tok = line.split()
+            if not tok or tok[0] in ("comment", "obj_info", "format"):
+                continue
+            if tok[0] == "element" and len(tok) == 3:
+                elements.append((tok[1], int(tok[2]), []))
+            elif tok[0] == "property" and elements and len(tok) == 3 and tok[1] in _PLY_DTYPES:
+                elements[-1][2].append((tok[2], _PLY_DTYPES[tok[1]]))
+            elif tok[0] == "property" and elements and len(tok) == 5 and tok[1] == "list":
+                elements[-1][2].append((tok[4], None))
+            else:
+                return None
+    except (UnicodeDecodeError, ValueError):
+        return None
+    if not elements or elements[0][0] != "vertex":
+        return None
+    _, nv, vprops = elements[0]
+    if nv <= 0 or any(dt is None for _, dt in vprops) or len({n for n, _ in vprops}) != len(vprops):
+        return None
+    face = None
+    if len(elements) == 2 and elements[1][0] == "face" and len(elements[1][2]) == 1:
+        face = elements[1]
+        if face[2][0][0] not in _FACE_PROPS or face[2][0][1] is not None:
+            return None
+    elif len(elements) != 1:
+        return None
+    with open(path, "rb") as fh:
+        fh.seek(end)
+        fh.readline()  # the rest of the end_header line
+        body = fh.read()
+    # Split the body after the nv-th line, without a Python loop over lines.
+    newlines = np.flatnonzero(np.frombuffer(body, dtype=np.uint8) == 10)
+    if len(newlines) < nv:
+        if len(newlines) == nv - 1 and body and not body.endswith(b"\n"):
+            newlines = np.append(newlines, len(body))
+        else:
+            return None  # truncated: plyfile reports it
+    line_len = np.diff(np.concatenate([[-1], newlines[:nv]])) - 1
+    if (line_len < 3).any():
+        return None  # blank lines: leave the counting to plyfile
+    cut = int(newlines[nv - 1]) + 1
+    try:
+        table = np.loadtxt(_io.StringIO(body[:cut].decode("ascii")), dtype=np.float64,
+                           ndmin=2, comments=None)
+        if table.shape != (nv, len(vprops)):
+            return None
+        faces = None
+        if face is not None and face[1] > 0:
+            ftab = np.loadtxt(_io.StringIO(body[cut:].decode("ascii")), dtype=np.int64,
+                              max_rows=face[1], ndmin=2, comments=None)
+            if len(ftab) != face[1] or ftab.shape[1] < 1:
+                return None
+            if not (ftab[:, 0] == ftab.shape[1] - 1).all():
+                return None
+            faces = _fan_triangulate(ftab[:, 1:])
+    except (ValueError, UnicodeDecodeError):
+        return None
+    cols = {}
+    for i, (name, dt) in enumerate(vprops):
+        col = table[:, i]
+        if np.dtype(dt).kind != "f":
+            col = col.astype(dt)
+        cols[name] = col
+    return cols, faces
 
 
 def _is_text_ply(path: Path) -> bool:

@@ -87,6 +87,12 @@ def read_text(path: Path) -> PointCloud:
     InvalidInputError
         Fewer than 3 numeric columns, ragged rows, non-numeric values.
     """
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    codes = np.frombuffer(head, dtype=np.uint8)
+    control = np.count_nonzero((codes < 9) | ((codes > 13) & (codes < 32)))
+    if (codes == 0).any() or control > len(codes) // 100:
+        raise fail(path, "not a text point file (binary content)")
     lines = _peek(path)
     if not lines:
         raise fail(path, "text file holds no data lines")
@@ -110,12 +116,19 @@ def read_text(path: Path) -> PointCloud:
         skip = first_no + 1
     ncols = len(_split(data_line, delim))
     if ncols < 3 or not _is_numeric(_split(data_line, delim)[:3]):
-        raise fail(path, f"text file needs at least 3 numeric columns, found {data_line[:60]!r}")
+        raise fail(
+            path, f"text file needs at least 3 numeric columns, found {ascii(data_line[:60])}"
+        )
+    kw = dict(dtype=np.float64, delimiter=delim, skiprows=skip, comments="#", ndmin=2,
+              encoding="utf-8")
     try:
-        table = np.loadtxt(path, dtype=np.float64, delimiter=delim, skiprows=skip,
-                           comments="#", ndmin=2, encoding="utf-8")
+        table = np.loadtxt(path, **kw)
     except ValueError as exc:
-        raise fail(path, f"malformed text point file ({exc})") from None
+        try:  # ragged extra columns: the coordinates alone may still be regular
+            table = np.loadtxt(path, usecols=(0, 1, 2), **kw)
+        except ValueError:
+            raise fail(path, f"malformed text point file ({exc})") from None
+        names = None if names is None else names[:3]
     if table.shape[1] < 3:
         raise fail(path, f"text file needs at least 3 numeric columns, found {table.shape[1]}")
     if names is not None:

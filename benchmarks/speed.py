@@ -1,0 +1,122 @@
+"""Speed, memory and normal orientation of `detect` (issue 2 targets).
+
+Every time is reported with the time of one reference pass measured in the
+same run on the same points: ``cKDTree(points).query(points, k=16,
+workers=-1)`` (tree build included).  numba compilation is done before timing.
+
+    python benchmarks/speed.py [--points 373000] [--memory-points 1000000]
+
+Reads the bunny and fandisk meshes from ../shared/data when present, else
+samples a synthetic closed surface.  Open3D, if importable, is timed as the
+orientation peer (``orient_normals_consistent_tangent_plane(16)``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from stoneline.io import read_cloud, sample_surface
+from stoneline.neighbors import build_tree, estimate_radius, radius_neighbors
+from stoneline.normals import orient_normals, pca_normals
+from stoneline.pipeline import DetectParams, detect_points
+
+DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
+
+
+def sampled(mesh_name: str, n: int):
+    """(points, outward unit normals) sampled on a closed mesh."""
+    path = DATA / "meshes" / mesh_name
+    mesh = read_cloud(path)
+    s = sample_surface(mesh, n, seed=0)
+    return s.xyz, s.normals
+
+
+def reference_seconds(points) -> float:
+    t = time.perf_counter()
+    cKDTree(points).query(points, k=16, workers=-1)
+    return time.perf_counter() - t
+
+
+def sign_agreement(points, truth_normals) -> float:
+    """Share of points whose oriented normal has the sign of the mesh normal."""
+    det = detect_points(points, DetectParams())
+    ok = np.isfinite(det.normals[:, 0])
+    return float(np.mean(np.einsum("ij,ij->i", det.normals[ok], truth_normals[ok]) > 0))
+
+
+def memory_child(n: int) -> None:
+    """Run detect on n synthetic points and print the peak RSS (child process)."""
+    pts, _ = sampled("stanford-bunny.obj", n)
+    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    detect_points(pts, DetectParams())
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    print(json.dumps({"points": n, "peak_rss_kb": peak, "before_detect_kb": base}))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--points", type=int, default=373_000)
+    ap.add_argument("--memory-points", type=int, default=1_000_000)
+    ap.add_argument("--child", type=int, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        memory_child(args.child)
+        return
+
+    pts, _ = sampled("stanford-bunny.obj", args.points)
+    detect_points(pts[:5000], DetectParams())  # compile numba kernels (cached)
+    ref = min(reference_seconds(pts) for _ in range(3))
+    runs = []
+    for _ in range(3):
+        t = time.perf_counter()
+        det = detect_points(pts, DetectParams())
+        runs.append((time.perf_counter() - t, det.info["seconds"]))
+    best, stages = min(runs, key=lambda r: r[0])
+    print(f"bunny sampled, {len(pts)} points")
+    print(f"reference cKDTree k=16 pass: {ref:.3f} s")
+    print(f"detect: {best:.3f} s = {best / ref:.2f}x reference (target <= 3x); stages: "
+          + ", ".join(f"{k} {v:.3f}" for k, v in stages.items()))
+
+    # orientation alone, on the same neighbourhoods
+    tree = build_tree(pts)
+    nbh = radius_neighbors(pts, estimate_radius(pts, 16, tree=tree), 32, tree=tree)
+    nrm, _, _ = pca_normals(pts, nbh.idx, nbh.counts)
+    t = time.perf_counter()
+    orient_normals(pts, nrm, nbh.idx)
+    t_orient = time.perf_counter() - t
+    print(f"orientation (MST): {t_orient:.3f} s = {t_orient / ref:.2f}x reference")
+    try:
+        import open3d as o3d
+
+        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+        pc.normals = o3d.utility.Vector3dVector(nrm)
+        t = time.perf_counter()
+        pc.orient_normals_consistent_tangent_plane(16)
+        t_o3d = time.perf_counter() - t
+        print(f"Open3D orient_normals_consistent_tangent_plane(16): {t_o3d:.3f} s; stoneline is {t_o3d / t_orient:.1f}x faster")
+    except ImportError:
+        print("Open3D not installed: orientation peer not timed")
+
+    for mesh in ("fandisk.obj", "stanford-bunny.obj"):
+        p, n = sampled(mesh, 200_000)
+        print(f"normal sign agreement with the mesh, {mesh} (200k samples): {sign_agreement(p, n):.4f}")
+
+    out = subprocess.run([sys.executable, __file__, "--child", str(args.memory_points)],
+                         capture_output=True, text=True, check=True)
+    m = json.loads(out.stdout.strip().splitlines()[-1])
+    print(f"peak RSS, detect on {m['points']} points: {m['peak_rss_kb'] / 1024:.0f} MB = "
+          f"{m['peak_rss_kb'] * 1024 / m['points']:.0f} bytes per point (whole process; target <= 1024); "
+          f"before detect {m['before_detect_kb'] / 1024:.0f} MB")
+
+
+if __name__ == "__main__":
+    main()

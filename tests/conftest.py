@@ -1,0 +1,72 @@
+"""Shared fixtures: a seeded rng and synthetic shapes with analytic answers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)
+
+
+def _faces_of_box(rng, lo, hi, n, skip=()):
+    """Uniform samples on the faces of an axis-aligned box (faces named like '+z')."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    ext = hi - lo
+    faces = []
+    for axis in range(3):
+        u, v = [a for a in range(3) if a != axis]
+        for sign, name in ((-1, "-"), (1, "+")):
+            if name + "xyz"[axis] not in skip:
+                faces.append((axis, u, v, sign, ext[u] * ext[v]))
+    area = np.array([f[4] for f in faces])
+    counts = rng.multinomial(n, area / area.sum())
+    pts = []
+    for (axis, u, v, sign, _), m in zip(faces, counts):
+        p = np.empty((m, 3))
+        p[:, u] = rng.uniform(lo[u], hi[u], m)
+        p[:, v] = rng.uniform(lo[v], hi[v], m)
+        p[:, axis] = hi[axis] if sign > 0 else lo[axis]
+        pts.append(p)
+    return np.concatenate(pts)
+
+
+def plane(rng, n=4000):
+    """Jittered grid on z = 0 in [0, 1]^2."""
+    m = int(np.sqrt(n))
+    g = (np.stack(np.meshgrid(np.arange(m), np.arange(m)), -1).reshape(-1, 2) + 0.5) / m
+    g += rng.uniform(-0.2, 0.2, g.shape) / m
+    return np.c_[g, np.zeros(len(g))]
+
+
+def sphere(rng, n=20000, radius=1.0):
+    """Fibonacci points on a sphere about the origin."""
+    i = np.arange(n) + 0.5
+    phi = np.arccos(1 - 2 * i / n)
+    theta = np.pi * (1 + 5**0.5) * i
+    return radius * np.c_[np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)]
+
+
+def cube(rng, n=30000):
+    """Uniform samples on the surface of [-1, 1]^3."""
+    return _faces_of_box(rng, (-1, -1, -1), (1, 1, 1), n)
+
+
+def pocket_box(rng, n=60000):
+    """Box [-1,1]^2 x [-0.5,0.5] with a pocket [-0.5,0.5]^2 x [0.1, 0.5] in its top.
+
+    Returns the points; the pocket floor's edges (z = 0.1, |x| or |y| = 0.5)
+    are concave (valleys), the pocket rim (z = 0.5) and the box edges convex.
+    """
+    outer = _faces_of_box(rng, (-1, -1, -0.5), (1, 1, 0.5), n, skip=("+z",))
+    top = rng.uniform(-1, 1, (int(n * 4 / 14), 2))
+    top = top[(np.abs(top) > 0.5).any(axis=1)]
+    inner = _faces_of_box(rng, (-0.5, -0.5, 0.1), (0.5, 0.5, 0.5), int(n * 2.6 / 14), skip=("+z",))
+    return np.concatenate([outer, np.c_[top, np.full(len(top), 0.5)], inner])
+
+
+def open_square(rng, n=4000):
+    """The plane patch: an open sheet whose border is its boundary."""
+    return plane(rng, n)
