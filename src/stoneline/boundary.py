@@ -55,10 +55,17 @@ def _max_gap(points, normals, idx, counts):  # pragma: no cover - numba
         if m == 0:
             gap[i] = 2.0 * np.pi
             continue
-        a_s = np.sort(ang[:m])
-        g = a_s[0] + 2.0 * np.pi - a_s[m - 1]
+        # insertion sort: m <= k is small, and no temporary arrays
         for t in range(1, m):
-            d = a_s[t] - a_s[t - 1]
+            x = ang[t]
+            u = t - 1
+            while u >= 0 and ang[u] > x:
+                ang[u + 1] = ang[u]
+                u -= 1
+            ang[u + 1] = x
+        g = ang[0] + 2.0 * np.pi - ang[m - 1]
+        for t in range(1, m):
+            d = ang[t] - ang[t - 1]
             if d > g:
                 g = d
         gap[i] = g

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -157,23 +158,43 @@ def radius_neighbors(
     dist, idx = tree.query(points, k=k, distance_upper_bound=reach * radius, workers=-1)
     if k == 1:
         dist, idx = dist[:, None], idx[:, None]
-    valid = idx < n
-    counts_reach = valid.sum(axis=1).astype(np.int32)
-    counts = (dist < radius).sum(axis=1).astype(np.int32)
-    idx = np.where(valid, idx, -1).astype(np.int32)
-    # the point itself is its own nearest neighbour, unless it has duplicates;
-    # put it in column 0 so kernels can rely on it
-    self_col = np.argmax(idx == np.arange(n)[:, None], axis=1)
-    rows = np.nonzero(self_col)[0]
-    if len(rows):
-        c = self_col[rows]
-        idx[rows, c] = idx[rows, 0]
-        idx[rows, 0] = rows
-        dist[rows, c] = dist[rows, 0]
-        dist[rows, 0] = 0.0
+    idx, counts, counts_reach = _compact(idx, dist, n, radius)
     truncated = int(np.count_nonzero(dist[:, -1] < radius)) if k == max_neighbors else 0
     return Neighborhoods(idx=idx, dist=dist, counts=counts, counts_reach=counts_reach,
                          radius=float(radius), truncated=truncated)
+
+
+@nb.njit(cache=True, parallel=True)
+def _compact(idx, dist, n, radius):  # pragma: no cover - numba
+    """int32 indices with -1 padding, counts within r and overall, self first.
+
+    A point with exact duplicates may be listed after them: it is swapped
+    into column 0 so kernels can rely on it.
+    """
+    rows, k = idx.shape
+    out = np.empty((rows, k), dtype=np.int32)
+    counts = np.zeros(rows, dtype=np.int32)
+    counts_reach = np.zeros(rows, dtype=np.int32)
+    for i in nb.prange(rows):
+        c = 0
+        cr = 0
+        for a in range(k):
+            j = idx[i, a]
+            if j >= n:
+                out[i, a] = -1
+                continue
+            out[i, a] = j
+            cr += 1
+            if dist[i, a] < radius:
+                c += 1
+            if j == i and a > 0:
+                out[i, a] = out[i, 0]
+                out[i, 0] = i
+                dist[i, a] = dist[i, 0]
+                dist[i, 0] = 0.0
+        counts[i] = c
+        counts_reach[i] = cr
+    return out, counts, counts_reach
 
 
 def mean_spacing(points: np.ndarray, *, tree: cKDTree | None = None) -> float:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+from scipy.sparse.csgraph import breadth_first_order
 
 
 @nb.njit(cache=True, parallel=True)
@@ -81,6 +81,40 @@ def pca_normals(points: np.ndarray, idx: np.ndarray, counts: np.ndarray):
 
 
 @nb.njit(cache=True)
+def _find(parent, i):  # pragma: no cover - numba
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]  # path halving
+        i = parent[i]
+    return i
+
+
+@nb.njit(cache=True)
+def _kruskal(n, rows, cols, order):  # pragma: no cover - numba
+    """Minimum spanning forest of the edges taken in ``order``; component ids."""
+    parent = np.arange(n)
+    size = np.ones(n, dtype=np.int64)
+    out_r = np.empty(max(n - 1, 0), dtype=np.int64)
+    out_c = np.empty(max(n - 1, 0), dtype=np.int64)
+    m = 0
+    for e in order:
+        a = _find(parent, rows[e])
+        b = _find(parent, cols[e])
+        if a == b:
+            continue
+        if size[a] < size[b]:
+            a, b = b, a
+        parent[b] = a
+        size[a] += size[b]
+        out_r[m] = rows[e]
+        out_c[m] = cols[e]
+        m += 1
+    comp = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        comp[i] = _find(parent, i)
+    return out_r[:m], out_c[:m], comp
+
+
+@nb.njit(cache=True)
 def _propagate_signs(order, parent, flip, root_sign):  # pragma: no cover - numba
     sign = np.ones(len(flip))
     for t in range(len(order)):
@@ -136,13 +170,14 @@ def orient_normals(
     keep = (cols >= 0) & ok[rows] & ok[np.maximum(cols, 0)] & (rows != cols)
     rows, cols = rows[keep], cols[keep]
     dots = np.einsum("ij,ij->i", normals[rows], normals[cols])
-    # weight 1 - |n_i.n_j| (Hoppe); a tiny floor keeps coplanar edges in the
-    # sparse graph (an explicit 0 would mean "no edge")
-    w = 1.0 - np.abs(dots) + 1e-9
-    graph = coo_matrix((w, (rows, cols)), shape=(n, n)).tocsr()
-    tree = minimum_spanning_tree(graph)
-    tree = (tree + tree.T).tocsr()
-    n_comp, comp = connected_components(tree, directed=False)
+    # Hoppe's weight 1 - |n_i.n_j| quantised to 16 bits: numpy's stable sort
+    # of uint16 is a radix sort, and Kruskal's union-find then runs in numba
+    w = np.round((1.0 - np.abs(dots)) * 65535.0).astype(np.uint16)
+    order = np.argsort(w, kind="stable")
+    t_rows, t_cols, comp = _kruskal(n, rows, cols, order)
+    n_comp = int(len(np.unique(comp[ok]))) if ok.any() else 0
+    tree_rows = np.r_[t_rows, t_cols]
+    tree_cols = np.r_[t_cols, t_rows]
 
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
@@ -161,9 +196,8 @@ def orient_normals(
 
     # one BFS from a virtual root linked to every seed
     root = n
-    t = tree.tocoo()
-    r2 = np.r_[t.row, np.full(len(seeds), root), seeds]
-    c2 = np.r_[t.col, seeds, np.full(len(seeds), root)]
+    r2 = np.r_[tree_rows, np.full(len(seeds), root), seeds]
+    c2 = np.r_[tree_cols, seeds, np.full(len(seeds), root)]
     full = coo_matrix((np.ones(len(r2)), (r2, c2)), shape=(n + 1, n + 1)).tocsr()
     bfs, parent = breadth_first_order(full, root, directed=False, return_predecessors=True)
     parent = parent.astype(np.int64)
