@@ -6,9 +6,10 @@ workers=-1)`` (tree build included).  numba compilation is done before timing.
 
     python benchmarks/speed.py [--points 373000] [--memory-points 1000000]
 
-Reads the bunny and fandisk meshes from ../shared/data when present, else
-samples a synthetic closed surface.  Open3D, if importable, is timed as the
-orientation peer (``orient_normals_consistent_tangent_plane(16)``).
+Reads the bunny and fandisk meshes from ../shared/data.
+Open3D (too heavy for a dependency) is timed as the orientation peer,
+``orient_normals_consistent_tangent_plane(16)`` on the same points and
+normals, when ``--open3d-python`` names a Python that has it.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import json
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -53,20 +55,31 @@ def sign_agreement(points, truth_normals) -> float:
     return float(np.mean(np.einsum("ij,ij->i", det.normals[ok], truth_normals[ok]) > 0))
 
 
-def memory_child(n: int) -> None:
-    """Run detect on n synthetic points and print the peak RSS (child process)."""
-    pts, _ = sampled("stanford-bunny.obj", n)
+def memory_child(path: str) -> None:
+    """Run detect on the points saved at ``path`` and print the peak RSS (child process)."""
+    pts = np.load(path)
+    n = len(pts)
+    detect_points(pts[:2000], DetectParams())  # imports and cached kernels loaded
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     detect_points(pts, DetectParams())
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     print(json.dumps({"points": n, "peak_rss_kb": peak, "before_detect_kb": base}))
 
 
+OPEN3D_PEER = """
+import sys, time, numpy as np, open3d as o3d
+pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.load(sys.argv[1] + '/p.npy')))
+pc.normals = o3d.utility.Vector3dVector(np.load(sys.argv[1] + '/n.npy'))
+t = time.perf_counter(); pc.orient_normals_consistent_tangent_plane(16); print(time.perf_counter() - t)
+"""
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=373_000)
     ap.add_argument("--memory-points", type=int, default=1_000_000)
-    ap.add_argument("--child", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--child", help=argparse.SUPPRESS)
+    ap.add_argument("--open3d-python", help="a Python with open3d installed, to time the orientation peer")
     args = ap.parse_args()
     if args.child:
         memory_child(args.child)
@@ -94,24 +107,26 @@ def main() -> None:
     orient_normals(pts, nrm, nbh.idx)
     t_orient = time.perf_counter() - t
     print(f"orientation (MST): {t_orient:.3f} s = {t_orient / ref:.2f}x reference")
-    try:
-        import open3d as o3d
-
-        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
-        pc.normals = o3d.utility.Vector3dVector(nrm)
-        t = time.perf_counter()
-        pc.orient_normals_consistent_tangent_plane(16)
-        t_o3d = time.perf_counter() - t
+    if args.open3d_python:
+        with tempfile.TemporaryDirectory() as tmp:
+            np.save(f"{tmp}/p.npy", pts)
+            np.save(f"{tmp}/n.npy", nrm)
+            out = subprocess.run([args.open3d_python, "-c", OPEN3D_PEER, tmp], capture_output=True, text=True, check=True)
+        t_o3d = float(out.stdout.strip().splitlines()[-1])
         print(f"Open3D orient_normals_consistent_tangent_plane(16): {t_o3d:.3f} s; stoneline is {t_o3d / t_orient:.1f}x faster")
-    except ImportError:
-        print("Open3D not installed: orientation peer not timed")
+    else:
+        print("no --open3d-python given: orientation peer not timed")
 
     for mesh in ("fandisk.obj", "stanford-bunny.obj"):
         p, n = sampled(mesh, 200_000)
         print(f"normal sign agreement with the mesh, {mesh} (200k samples): {sign_agreement(p, n):.4f}")
 
-    out = subprocess.run([sys.executable, __file__, "--child", str(args.memory_points)],
-                         capture_output=True, text=True, check=True)
+    big, _ = sampled("stanford-bunny.obj", args.memory_points)
+    with tempfile.TemporaryDirectory() as tmp:
+        np.save(f"{tmp}/big.npy", big)
+        del big
+        out = subprocess.run([sys.executable, __file__, "--child", f"{tmp}/big.npy"],
+                             capture_output=True, text=True, check=True)
     m = json.loads(out.stdout.strip().splitlines()[-1])
     print(f"peak RSS, detect on {m['points']} points: {m['peak_rss_kb'] / 1024:.0f} MB = "
           f"{m['peak_rss_kb'] * 1024 / m['points']:.0f} bytes per point (whole process; target <= 1024); "

@@ -134,7 +134,7 @@ def orient_normals(
     normals: np.ndarray,
     idx: np.ndarray,
     *,
-    graph_neighbors: int = 8,
+    graph_neighbors: int = 6,
     direction=(0.0, 0.0, 1.0),
     viewpoint: np.ndarray | None = None,
 ) -> tuple[np.ndarray, int]:
@@ -148,7 +148,7 @@ def orient_normals(
     idx : (n, k) int ndarray
         Neighbour indices sorted by distance, column 0 the point, -1 padding;
         the first ``graph_neighbors`` columns form the Riemannian graph.
-    graph_neighbors : int, default=8
+    graph_neighbors : int, default=6
     direction : (3,) float, default=(0, 0, 1)
         Seeds are each component's extreme point along it, normal along it.
     viewpoint : (3,) float ndarray, optional

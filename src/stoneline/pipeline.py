@@ -215,7 +215,7 @@ def detect_points(
         info["components"] = None
     else:
         nrm, n_comp = normals.orient_normals(
-            points, nrm, nbh.idx, graph_neighbors=6, direction=params.toward, viewpoint=viewpoint
+            points, nrm, nbh.idx, direction=params.toward, viewpoint=viewpoint
         )
         info["orientation"] = "viewpoint" if viewpoint is not None else f"seed toward {tuple(float(v) for v in params.toward)}"
         info["components"] = n_comp
