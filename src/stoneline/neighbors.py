@@ -27,7 +27,7 @@ class Neighborhoods:
     idx : (n, k) int32 ndarray
         Neighbour indices sorted by distance, column 0 the point itself,
         padded with -1 past ``counts[i]``.
-    dist : (n, k) float64 ndarray
+    dist : (n, k) float32 ndarray
         Distances matching ``idx`` (``inf`` in the padding).
     counts : (n,) int32 ndarray
         Number of entries within ``radius`` per row (at least 1: the point);
@@ -160,6 +160,7 @@ def radius_neighbors(
         dist, idx = dist[:, None], idx[:, None]
     idx, counts, counts_reach = _compact(idx, dist, n, radius)
     truncated = int(np.count_nonzero(dist[:, -1] < radius)) if k == max_neighbors else 0
+    dist = dist.astype(np.float32)  # only for callers that want it: halve its memory
     return Neighborhoods(idx=idx, dist=dist, counts=counts, counts_reach=counts_reach,
                          radius=float(radius), truncated=truncated)
 
