@@ -24,7 +24,7 @@ def test_neighbor_arrays_are_sorted_padded_and_self_first(rng):
     assert np.all(nbh.idx[:, 0] == np.arange(len(pts)))
     valid = nbh.idx >= 0
     assert np.array_equal(valid.sum(1), nbh.counts)
-    d_sorted = np.where(valid, nbh.dist, 1e300)
+    d_sorted = np.where(valid, nbh.dist.astype(np.float64), 1e300)
     assert np.all(np.diff(d_sorted, axis=1)[valid[:, 1:]] >= 0)
     d = np.linalg.norm(pts[np.maximum(nbh.idx, 0)] - pts[:, None], axis=2)
     assert np.all(d[valid] < 0.05)
