@@ -112,7 +112,6 @@ def _summary(name: str, n: int, det, seconds: float) -> str:
 def run_detect(input_path: Path, output: Path, params, sample: int | None, picture: Path | None = None,
                quiet: bool = False) -> dict:
     """Read, detect, write the labelled PLY (and optionally a PNG); return the info."""
-    from .detect import LABEL_NAMES
     from .drawing.preview import label_colors, plot_labels
     from .io import atomic_output, write_ply
     from .pipeline import detect_cloud
@@ -139,7 +138,7 @@ def run_detect(input_path: Path, output: Path, params, sample: int | None, pictu
     write_ply(output, vertex, comments=comments)
     if picture is not None:
         with atomic_output(picture) as tmp:
-            plot_labels(cloud.xyz, det.labels, tmp, title=f"{input_path.name}: {', '.join(f'{LABEL_NAMES[k]}' for k in (1, 2, 3))}")
+            plot_labels(cloud.xyz, det.labels, tmp, title=input_path.name)
     seconds = time.perf_counter() - t0
     if not quiet:
         print(_summary(output.name, len(cloud), det, seconds))

@@ -32,10 +32,8 @@ __all__ = [
     "truth_labels_from_mesh",
 ]
 
-NONE = 0
-RIDGE = 1
-VALLEY = 2
-BOUNDARY = 3
+from .detect import BOUNDARY, NONE, RIDGE, VALLEY  # noqa: E402,F401 - the one label convention
+from .neighbors import mean_spacing as _mean_spacing  # noqa: E402
 
 #: Default ``tol`` of :func:`truth_labels_from_mesh`, in units of the mean
 #: nearest-neighbour spacing of the points.
@@ -493,8 +491,7 @@ def mean_spacing(points) -> float:
         raise InvalidParameterError(
             f"points: need at least 2 points to derive a spacing, got {p.shape[0]}"
         )
-    d, _ = cKDTree(p).query(p, k=2)
-    s = float(d[:, 1].mean())
+    s = _mean_spacing(p)
     if not s > 0.0:
         raise InvalidParameterError(
             "points: all points coincide with another; the spacing is 0, pass tol"
