@@ -61,6 +61,9 @@ class Polyline:
 def voxel_downsample(points: np.ndarray, size: float, weights: np.ndarray | None = None):
     """Voxel-grid downsampling: the mean of the points in each occupied voxel.
 
+    The grid is anchored at the coordinate origin, so any part of a cloud
+    (a tile) gets the same voxels as the whole.
+
     Parameters
     ----------
     points : (n, 3) float ndarray
@@ -87,7 +90,8 @@ def voxel_downsample(points: np.ndarray, size: float, weights: np.ndarray | None
     extent = np.ptp(p, axis=0) / size
     if not np.all(extent < 2.0 ** 62):
         raise InvalidParameterError(f"--voxel {size!r} is too small for the extent of the points")
-    cell = np.floor((p - p.min(axis=0)) / size).astype(np.int64)
+    cell = np.floor(p / size).astype(np.int64)
+    cell -= cell.min(axis=0)
     dims = cell.max(axis=0) + 1
     if float(dims[0]) * float(dims[1]) * float(dims[2]) < 2.0 ** 62:
         key = np.ravel_multi_index(cell.T, dims)

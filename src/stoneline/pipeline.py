@@ -188,23 +188,125 @@ def _baseline_score(points, nrm, nbh, radius, params: DetectParams, info: dict):
     return score, bool(mod.LENGTH_UNITS), (None if mod.LENGTH_UNITS else plain)
 
 
-def _score(points, nrm, nbh, R, params: DetectParams, info: dict) -> np.ndarray:
-    """Signed score s_i for the chosen weighting (Eqs. 3-12)."""
+def spatial_order(points: np.ndarray) -> np.ndarray:
+    """A permutation putting ``points`` in Morton (Z-curve) order on a 2^10 grid.
+
+    Neighbours then sit close in memory: the KD-tree queries and every
+    per-neighbourhood kernel run 2-3x faster on a cloud in random order.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) < 2:
+        return np.arange(len(p))
+    lo = p.min(axis=0)
+    span = float(np.ptp(p, axis=0).max())
+    q = np.zeros(p.shape, dtype=np.uint64) if not span > 0 else \
+        np.minimum((p - lo) * (1023.0 / span), 1023.0).astype(np.uint64)
+
+    def spread(x):  # 10 bits -> every third bit of 30
+        x = (x | (x << np.uint64(16))) & np.uint64(0x030000FF)
+        x = (x | (x << np.uint64(8))) & np.uint64(0x0300F00F)
+        x = (x | (x << np.uint64(4))) & np.uint64(0x030C30C3)
+        return (x | (x << np.uint64(2))) & np.uint64(0x09249249)
+
+    code = spread(q[:, 0]) | (spread(q[:, 1]) << np.uint64(1)) | (spread(q[:, 2]) << np.uint64(2))
+    return np.argsort(code.astype(np.uint32), kind="stable")
+
+
+def neighbour_pass(points: np.ndarray, radius: float, params: DetectParams, *, tree=None):
+    """The one neighbour pass of detection: Omega(p) within r, and out to BOUNDARY_REACH r.
+
+    Returns the :class:`~stoneline.neighbors.Neighborhoods`, each point's
+    distance to its nearest distinct neighbour (NaN if none) and to its 4th
+    neighbour (the drawing's splat radius; NaN if none).
+    """
+    # the angle criterion looks 1.5 r far (16 neighbours leave > 90 deg gaps on
+    # ~30 % of randomly sampled interior points; ~30 neighbours on ~1 %)
+    nbh = neighbors.radius_neighbors(points, radius, params.width, tree=tree, reach=BOUNDARY_REACH)
+    local = nbh.dist[:, min(4, nbh.dist.shape[1] - 1)].copy()
+    local[~np.isfinite(local)] = np.nan
+    nn = neighbors.nearest_distinct(nbh.dist[:, 1:]) if nbh.dist.shape[1] > 1 else np.full(len(points), np.nan)
+    return nbh, nn, local
+
+
+def unoriented_normals(points: np.ndarray, nbh, params: DetectParams, input_normals=None):
+    """PCA normals and neighbourhood centroids; the file's normals instead with ``use_normals``."""
+    nrm, centroids, _ = normals.pca_normals(points, nbh.idx, nbh.counts)
+    if params.use_normals:
+        if input_normals is None:
+            raise InvalidInputError("--use-normals was given but the input carries no normals")
+        length = np.linalg.norm(input_normals, axis=1, keepdims=True)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            nrm = np.where(length > 0, input_normals / length, np.nan)
+    return nrm, centroids
+
+
+def roughness_terms(points, nrm, centroids, nbh, params: DetectParams) -> dict:
+    """Per-point terms whose cloud means set the weights' scales (Eqs. 5, 7, 10).
+
+    "robust": R; "paper": R, r and theta; "none" and the baselines: nothing.
+    """
+    if params.method != "wcp" or params.weights == "none":
+        return {}
+    R = detect.roughness(points, nrm, centroids)  # Eq. (5)
+    if params.weights == "robust":
+        return {"R": R}
+    r, theta = detect.neighborhood_stats(points, nrm, R, nbh.idx, nbh.counts)
+    return {"R": R, "r": r, "theta": theta}
+
+
+def weight_scales(params: DetectParams, means: dict) -> dict:
+    """mu_r (and mu_theta) from the cloud means of :func:`roughness_terms`."""
+    tiny = np.finfo(float).tiny
+    if params.method != "wcp" or params.weights == "none":
+        return {}
+    if params.weights == "robust":
+        return {"mu_r": params.mu_r if params.mu_r is not None else means["R"]}
+    r_bar, theta_bar = means["r"], means["theta"]
+    mu_r = params.mu_r if params.mu_r is not None else r_bar
+    # balance rule of "Parameter sensitivity analysis": r_bar/mu_r = theta_bar/mu_theta
+    mu_theta = params.mu_theta if params.mu_theta is not None else theta_bar * mu_r / max(r_bar, tiny)
+    return {"mu_r": mu_r, "mu_theta": mu_theta}
+
+
+def feature_score(points, nrm, nbh, terms: dict, scales: dict, params: DetectParams, info: dict):
+    """Signed score s_i, whether it is a length, and (unit-free scores) the plain centroid depth."""
+    if params.method != "wcp":
+        return _baseline_score(points, nrm, nbh, nbh.radius, params, info)
+    tiny = np.finfo(float).tiny
     if params.weights == "none":
         log_w = np.zeros(len(points))
     elif params.weights == "robust":
-        mu_r = params.mu_r if params.mu_r is not None else float(np.nanmean(R))
-        info["mu_r"] = mu_r
-        log_w = -R / max(mu_r, np.finfo(float).tiny)  # log of Eq. (6) on R_j, up to a constant
-    else:  # "paper"
-        r, theta = detect.neighborhood_stats(points, nrm, R, nbh.idx, nbh.counts)
-        r_bar, theta_bar = float(np.nanmean(r)), float(np.nanmean(theta))
-        mu_r = params.mu_r if params.mu_r is not None else r_bar
-        # balance rule of "Parameter sensitivity analysis": r_bar/mu_r = theta_bar/mu_theta
-        mu_theta = params.mu_theta if params.mu_theta is not None else theta_bar * mu_r / max(r_bar, np.finfo(float).tiny)
-        info["mu_r"], info["mu_theta"] = mu_r, mu_theta
-        log_w = detect.log_weights(r, theta, mu_r, max(mu_theta, np.finfo(float).tiny))
-    return detect.weighted_projection(points, nrm, log_w, nbh.idx, nbh.counts)
+        log_w = -terms["R"] / max(scales["mu_r"], tiny)  # log of Eq. (6) on R_j, up to a constant
+    else:
+        log_w = detect.log_weights(terms["r"], terms["theta"], scales["mu_r"], max(scales["mu_theta"], tiny))
+    return detect.weighted_projection(points, nrm, log_w, nbh.idx, nbh.counts), True, None
+
+
+def threshold_of(params: DetectParams, radius: float, abs_stats: dict, is_length: bool) -> float:
+    """The threshold xi from the statistics of |s| (:func:`abs_score_stats`)."""
+    if params.percentile is not None:
+        xi = abs_stats["percentile"]
+    else:
+        n = abs_stats["count"]
+        if not n:
+            xi = float("nan")
+        else:
+            mean = abs_stats["sum"] / n
+            xi = float(mean + params.sigma * np.sqrt(max(abs_stats["sumsq"] / n - mean * mean, 0.0)))
+    if is_length:  # the floor is a depth
+        xi = max(xi, params.min_depth * radius)
+    return xi
+
+
+def final_labels(score, depth, gap, xi: float, radius: float, params: DetectParams) -> np.ndarray:
+    """Ridge / valley above xi (the floor on the plain depth for unit-free scores), then boundary."""
+    labels = detect.labels_above(score, xi)
+    if depth is not None:  # a unit-free score: the same floor, on the plain centroid depth
+        with np.errstate(invalid="ignore"):
+            labels[~(np.abs(depth) >= params.min_depth * radius)] = detect.NONE
+    # a crease point stays a crease point; the rest of the border is boundary
+    labels[boundary.boundary_mask(gap, params.boundary_angle) & (labels == detect.NONE)] = detect.BOUNDARY
+    return labels
 
 
 def detect_points(
@@ -216,6 +318,9 @@ def detect_points(
     on_stage=None,
 ) -> Detection:
     """Label the feature points of a cloud (DESIGN §2 steps 1-7).
+
+    The stages run on the points in :func:`spatial_order`; the results are
+    returned in the order given.
 
     Parameters
     ----------
@@ -244,19 +349,18 @@ def detect_points(
     if n < 4:
         raise InvalidInputError(f"cloud has {n} points; at least 4 are needed")
     t = stage("neighbors")
+    order = spatial_order(points)
+    given, points = points, np.ascontiguousarray(points[order], dtype=np.float64)
+    if input_normals is not None:
+        input_normals = input_normals[order]
     tree = neighbors.build_tree(points)
-    radius = params.radius or neighbors.estimate_radius(points, params.neighbors, tree=tree)
-    # one pass: Omega(p) within r for the method, out to BOUNDARY_REACH r for
-    # the angle criterion (16 neighbours leave > 90 deg gaps on ~30 % of
-    # randomly sampled interior points; ~30 neighbours on ~1 %)
-    nbh = neighbors.radius_neighbors(points, radius, params.width, tree=tree, reach=BOUNDARY_REACH)
-    del tree
+    # the radius's sample is drawn from the points as given, so it does not depend on the sort
+    radius = params.radius or neighbors.estimate_radius(given, params.neighbors, tree=tree)
+    nbh, nn, local = neighbour_pass(points, radius, params, tree=tree)
+    del tree, given
     sec["neighbors"] = time.perf_counter() - t
     info["mean_neighbors"] = float(nbh.counts.mean())
     info["duplicate_points"] = int(np.count_nonzero(nbh.dist[:, 1] == 0)) if nbh.dist.shape[1] > 1 else 0
-    local = nbh.dist[:, min(4, nbh.dist.shape[1] - 1)].copy()
-    local[~np.isfinite(local)] = np.nan
-    nn = neighbors.nearest_distinct(nbh.dist[:, 1:]) if nbh.dist.shape[1] > 1 else np.zeros(0)
     nn = nn[np.isfinite(nn)]
     if not len(nn):
         raise InvalidInputError(f"no point has a distinct neighbour within {BOUNDARY_REACH * radius:.6g}: "
@@ -265,51 +369,44 @@ def detect_points(
     info["truncated_neighborhoods"] = nbh.truncated
 
     t = stage("normals")
-    nrm, centroids, _ = normals.pca_normals(points, nbh.idx, nbh.counts)
+    nrm, centroids = unoriented_normals(points, nbh, params, input_normals)
     if params.use_normals:
-        if input_normals is None:
-            raise InvalidInputError("--use-normals was given but the input carries no normals")
-        length = np.linalg.norm(input_normals, axis=1, keepdims=True)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            nrm = np.where(length > 0, input_normals / length, np.nan)
         info["orientation"] = "input normals"
         info["components"] = None
     else:
-        nrm, n_comp = normals.orient_normals(
-            points, nrm, nbh.idx, direction=params.toward, viewpoint=viewpoint
-        )
+        nrm, n_comp = normals.orient_normals(points, nrm, nbh.idx, direction=params.toward, viewpoint=viewpoint)
         info["orientation"] = "viewpoint" if viewpoint is not None else f"seed toward {tuple(float(v) for v in params.toward)}"
         info["components"] = n_comp
     sec["normals"] = time.perf_counter() - t
 
     t = stage("score")
-    depth = None
-    if params.method == "wcp":
-        R = detect.roughness(points, nrm, centroids)  # Eq. (5)
-        score, is_length = _score(points, nrm, nbh, R, params, info), True
-    else:
-        score, is_length, depth = _baseline_score(points, nrm, nbh, radius, params, info)
+    terms = roughness_terms(points, nrm, centroids, nbh, params)
     del centroids
-    if params.percentile is not None:
-        xi = detect.percentile_threshold(score, params.percentile)
-    else:
-        xi = detect.sigma_threshold(score, params.sigma)
-    if is_length:  # the floor is a depth
-        xi = max(xi, params.min_depth * radius)
-    labels = detect.labels_above(score, xi)
-    if depth is not None:  # a unit-free score: the same floor, on the plain centroid depth
-        with np.errstate(invalid="ignore"):
-            labels[~(np.abs(depth) >= params.min_depth * radius)] = detect.NONE
+    scales = weight_scales(params, {k: float(np.nanmean(v)) for k, v in terms.items()})
+    info.update(scales)
+    score, is_length, depth = feature_score(points, nrm, nbh, terms, scales, params, info)
+    del terms
+    xi = threshold_of(params, radius, abs_score_stats(score, params.percentile), is_length)
     sec["score"] = time.perf_counter() - t
 
     t = stage("boundary")
     gap = boundary.max_angle_gap(points, nrm, nbh.idx, nbh.counts_reach)
-    # a crease point stays a crease point; the rest of the border is boundary
-    labels[boundary.boundary_mask(gap, params.boundary_angle) & (labels == detect.NONE)] = detect.BOUNDARY
+    labels = final_labels(score, depth, gap, xi, radius, params)
     sec["boundary"] = time.perf_counter() - t
     info["undefined_normals"] = int(np.count_nonzero(~np.isfinite(nrm[:, 0])))
-    return Detection(labels=labels, score=score, normals=nrm, radius=float(radius), threshold=xi, info=info,
-                     local_spacing=local)
+    back = np.empty_like(order)
+    back[order] = np.arange(n)
+    return Detection(labels=labels[back], score=score[back], normals=nrm[back], radius=float(radius), threshold=xi,
+                     info=info, local_spacing=local[back])
+
+
+def abs_score_stats(score: np.ndarray, percentile: float | None = None) -> dict:
+    """Mergeable statistics of |s| over finite scores: count, sum, sum of squares (and the percentile)."""
+    D = np.abs(score[np.isfinite(score)])
+    out = {"count": int(len(D)), "sum": float(D.sum()), "sumsq": float(np.dot(D, D))}
+    if percentile is not None:
+        out["percentile"] = float(np.percentile(D, percentile)) if len(D) else float("nan")
+    return out
 
 
 def _first_copies(xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -504,6 +601,75 @@ class Lines:
     info: dict = field(default_factory=dict)
 
 
+def refined_points(points, labels, radius: float, params: LineParams, info: dict) -> np.ndarray:
+    """Refinement (Eqs. 13-14) of the ridge, valley (and boundary) points."""
+    from . import refine
+
+    refined = points
+    if params.refine_iterations > 0:
+        kinds = (detect.RIDGE, detect.VALLEY) + ((detect.BOUNDARY,) if params.refine_boundary else ())
+        stats: dict = {}
+        refined = refine.refine_labels(points, labels, params.refine_radius * radius, params.refine_iterations,
+                                       kinds=kinds, stats=stats)
+        info["refine_truncated"] = info.get("refine_truncated", 0) + stats.get("truncated", 0)
+    info["refine_radius"] = params.refine_radius * radius
+    return refined
+
+
+def sparse_points(refined, labels, spacing: float, params: LineParams, info: dict) -> dict:
+    """The sparse points of each kind: voxel means of its refined points."""
+    from . import curves
+
+    voxel = params.voxel * spacing
+    info["voxel"] = voxel
+    return {kind: curves.voxel_downsample(refined[labels == kind], voxel)[0]
+            for kind in (detect.RIDGE, detect.VALLEY, detect.BOUNDARY)}
+
+
+def grow_lines(sparse: dict, spacing: float, params: LineParams, info: dict) -> list:
+    """Curve growing on the sparse points of each kind; closed where growth came back to its seed."""
+    from . import curves
+
+    R = params.growth_n * spacing  # Eq. (17), d-bar = the cloud's mean point spacing
+    lines, grown = [], []
+    for kind, pts in sparse.items():
+        if len(pts) < 2:
+            continue
+        grown.append(kind)
+        chains, closed = curves.grow_curves(pts, R, tau=params.tau, grow_angle=params.grow_angle,
+                                            absorb=params.absorb)
+        lines.extend(curves.Polyline(pts[c], kind, bool(z) and len(c) >= 3) for c, z in zip(chains, closed))
+    info["growth_radius"] = {detect.LABEL_NAMES[k]: R for k in grown}
+    return lines
+
+
+def finish_lines(lines: list, spacing: float, params: LineParams, info: dict) -> list:
+    """End linking (per kind), pruning, smoothing, simplification and the crease-boundary junctions."""
+    from . import curves
+
+    R = params.growth_n * spacing
+    if params.link_gap > 0:
+        kinds = sorted({pl.kind for pl in lines})
+        lines = [pl for k in kinds for pl in curves.link_ends([q for q in lines if q.kind == k],
+                                                                params.link_gap * R, params.link_angle, tangent_span=R)]
+    if params.min_length > 0:  # before the junctions, so a joined end cannot lengthen a fragment past it
+        lines = [pl for pl in lines if pl.length() >= params.min_length * R]
+    if params.smooth > 0:
+        lines = [curves.Polyline(curves.smooth_polyline(pl.points, params.smooth, pl.closed), pl.kind, pl.closed)
+                 for pl in lines]
+    if params.simplify > 0:
+        lines = [curves.simplified(pl, params.simplify * spacing) for pl in lines]
+    info["junctions"] = 0
+    if params.junction > 0 and any(pl.kind == detect.BOUNDARY for pl in lines):
+        # last, so that the joined end sits exactly on a vertex of the final boundary line
+        before = sum(len(pl.points) for pl in lines)
+        lines = curves.join_to_boundary(lines, params.junction * R)
+        info["junctions"] = sum(len(pl.points) for pl in lines) - before  # ends joined to a boundary
+    info["lines"] = {detect.LABEL_NAMES[k]: sum(1 for pl in lines if pl.kind == k)
+                     for k in (detect.RIDGE, detect.VALLEY, detect.BOUNDARY)}
+    return lines
+
+
 def lines_from_detection(points: np.ndarray, labels: np.ndarray, radius: float, spacing: float, params: LineParams = LineParams(), *, on_stage=None) -> Lines:
     """Feature lines from labelled points (DESIGN §2 steps 8-11).
 
@@ -524,8 +690,6 @@ def lines_from_detection(points: np.ndarray, labels: np.ndarray, radius: float, 
     -------
     Lines
     """
-    from . import curves, refine
-
     points = np.asarray(points, dtype=np.float64)
     labels = np.asarray(labels)
     if points.ndim != 2 or points.shape[1:] != (3,) or labels.shape != (len(points),):
@@ -545,56 +709,20 @@ def lines_from_detection(points: np.ndarray, labels: np.ndarray, radius: float, 
         return time.perf_counter()
 
     t = stage("refine")
-    refined = points
-    if params.refine_iterations > 0:
-        kinds = (detect.RIDGE, detect.VALLEY) + ((detect.BOUNDARY,) if params.refine_boundary else ())
-        stats: dict = {}
-        refined = refine.refine_labels(points, labels, params.refine_radius * radius, params.refine_iterations,
-                                       kinds=kinds, stats=stats)
-        info["refine_truncated"] = stats.get("truncated", 0)
+    refined = refined_points(points, labels, radius, params, info)
     sec["refine"] = time.perf_counter() - t
-    info["refine_radius"] = params.refine_radius * radius
 
     t = stage("sparse")
-    voxel = params.voxel * spacing
-    sparse = {kind: curves.voxel_downsample(refined[labels == kind], voxel)[0]
-              for kind in (detect.RIDGE, detect.VALLEY, detect.BOUNDARY)}
+    sparse = sparse_points(refined, labels, spacing, params, info)
     sec["sparse"] = time.perf_counter() - t
-    info["voxel"] = voxel
 
     t = stage("grow")
-    R = params.growth_n * spacing  # Eq. (17), d-bar = the cloud's mean point spacing
-    lines, grown = [], []
-    for kind, pts in sparse.items():
-        if len(pts) < 2:
-            continue
-        grown.append(kind)
-        chains, closed = curves.grow_curves(pts, R, tau=params.tau, grow_angle=params.grow_angle,
-                                            absorb=params.absorb)
-        pl = [curves.Polyline(pts[c], kind, bool(z) and len(c) >= 3) for c, z in zip(chains, closed)]
-        if params.link_gap > 0:
-            pl = curves.link_ends(pl, params.link_gap * R, params.link_angle, tangent_span=R)
-        lines.extend(pl)
+    lines = grow_lines(sparse, spacing, params, info)
     sec["grow"] = time.perf_counter() - t
-    info["growth_radius"] = {detect.LABEL_NAMES[k]: R for k in grown}
 
     t = stage("join")
-    if params.min_length > 0:  # before the junctions, so a joined end cannot lengthen a fragment past it
-        lines = [pl for pl in lines if pl.length() >= params.min_length * R]
-    if params.smooth > 0:
-        lines = [curves.Polyline(curves.smooth_polyline(pl.points, params.smooth, pl.closed), pl.kind, pl.closed)
-                 for pl in lines]
-    if params.simplify > 0:
-        lines = [curves.simplified(pl, params.simplify * spacing) for pl in lines]
-    info["junctions"] = 0
-    if params.junction > 0 and any(pl.kind == detect.BOUNDARY for pl in lines):
-        # last, so that the joined end sits exactly on a vertex of the final boundary line
-        before = sum(len(pl.points) for pl in lines)
-        lines = curves.join_to_boundary(lines, params.junction * R)
-        info["junctions"] = sum(len(pl.points) for pl in lines) - before  # ends joined to a boundary
+    lines = finish_lines(lines, spacing, params, info)
     sec["join"] = time.perf_counter() - t
-    info["lines"] = {detect.LABEL_NAMES[k]: sum(1 for pl in lines if pl.kind == k)
-                     for k in (detect.RIDGE, detect.VALLEY, detect.BOUNDARY)}
     info["sparse_points"] = {detect.LABEL_NAMES[k]: int(len(v)) for k, v in sparse.items()}
     return Lines(polylines=lines, refined=refined, sparse=sparse, info=info)
 
