@@ -1,0 +1,485 @@
+"""The whole method over spatial tiles, as tasks on dask.distributed (or in this process).
+
+:func:`draw_tiled` scans the input once or twice (count, bounds, a plan of
+the point density, the radius), plans tiles (:mod:`stoneline.tiles`) and
+runs the three tile passes as tasks.  Every task reads its own tile from
+the input (:mod:`stoneline.io.stream`): the cloud never goes through the
+scheduler, only the small per-pass summaries do, and the per-tile state of
+one pass waits on the worker for the next.
+
+The executor is a ``distributed.Client``: a ``LocalCluster`` on this
+machine by default, or an existing cluster given by its scheduler address.
+``scheduler="inline"`` runs every task here, one after the other (tests,
+debugging).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import detect, tiles
+from .cloud import PointCloud, choose_offset
+from .errors import InvalidInputError, InvalidParameterError
+
+#: Points read per chunk while scanning and reading tiles.
+CHUNK = 1_000_000
+#: Largest tile (points owned) that ``--tiles auto`` plans.
+MAX_TILE_POINTS = 2_000_000
+#: Peak memory of one tile's passes, bytes per point read (measured: ~1 KB/pt for detection, plus the halo).
+TILE_BYTES_PER_POINT = 1300
+#: Up to this many points the radius is estimated on the whole cloud, exactly as untiled.
+EXACT_RADIUS_POINTS = 4_000_000
+#: Most points the drawing's depth buffers get (a uniform sample beyond).
+DRAW_POINTS = 3_000_000
+#: Cut ends from two tiles closer than this many growth radii are one line.
+STITCH_TOL = 0.5
+
+
+@dataclass
+class TiledResult:
+    """What :func:`draw_tiled` returns.
+
+    Attributes
+    ----------
+    detection : Detection
+        Per input row (file order), as untiled ``detect_cloud`` gives:
+        labels (0 for dropped rows), score and normals (float32, NaN for
+        dropped rows); ``info`` has the cloud-wide figures and ``tiles``.
+    lines : Lines
+        The stitched and finished lines of the whole cloud.
+    drawing : Drawing3D
+        The lines with a detection of ``draw_cloud``, for the drawing.
+    draw_cloud : PointCloud
+        The points the drawing is made from: every owned point, or a
+        uniform sample of :data:`DRAW_POINTS` (splat radius widened).
+    count : int
+        Rows in the input.
+    """
+
+    detection: object
+    lines: object
+    drawing: object
+    draw_cloud: PointCloud
+    count: int
+
+
+# ---------------------------------------------------------------- executors
+
+
+class _Done:
+    def __init__(self, value):
+        self._value = value
+
+    def result(self):
+        return self._value
+
+
+class InlineExecutor:
+    """Runs each submitted task at once, here (the same code path as a cluster, without one)."""
+
+    def submit(self, fn, *args, **kwargs):
+        args = [a.result() if isinstance(a, _Done) else a for a in args]  # as dask passes a future's value
+        return _Done(fn(*args, **kwargs))
+
+    def gather(self, futures):
+        return [f.result() for f in futures]
+
+    def close(self):
+        pass
+
+
+class DaskExecutor:
+    """Tasks on a ``distributed.Client``: a new LocalCluster, or the scheduler at ``address``."""
+
+    def __init__(self, address: str | None = None, n_workers: int | None = None, quiet: bool = True):
+        import logging
+
+        from distributed import Client, LocalCluster
+
+        if quiet:
+            for name in ("distributed", "distributed.nanny", "distributed.scheduler", "distributed.worker"):
+                logging.getLogger(name).setLevel(logging.ERROR)
+        self.cluster = None
+        if address is None:
+            n = n_workers or max(1, min(os.cpu_count() or 1, 4))
+            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, memory_limit=0,
+                                        dashboard_address=None, silence_logs=logging.ERROR)
+            self.client = Client(self.cluster)
+        else:
+            try:
+                self.client = Client(address, timeout=20)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise InvalidParameterError(f"--scheduler {address}: cannot connect ({exc})") from None
+        self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
+
+    def submit(self, fn, *args, **kwargs):
+        return self.client.submit(fn, *args, pure=False, **kwargs)
+
+    def gather(self, futures):
+        return self.client.gather(futures)
+
+    def close(self):
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def _second(pair):
+    return pair[1]
+
+
+def _first(pair):
+    return pair[0]
+
+
+# ---------------------------------------------------------------- scanning
+
+
+@dataclass(frozen=True)
+class Scan:
+    """What one pass over the input tells: rows, finite rows, bounds, chunk boxes, the offset."""
+
+    count: int
+    finite: int
+    lo: np.ndarray
+    hi: np.ndarray
+    chunks: tuple  # (start, stop, lo, hi) per chunk, global coordinates; lo > hi for an all-NaN chunk
+    offset: np.ndarray
+
+
+def scan(source, chunk: int = CHUNK) -> Scan:
+    """Count, bounds and per-chunk boxes of the finite points of a source."""
+    from .io.stream import iter_chunks
+
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    finite = 0
+    boxes = []
+    for start, xyz, _ in iter_chunks(source, chunk):
+        ok = np.isfinite(xyz).all(axis=1)
+        finite += int(ok.sum())
+        if ok.any():
+            a, b = xyz[ok].min(axis=0), xyz[ok].max(axis=0)
+            lo, hi = np.minimum(lo, a), np.maximum(hi, b)
+        else:
+            a, b = np.full(3, np.inf), np.full(3, -np.inf)
+        boxes.append((start, start + len(xyz), a, b))
+    if finite == 0:
+        raise InvalidInputError(f"{source.path}: no point has finite coordinates")
+    offset = choose_offset(np.vstack([lo, hi]))
+    return Scan(count=source.count, finite=finite, lo=lo, hi=hi, chunks=tuple(boxes), offset=offset)
+
+
+def read_tile(source, sc: Scan, plan: tiles.TilePlan, t: int, chunk: int = CHUNK) -> tiles.TilePoints:
+    """The points of tile ``t`` and its halo, in file order (only the chunks whose box meets it are read)."""
+    from .io.stream import read_rows
+
+    tile = plan.tiles[t]
+    glo, ghi = tile.lo - plan.halo + sc.offset, tile.hi + plan.halo + sc.offset
+    parts, ids, cols = [], [], []
+    for start, stop, a, b in sc.chunks:
+        if np.any(a > ghi) or np.any(b < glo):
+            continue
+        xyz, rgb = read_rows(source, start, stop)
+        xyz = xyz - sc.offset
+        m = tile.in_box(xyz, plan.halo)
+        rows = np.flatnonzero(m)
+        parts.append(xyz[rows])
+        ids.append(start + rows)
+        if rgb is not None:
+            cols.append(rgb[rows])
+    if not parts:
+        return tiles.TilePoints(np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, bool))
+    xyz = np.concatenate(parts)
+    return tiles.TilePoints(xyz=xyz, ids=np.concatenate(ids).astype(np.int64), core=plan.owner_of(xyz) == t,
+                            colors=np.concatenate(cols) if len(cols) == len(parts) and cols else None)
+
+
+def _density_and_sample(source, sc: Scan, origin, cell, dims, keep: float, seed: int = 0, chunk: int = CHUNK):
+    """Points per planning cell, and a uniform sample (rate ``keep``) of the finite points in file order."""
+    from .io.stream import iter_chunks
+
+    counts = np.zeros(int(np.prod(dims)), dtype=np.int64)
+    sample = []
+    for start, xyz, _ in iter_chunks(source, chunk):
+        xyz = xyz - sc.offset
+        xyz = xyz[np.isfinite(xyz).all(axis=1)]
+        c = np.clip(np.floor((xyz - origin) / cell), 0, dims - 1).astype(np.int64)
+        counts += np.bincount(np.ravel_multi_index(c.T, dims), minlength=len(counts))
+        if keep >= 1.0:
+            sample.append(xyz)
+        elif keep > 0:
+            rng = np.random.default_rng([seed, start])
+            sample.append(xyz[rng.random(len(xyz)) < keep])
+    sample = np.concatenate(sample) if sample else np.zeros((0, 3))
+    return counts.reshape(tuple(dims)), sample
+
+
+def _radius(sample: np.ndarray, n_finite: int, params) -> tuple[float, bool]:
+    """The automatic radius: exactly as untiled when the sample is the whole cloud, else scaled to the sample."""
+    from .neighbors import estimate_radius
+    from .pipeline import _first_copies
+
+    if len(sample) == n_finite:
+        first, _ = _first_copies(sample)
+        if len(first) < len(sample):  # untiled, duplicates are merged before the radius
+            sample = sample[first]
+        return float(estimate_radius(sample, params.neighbors)), True
+    # each other point is in the sample with probability m/n: (k - 1) others shrink to (k - 1) m / n
+    expected = 1.0 + (params.neighbors - 1) * (len(sample) - 1) / max(n_finite - 1, 1)
+    return float(estimate_radius(sample, expected)), False
+
+
+# ---------------------------------------------------------------- tasks (run on the workers)
+
+
+def _task_geometry(source, sc, plan, t, radius, params, viewpoint, threads):
+    _threads(threads)
+    tp = read_tile(source, sc, plan, t)
+    return tiles.pass_geometry(tp, plan.tiles[t], radius, params, viewpoint=viewpoint)
+
+
+def _task_score(source, sc, plan, t, radius, params, state, flips, scales, threads):
+    _threads(threads)
+    tp = read_tile(source, sc, plan, t)
+    return tiles.pass_score(tp, plan.tiles[t], radius, params, state, flips, scales)
+
+
+def _task_lines(source, sc, plan, t, radius, spacing, xi, dparams, lparams, state, draw_rate, threads):
+    _threads(threads)
+    tp = read_tile(source, sc, plan, t)
+    return tiles.pass_lines(tp, plan.tiles[t], radius, spacing, xi, dparams, lparams, state, draw_rate)
+
+
+def _threads(n):
+    import numba
+
+    numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
+
+
+# ---------------------------------------------------------------- the driver
+
+
+def plan_for(sc: Scan, counts, origin, cell, radius: float, lparams, tiles_arg, workers: int,
+             max_memory: float | None) -> tiles.TilePlan:
+    """Tiles for ``--tiles auto`` (by memory and :data:`MAX_TILE_POINTS`) or ``--tiles N``."""
+    halo = tiles.halo_width(radius, lparams.refine_radius)
+    if tiles_arg == "auto":
+        cap = MAX_TILE_POINTS
+        if max_memory is not None:
+            # every worker holds one tile at a time, plus its halo (taken as 30 % here)
+            per_worker = max_memory / max(workers, 1)
+            cap = int(min(cap, per_worker / (TILE_BYTES_PER_POINT * 1.3)))
+            if cap < 10_000:
+                raise InvalidParameterError(f"--max-memory {max_memory / 2**30:.3g} GiB leaves tiles of under "
+                                            f"10,000 points for {workers} workers; give more memory or fewer workers")
+        return tiles.plan_tiles(counts, origin, cell, halo, max_points=cap)
+    return tiles.plan_tiles(counts, origin, cell, halo, n_tiles=int(tiles_arg))
+
+
+def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | None = None, workers: int | None = None,
+               max_memory: float | None = None, on_progress=None, executor=None) -> TiledResult:
+    """The whole method (detection and lines) over tiles of the file at ``path``.
+
+    Parameters
+    ----------
+    path : path-like
+        LAS/LAZ, binary PLY and NPY are streamed; other formats are read
+        once by each task (see :mod:`stoneline.io.stream`).
+    dparams, lparams : DetectParams, LineParams
+    tiles_arg : "auto" or int
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of an existing dask scheduler; None = a new
+        LocalCluster; ``"inline"`` = in this process.
+    workers : int, optional
+        Workers of the LocalCluster (default: the cores, at most 4).
+    max_memory : float, optional
+        Bytes the tiles may use together (``--tiles auto`` sizes them to it).
+    on_progress : callable, optional
+        ``on_progress(stage, done, total)`` as tiles finish.
+    executor : optional
+        An executor to use instead (it is not closed).
+
+    Returns
+    -------
+    TiledResult
+    """
+    import time
+
+    from .io.stream import open_source
+    from .pipeline import (Detection, Drawing3D, Lines, finish_lines, threshold_of, weight_scales)
+
+    if dparams.use_normals:
+        raise InvalidParameterError("--use-normals is not available with --tiles")
+    t0 = time.perf_counter()
+    sec = {}
+    progress = on_progress or (lambda *a: None)
+    source = open_source(path)
+    progress("scan", 0, 2)
+    sc = scan(source)
+    progress("scan", 1, 2)
+    origin, cell, dims = tiles.planning_grid(sc.lo - sc.offset, sc.hi - sc.offset)
+    keep = 1.0 if sc.finite <= EXACT_RADIUS_POINTS else 0.0
+    if dparams.radius is None and keep < 1.0:
+        keep = max(EXACT_RADIUS_POINTS, 2.5 * sc.finite / max(dparams.neighbors - 1, 1)) / sc.finite
+        keep = min(keep, 1.0)
+    if dparams.radius is not None:
+        keep = 0.0
+    counts, sample = _density_and_sample(source, sc, origin, cell, dims, keep)
+    progress("scan", 2, 2)
+    exact_radius = True
+    if dparams.radius is not None:
+        radius = float(dparams.radius)
+    else:
+        radius, exact_radius = _radius(sample, sc.finite, dparams)
+    del sample
+    sec["scan"] = time.perf_counter() - t0
+
+    own = executor is None
+    if executor is None:
+        executor = InlineExecutor() if scheduler == "inline" else DaskExecutor(scheduler, workers)
+    try:
+        n_workers = getattr(executor, "workers", 1)
+        threads = max(1, (os.cpu_count() or 1) // n_workers) if scheduler is None or scheduler == "inline" else \
+            (os.cpu_count() or 1)
+        plan = plan_for(sc, counts, origin, cell, radius, lparams, tiles_arg, n_workers, max_memory)
+        T = len(plan.tiles)
+        viewpoint = None  # streamed formats carry none
+
+        t = time.perf_counter()
+        f1 = [executor.submit(_task_geometry, source, sc, plan, i, radius, dparams, viewpoint, threads)
+              for i in range(T)]
+        s1 = _collect(executor, [executor.submit(_second, f) for f in f1], "geometry", progress)
+        states1 = [executor.submit(_first, f) for f in f1]
+        del f1
+        sums = {}
+        for s in s1:
+            for k, (v, c) in s["terms"].items():
+                a = sums.setdefault(k, [0.0, 0])
+                a[0] += v
+                a[1] += c
+        means = {k: (v / c if c else float("nan")) for k, (v, c) in sums.items()}
+        scales = weight_scales(dparams, means)
+        nn_sum = sum(s["nn"][0] for s in s1)
+        nn_cnt = sum(s["nn"][1] for s in s1)
+        if not nn_cnt:
+            raise InvalidInputError(f"{path}: no point has a distinct neighbour within the radius {radius:.6g}")
+        spacing = nn_sum / nn_cnt
+        owned = sum(s["owned"] for s in s1)
+        flips, n_comp = tiles.solve_orientation(s1)
+        sec["geometry"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        f2 = [executor.submit(_task_score, source, sc, plan, i, radius, dparams, states1[i], flips[i], scales, threads)
+              for i in range(T)]
+        del states1
+        s2 = _collect(executor, [executor.submit(_second, f) for f in f2], "score", progress)
+        states2 = [executor.submit(_first, f) for f in f2]
+        del f2
+        hist = tiles.merge_histograms([s["hist"] for s in s2])
+        stats = {"count": hist["count"], "sum": hist["sum"], "sumsq": hist["sumsq"]}
+        if dparams.percentile is not None:
+            stats["percentile"] = tiles.histogram_percentile(hist, dparams.percentile)
+        is_length = s2[0]["is_length"] if s2 else True
+        xi = threshold_of(dparams, radius, stats, is_length)
+        sec["score"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        draw_rate = min(1.0, DRAW_POINTS / max(owned, 1))
+        f3 = [executor.submit(_task_lines, source, sc, plan, i, radius, spacing, xi, dparams, lparams, states2[i],
+                              draw_rate, threads) for i in range(T)]
+        del states2
+        r3 = _collect(executor, f3, "lines", progress)
+        sec["lines"] = time.perf_counter() - t
+    finally:
+        if own:
+            executor.close()
+
+    t = time.perf_counter()
+    n = sc.count
+    labels = np.zeros(n, dtype=np.uint8)
+    score = np.full(n, np.nan, dtype=np.float32)
+    nrm = np.full((n, 3), np.nan, dtype=np.float32)
+    pieces = []
+    refine_truncated = 0
+    sparse_counts = {k: 0 for k in (detect.RIDGE, detect.VALLEY, detect.BOUNDARY)}
+    for i, r in enumerate(r3):
+        labels[r["ids"]] = r["labels"]
+        score[r["ids"]] = r["score"]
+        nrm[r["ids"]] = r["normals"]
+        pieces.extend((i, pl, a, b) for pl, a, b in r["lines"])
+        refine_truncated += r["info"]["refine_truncated"]
+        for k, v in r["info"]["sparse"].items():
+            sparse_counts[k] += v
+    # copies of a duplicated point get the result of the copy kept, as untiled
+    gone = np.concatenate([s["copies"][0] for s in s1]) if s1 else np.zeros(0, np.int64)
+    kept = np.concatenate([s["copies"][1] for s in s1]) if s1 else np.zeros(0, np.int64)
+    labels[gone], score[gone], nrm[gone] = labels[kept], score[kept], nrm[kept]
+    R = lparams.growth_n * spacing
+    stitched = tiles.stitch(pieces, tol=STITCH_TOL * R)
+    linfo: dict = {"seconds": {}}
+    lines = finish_lines(stitched, spacing, lparams, linfo)
+    linfo["refine_radius"] = lparams.refine_radius * radius
+    linfo["voxel"] = lparams.voxel * spacing
+    linfo["growth_radius"] = {detect.LABEL_NAMES[k]: R for k in sparse_counts if sparse_counts[k] >= 2}
+    linfo["sparse_points"] = {detect.LABEL_NAMES[k]: int(v) for k, v in sparse_counts.items()}
+    linfo["refine_truncated"] = refine_truncated
+    linfo["pieces_stitched"] = len(pieces)
+    linfo["params"] = _asdict(lparams)
+    sec["stitch"] = time.perf_counter() - t
+
+    info = {
+        "seconds": sec, "mean_spacing": spacing, "mean_neighbors": sum(s["neighbors"] for s in s1) / max(owned, 1),
+        "duplicate_points": len(gone), "truncated_neighborhoods": sum(s["truncated"] for s in s1),
+        "orientation": f"seed toward {tuple(float(v) for v in dparams.toward)}", "components": n_comp,
+        "undefined_normals": sum(s["undefined"] for s in s1), "dropped_nonfinite": sc.count - sc.finite,
+        "merged_duplicates": len(gone), "params": _asdict(dparams),
+        "tiles": {"count": T, "workers": n_workers, "halo": plan.halo,
+                  "largest_tile": max(t_.count for t_ in plan.tiles), "points_read": sum(s["read"] for s in s1),
+                  "radius_exact": exact_radius, "drawing_sample": draw_rate},
+    }
+    info.update(scales)
+    full = Detection(labels=labels, score=score, normals=nrm, radius=radius, threshold=xi, info=info)
+
+    # the drawing is made from the owned points, or a uniform sample of them
+    d = [r["draw"] for r in r3]
+    dxyz = np.concatenate([x["xyz"] for x in d])
+    widen = 1.0 / np.sqrt(draw_rate)  # a thinned cloud splats wider
+    dcolors = np.concatenate([x["colors"] for x in d]) if all(x["colors"] is not None for x in d) else None
+    sample = Detection(labels=np.concatenate([x["labels"] for x in d]), score=np.zeros(len(dxyz)),
+                       normals=np.concatenate([x["normals"] for x in d]).astype(np.float64), radius=radius,
+                       threshold=xi, info={"mean_spacing": spacing * widen},
+                       local_spacing=(np.concatenate([x["local"] for x in d]) * widen).astype(np.float32))
+    cloud = PointCloud(xyz=dxyz, offset=sc.offset, colors=dcolors, source=str(path))
+    lines_obj = Lines(polylines=lines, refined=np.zeros((0, 3)), sparse={}, info=linfo)
+    drawing = Drawing3D(detection=sample, lines=lines_obj, offset=np.asarray(sc.offset, dtype=np.float64))
+    sec["total"] = time.perf_counter() - t0
+    return TiledResult(detection=full, lines=lines_obj, drawing=drawing, draw_cloud=cloud, count=n)
+
+
+def _asdict(params) -> dict:
+    from dataclasses import asdict
+
+    return asdict(params)
+
+
+def _collect(executor, futures, stage, progress):
+    """Results of ``futures`` in order, reporting each as it finishes."""
+    total = len(futures)
+    progress(stage, 0, total)
+    if isinstance(executor, DaskExecutor):
+        from distributed import as_completed
+
+        done = 0
+        for _ in as_completed(futures):
+            done += 1
+            progress(stage, done, total)
+        return executor.gather(futures)
+    out = []
+    for i, f in enumerate(futures):
+        out.append(f.result())
+        progress(stage, i + 1, total)
+    return out
