@@ -18,6 +18,11 @@ atomic_output(path)
     Context manager yielding a temporary path renamed onto ``path`` on success.
 READERS, register_reader
     The extension -> reader registry and its decorator.
+open_source(path, allow_memory=True) -> PointSource
+    A point file opened for chunked reading (LAS/LAZ, binary PLY, NPY
+    streamed; other formats read whole).
+iter_chunks(source, chunk_size=1_000_000, start=0, stop=None), read_rows(source, start, stop)
+    Global float64 coordinates (and uint8 colours) chunk by chunk, or one range.
 """
 
 from __future__ import annotations
@@ -27,14 +32,19 @@ from . import e57, las, mesh, npy, pcd, ply, text  # noqa: F401
 from ._registry import READERS, read_cloud, register_reader
 from .lines import read_lines_ply, write_lines_dxf3d, write_lines_obj, write_lines_ply
 from .sampling import sample_surface
+from .stream import PointSource, iter_chunks, open_source, read_rows
 from .writers import atomic_output, staged_outputs, write_ply
 
 __all__ = [
     "READERS",
+    "PointSource",
     "atomic_output",
+    "iter_chunks",
+    "open_source",
     "staged_outputs",
     "read_cloud",
     "read_lines_ply",
+    "read_rows",
     "register_reader",
     "sample_surface",
     "write_lines_dxf3d",

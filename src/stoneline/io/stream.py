@@ -1,0 +1,694 @@
+"""Streaming, chunked reading of point files larger than memory.
+
+:func:`open_source` inspects a file (its header only, plus a small colour
+probe) and returns a :class:`PointSource`; :func:`iter_chunks` then yields the
+points in consecutive index ranges, holding one chunk in memory at a time, and
+:func:`read_rows` reads one range.  Coordinates are *global* float64 (no
+offset subtracted): a caller tiling a large cloud chooses one offset for the
+whole file itself (e.g. :func:`stoneline.cloud.choose_offset` of the tiles'
+bounds).
+
+Formats
+-------
+``LAS`` (``.las``/``.laz``)
+    Read with ``laspy.open`` + ``seek`` + ``read_points``; LAZ seeks through
+    its chunk table (lazrs backend).  Coordinates ``X * scale + offset`` in
+    float64, exactly as :func:`read_cloud` computes them.
+``PLY`` (binary, either endianness)
+    The header is parsed here; the ``vertex`` element is memory-mapped one
+    chunk-sized window at a time (:class:`numpy.memmap` with a structured
+    dtype), so memory, and the resident set, stay bounded by one chunk.  Any
+    property order and types, other scalar properties, elements before
+    ``vertex`` without list properties are fine.
+``NPY``
+    The ``.npy`` header is read with :mod:`numpy.lib.format`; rows are
+    memory-mapped per chunk window like PLY.  Numeric ``(n, >=3)`` arrays
+    (C or Fortran order; columns 0-2 are ``x y z``) and structured arrays
+    with ``x y z`` fields, as :func:`read_cloud` accepts them.
+``memory`` (everything else)
+    E57, PCD, text, meshes, ASCII PLY, a PLY whose vertex element follows
+    (or contains) a list property, a multi-dimensional Fortran-ordered
+    structured ``.npy``: **not streaming**.  The file is read once with
+    :func:`read_cloud` when the source is opened (the cloud is cached in the
+    source) and chunks are slices of its global coordinates.  Refused with
+    ``allow_memory=False``.
+
+Colours
+-------
+Chunks carry ``(m, 3)`` uint8 colours when the file has them, converted with
+the rules of :func:`read_cloud` (LAS: 16-bit values shifted ``>> 8`` when any
+exceeds 255; other types: :func:`~stoneline.io._registry.to_uint8_colors`).
+Those rules look at all values, which a stream cannot do, so the choice
+(shift or not; for float channels: 0..1 scaled, 16-bit-like, or rounded) is
+made **once per file when the source is opened**, from the first
+:data:`COLOR_PROBE_POINTS` points, and applied to every chunk (values that
+no longer fit are clipped to 0..255).  For files no larger than the probe
+the colours equal :func:`read_cloud`'s exactly; uint8 channels are always
+exact.
+
+NaN coordinates are passed through unchanged.  Concatenating the chunks of a
+LAS/LAZ, binary PLY or NPY file gives bitwise the global coordinates
+:func:`read_cloud` computes (``cloud.xyz + cloud.offset`` before its
+offset was subtracted).
+"""
+
+from __future__ import annotations
+
+import operator
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InvalidInputError, InvalidParameterError
+from ._registry import (
+    FORMAT_NAMES,
+    READERS,
+    _check_path,
+    fail,
+    native,
+    one_line,
+    read_cloud,
+    supported_extensions,
+)
+from .ply import _COLOR_NAMES as _PLY_COLOR_NAMES
+from .ply import _PLY_DTYPES
+
+#: Points read when a source is opened to decide how colours are converted.
+COLOR_PROBE_POINTS = 1_000_000
+
+#: Largest PLY header accepted (bytes).
+_MAX_PLY_HEADER = 1 << 20
+
+_STREAM_HINT = "cannot be streamed; convert to LAS/LAZ, binary PLY or NPY"
+
+_NPY_COLOR_NAMES = (("red", "green", "blue"), ("r", "g", "b"))
+
+Chunk = tuple[int, np.ndarray, "np.ndarray | None"]
+
+
+# ----------------------------------------------------------------- layouts
+
+
+@dataclass(frozen=True)
+class _LasLayout:
+    scales: tuple[float, float, float]
+    offsets: tuple[float, float, float]
+    color_shift: bool  # 16-bit colours -> >> 8
+
+
+@dataclass(frozen=True)
+class _MappedLayout:
+    """A table of ``count`` fixed-size records at byte ``offset`` (PLY, NPY)."""
+
+    dtype: np.dtype  # one record (structured), or one element for plain NPY
+    offset: int
+    # For structured records: the x/y/z field names and colour field names.
+    xyz_names: tuple[str, str, str] | None = None
+    color_names: tuple[str, str, str] | None = None
+    color_mode: str | None = None
+    # For plain numeric NPY: columns per row and whether Fortran-ordered.
+    ncols: int = 0
+    fortran: bool = False
+
+
+@dataclass(frozen=True)
+class _MemoryLayout:
+    cloud: Any  # PointCloud
+
+
+@dataclass(frozen=True)
+class PointSource:
+    """A point file opened for chunked reading (see :func:`open_source`).
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    count : int
+        Number of points (vertices) in the file.
+    format : str
+        ``"LAS"`` (LAS or LAZ), ``"PLY"`` (binary), ``"NPY"``, or
+        ``"memory"`` for a file read whole into memory (not streamed).
+    has_colors : bool
+        Whether chunks carry colours.
+
+    Notes
+    -----
+    The source holds no open file: each :func:`iter_chunks` call reopens
+    ``path``, so a source can be pickled and shared by worker processes
+    (a ``"memory"`` source carries its cached cloud along).  Equality and
+    hashing use the four public fields only.
+    """
+
+    path: Path
+    count: int
+    format: str
+    has_colors: bool
+    _layout: Any = field(default=None, repr=False, compare=False)
+
+
+# ------------------------------------------------------------ public API
+
+
+def open_source(path: str | os.PathLike, *, allow_memory: bool = True) -> PointSource:
+    """Open a point file for chunked reading.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Any format :func:`~stoneline.io.read_cloud` reads; LAS/LAZ, binary
+        PLY and NPY are streamed, others are read whole (``format="memory"``).
+    allow_memory : bool, default=True
+        When False, a file that cannot be streamed raises instead of being
+        read into memory.
+
+    Returns
+    -------
+    source : PointSource
+
+    Raises
+    ------
+    InvalidInputError
+        Unknown extension, missing/unreadable/empty file, malformed header,
+        truncated data (the header promises more points than the file holds),
+        zero points, or a non-streamable file with ``allow_memory=False``.
+        The message is one line starting with the path.
+    """
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext not in READERS:
+        what = f"unknown extension {ext!r}" if ext else "no file extension"
+        raise fail(path, f"{what}; supported: {supported_extensions()}")
+    try:
+        _check_path(path)
+    except OSError as exc:
+        raise fail(path, f"cannot access ({exc.strerror or exc})") from None
+    fmt = FORMAT_NAMES.get(ext, ext[1:].upper())
+    opener = {".las": _open_las, ".laz": _open_las, ".ply": _open_ply, ".npy": _open_npy}.get(ext)
+    if opener is None:
+        source = None
+        reason = f"{fmt} file"
+    else:
+        source, reason = _guard(path, fmt, opener, path)
+    if source is not None:
+        return source
+    if not allow_memory:
+        raise fail(path, f"{reason} {_STREAM_HINT}")
+    cloud = read_cloud(path)
+    return PointSource(path, len(cloud), "memory", cloud.colors is not None,
+                       _MemoryLayout(cloud))
+
+
+def iter_chunks(
+    source: PointSource | str | os.PathLike,
+    chunk_size: int = 1_000_000,
+    start: int = 0,
+    stop: int | None = None,
+) -> Iterator[Chunk]:
+    """Yield the points of ``source`` in consecutive chunks.
+
+    Parameters
+    ----------
+    source : PointSource or path
+        From :func:`open_source` (a path is opened with its defaults).
+    chunk_size : int, default=1_000_000
+        Points per chunk (the last one may be shorter).
+    start, stop : int
+        The index range to read, ``0 <= start <= stop <= count``; ``stop``
+        defaults to ``count``.  Chunks are ``[start + k * chunk_size, ...)``
+        clipped to ``stop``; ``start`` may be any index.
+
+    Yields
+    ------
+    first : int
+        Index of the chunk's first point in the file.
+    xyz : (m, 3) float64 ndarray
+        Global coordinates (NaN kept).
+    colors : (m, 3) uint8 ndarray or None
+        ``None`` when the file has no colours.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``chunk_size`` not a positive integer, ``start``/``stop`` out of range.
+    InvalidInputError
+        The file cannot be read (e.g. it changed or was truncated since it
+        was opened); one line starting with the path.
+
+    Notes
+    -----
+    Only one chunk is held at a time (for ``"memory"`` sources the whole
+    cloud is already in memory).  The same file, chunk size and range give
+    the same chunks every time.
+    """
+    if not isinstance(source, PointSource):
+        source = open_source(source)
+    chunk_size = _positive_int("chunk_size", chunk_size)
+    start, stop = _check_range(source, start, stop)
+    if start == stop:
+        return iter(())
+    reader = {"LAS": _las_chunks, "PLY": _mapped_chunks, "NPY": _mapped_chunks,
+              "memory": _memory_chunks}[source.format]
+    return _guarded_iter(source.path, source.format,
+                         reader(source, chunk_size, start, stop))
+
+
+def read_rows(source: PointSource | str | os.PathLike, start: int,
+              stop: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """Read the points ``start .. stop - 1`` of ``source`` in one piece.
+
+    Parameters
+    ----------
+    source : PointSource or path
+    start, stop : int
+        ``0 <= start <= stop <= count``.
+
+    Returns
+    -------
+    xyz : (stop - start, 3) float64 ndarray
+        Global coordinates.
+    colors : (stop - start, 3) uint8 ndarray or None
+    """
+    if not isinstance(source, PointSource):
+        source = open_source(source)
+    start, stop = _check_range(source, start, stop)
+    n = stop - start
+    chunks = list(iter_chunks(source, max(n, 1), start, stop))
+    if not chunks:
+        colors = np.empty((0, 3), np.uint8) if source.has_colors else None
+        return np.empty((0, 3), np.float64), colors
+    (_, xyz, colors), = chunks
+    return xyz, colors
+
+
+# ------------------------------------------------------------- helpers
+
+
+def _positive_int(name: str, value) -> int:
+    if isinstance(value, bool):
+        raise InvalidParameterError(f"{name} must be a positive integer, got {value!r}")
+    try:
+        value = operator.index(value)
+    except TypeError:
+        raise InvalidParameterError(
+            f"{name} must be a positive integer, got {value!r}") from None
+    if value <= 0:
+        raise InvalidParameterError(f"{name} must be a positive integer, got {value}")
+    return value
+
+
+def _check_range(source: PointSource, start, stop) -> tuple[int, int]:
+    def as_int(name, value):
+        if isinstance(value, bool):
+            value = None
+        try:
+            return operator.index(value)
+        except TypeError:
+            raise InvalidParameterError(f"{name} must be an integer, got {value!r}") from None
+
+    start = as_int("start", start)
+    stop = source.count if stop is None else as_int("stop", stop)
+    if not 0 <= start <= stop <= source.count:
+        raise InvalidParameterError(
+            f"need 0 <= start <= stop <= {source.count} (points in {source.path}), "
+            f"got start={start}, stop={stop}")
+    return start, stop
+
+
+def _translate(path: Path, fmt: str, exc: BaseException) -> InvalidInputError:
+    """The :class:`InvalidInputError` for a library error, as read_cloud words it."""
+    if isinstance(exc, PermissionError):
+        return fail(path, "permission denied")
+    if isinstance(exc, MemoryError):
+        return fail(path, f"not a valid {fmt} file (implausible size, out of memory)")
+    msg = one_line(exc) or type(exc).__name__
+    if len(msg) > 300:
+        msg = msg[:297] + "..."
+    return fail(path, f"cannot read {fmt} file: {msg}")
+
+
+def _guard(path: Path, fmt: str, func, *args):
+    """Call ``func(*args)``, turning any library error into an InvalidInputError."""
+    try:
+        return func(*args)
+    except (InvalidInputError, KeyboardInterrupt, SystemExit, GeneratorExit):
+        raise
+    except Exception as exc:
+        raise _translate(path, fmt, exc) from exc
+
+
+def _guarded_iter(path: Path, fmt: str, gen: Iterator[Chunk]) -> Iterator[Chunk]:
+    """``gen`` with library errors raised while producing a chunk translated."""
+    try:
+        while True:
+            try:
+                item = next(gen)
+            except StopIteration:
+                return
+            except (InvalidInputError, KeyboardInterrupt, SystemExit, GeneratorExit):
+                raise
+            except Exception as exc:
+                raise _translate(path, fmt, exc) from exc
+            yield item
+    finally:
+        gen.close()
+
+
+def _color_mode(rgb: np.ndarray) -> str:
+    """How to convert colour channels to uint8, decided from a probe.
+
+    Mirrors :func:`~stoneline.io._registry.to_uint8_colors` (applied to the
+    probe it gives the same result).
+    """
+    if rgb.dtype == np.uint8:
+        return "uint8"
+    if np.issubdtype(rgb.dtype, np.integer) or rgb.dtype == np.bool_:
+        return "shift" if rgb.size and rgb.astype(np.int64).max() > 255 else "int"
+    vals = np.nan_to_num(rgb.astype(np.float64), nan=0.0, posinf=255.0, neginf=0.0)
+    if vals.size and vals.min() >= 0.0 and vals.max() <= 1.0:
+        return "unit"
+    if (vals.size and 255.0 < vals.max() <= 65535.0
+            and bool(np.all(vals == np.rint(vals)))):
+        return "sixteen"
+    return "round"
+
+
+def _apply_color_mode(rgb: np.ndarray, mode: str) -> np.ndarray:
+    """Convert ``rgb`` (m, 3) to uint8 with a mode from :func:`_color_mode`."""
+    if mode == "uint8":
+        return np.ascontiguousarray(rgb, dtype=np.uint8)
+    if mode in ("int", "shift"):
+        vals = rgb.astype(np.int64)
+        if mode == "shift":
+            vals >>= 8
+        return np.clip(vals, 0, 255).astype(np.uint8)
+    vals = np.nan_to_num(rgb.astype(np.float64), nan=0.0, posinf=255.0, neginf=0.0)
+    if mode == "unit":
+        vals = vals * 255.0
+    elif mode == "sixteen":
+        vals = np.floor(vals / 256.0)
+    return np.clip(np.rint(vals), 0, 255).astype(np.uint8)
+
+
+def _memory_chunks(source: PointSource, chunk_size: int, start: int,
+                   stop: int) -> Iterator[Chunk]:
+    cloud = source._layout.cloud
+    for a in range(start, stop, chunk_size):
+        b = min(a + chunk_size, stop)
+        colors = None if cloud.colors is None else np.array(cloud.colors[a:b], np.uint8)
+        yield a, cloud.xyz[a:b] + cloud.offset, colors
+
+
+# ------------------------------------------------------------------ LAS
+
+
+def _open_las(path: Path) -> tuple[PointSource | None, str]:
+    import laspy
+
+    try:
+        reader = laspy.open(str(path))
+    except laspy.errors.LaspyException as exc:
+        raise fail(path, f"not a valid LAS/LAZ file ({exc})") from None
+    with reader:
+        hdr = reader.header
+        count = int(hdr.point_count)
+        if count == 0:
+            raise fail(path, "LAS file holds zero points")
+        size = path.stat().st_size
+        start = int(hdr.offset_to_point_data)
+        if hdr.are_points_compressed:
+            # LAZ: an int64 at the start of the point data locates the chunk
+            # table, written last; past the end of the file means truncation.
+            with open(path, "rb") as fh:
+                fh.seek(start)
+                raw = fh.read(8)
+            table = int(np.frombuffer(raw, "<i8")[0]) if len(raw) == 8 else size
+            if table != -1 and table + 8 > size:
+                raise fail(path, f"truncated LAZ file (header says {count} points; its "
+                                 f"chunk table at byte {table} is past the end of the "
+                                 f"{size}-byte file)")
+        else:
+            need = start + count * int(hdr.point_format.size)
+            if need > size:
+                have = max(size - start, 0) // int(hdr.point_format.size)
+                raise fail(path, f"truncated LAS file (header says {count} points, "
+                                 f"the file holds {have})")
+        dims = set(hdr.point_format.dimension_names)
+        has_colors = {"red", "green", "blue"} <= dims
+        shift = False
+        if has_colors:
+            reader.seek(0)
+            probe = reader.read_points(min(count, COLOR_PROBE_POINTS))
+            shift = len(probe) > 0 and any(
+                int(np.asarray(probe[c]).max()) > 255 for c in ("red", "green", "blue"))
+            del probe
+        layout = _LasLayout(
+            tuple(float(s) for s in hdr.scales),
+            tuple(float(o) for o in hdr.offsets),
+            shift,
+        )
+    return PointSource(path, count, "LAS", has_colors, layout), ""
+
+
+def _las_chunks(source: PointSource, chunk_size: int, start: int,
+                stop: int) -> Iterator[Chunk]:
+    import laspy
+
+    lay: _LasLayout = source._layout
+    scales = np.asarray(lay.scales, dtype=np.float64)
+    offsets = np.asarray(lay.offsets, dtype=np.float64)
+    with laspy.open(str(source.path)) as reader:
+        reader.seek(start)
+        pos = start
+        while pos < stop:
+            m = min(chunk_size, stop - pos)
+            pts = reader.read_points(m)
+            if len(pts) != m:
+                raise fail(source.path, f"truncated LAS file (header says {source.count} "
+                                        f"points, could read only {pos + len(pts)})")
+            xyz = np.empty((m, 3), dtype=np.float64)
+            xyz[:, 0] = np.asarray(pts.X, dtype=np.float64) * scales[0] + offsets[0]
+            xyz[:, 1] = np.asarray(pts.Y, dtype=np.float64) * scales[1] + offsets[1]
+            xyz[:, 2] = np.asarray(pts.Z, dtype=np.float64) * scales[2] + offsets[2]
+            colors = None
+            if source.has_colors:
+                rgb = np.stack([np.asarray(pts[c]) for c in ("red", "green", "blue")], 1)
+                colors = _apply_color_mode(rgb, "shift" if lay.color_shift else "int")
+            del pts
+            yield pos, xyz, colors
+            pos += m
+
+
+# ------------------------------------------------------------------ PLY
+
+
+def _parse_ply_header(path: Path):
+    """Return ``(format, elements, data_offset)`` of a PLY file.
+
+    ``elements`` is a list of ``(name, count, props)`` with ``props`` a list
+    of ``(name, dtype code or None for a list property)``.
+    """
+    def bad(why: str) -> InvalidInputError:
+        return fail(path, f"not a valid PLY file (bad header: {why})")
+
+    with open(path, "rb") as fh:
+        magic = fh.readline(16)
+        if magic.rstrip(b"\r\n") != b"ply":
+            raise bad("no 'ply' magic line")
+        fmt = None
+        elements: list[tuple[str, int, list[tuple[str, str | None]]]] = []
+        while True:
+            raw = fh.readline(_MAX_PLY_HEADER)
+            if not raw:
+                raise bad("no end_header line")
+            if fh.tell() > _MAX_PLY_HEADER:
+                raise bad(f"header longer than {_MAX_PLY_HEADER} bytes")
+            try:
+                line = raw.decode("ascii").strip()
+            except UnicodeDecodeError:
+                raise fail(path, "not a valid PLY file (header is not ASCII text)") from None
+            tok = line.split()
+            if not tok or tok[0] in ("comment", "obj_info"):
+                continue
+            if tok[0] == "end_header":
+                break
+            if tok[0] == "format":
+                if len(tok) != 3 or tok[1] not in (
+                        "ascii", "binary_little_endian", "binary_big_endian"):
+                    raise bad(f"unknown format line {line!r}")
+                fmt = tok[1]
+            elif tok[0] == "element":
+                if len(tok) != 3 or not tok[2].isdigit():
+                    raise bad(f"malformed element line {line!r}")
+                elements.append((tok[1], int(tok[2]), []))
+            elif tok[0] == "property":
+                if not elements:
+                    raise bad("property before any element")
+                if len(tok) == 3 and tok[1] in _PLY_DTYPES:
+                    elements[-1][2].append((tok[2], _PLY_DTYPES[tok[1]]))
+                elif (len(tok) == 5 and tok[1] == "list" and tok[2] in _PLY_DTYPES
+                      and tok[3] in _PLY_DTYPES):
+                    elements[-1][2].append((tok[4], None))
+                else:
+                    raise bad(f"malformed property line {line!r}")
+            else:
+                raise bad(f"unexpected line {line!r}")
+        data_offset = fh.tell()
+    if fmt is None:
+        raise bad("no format line")
+    return fmt, elements, data_offset
+
+
+def _open_ply(path: Path) -> tuple[PointSource | None, str]:
+    fmt, elements, data_offset = _parse_ply_header(path)
+    if fmt == "ascii":
+        return None, "ASCII PLY"
+    vertex = next((el for el in elements if el[0] == "vertex"), None)
+    if vertex is None:
+        raise fail(path, "PLY file has no 'vertex' element")
+    _, count, props = vertex
+    names = [nm for nm, _ in props]
+    missing = [c for c in ("x", "y", "z") if c not in names]
+    if missing:
+        raise fail(path, f"PLY 'vertex' element has no {'/'.join(missing)} property")
+    if len(set(names)) != len(names):
+        raise fail(path, "not a valid PLY file (bad header: duplicate vertex property)")
+    if count == 0:
+        raise fail(path, "PLY file holds zero points")
+    offset = data_offset
+    for el in elements:
+        if el is vertex:
+            break
+        if any(dt is None for _, dt in el[2]):
+            return None, f"binary PLY with list element {el[0]!r} before 'vertex'"
+        offset += el[1] * sum(np.dtype(dt).itemsize for _, dt in el[2])
+    if any(dt is None for _, dt in props):
+        return None, "binary PLY with a list property in 'vertex'"
+    order = "<" if fmt == "binary_little_endian" else ">"
+    dtype = np.dtype([(nm, order + dt) for nm, dt in props])
+    size = path.stat().st_size
+    if offset + count * dtype.itemsize > size:
+        have = max(size - offset, 0) // dtype.itemsize
+        raise fail(path, f"truncated binary PLY (expected {count} vertices, found {have})")
+    color_names = next((t for t in _PLY_COLOR_NAMES if all(c in names for c in t)), None)
+    layout = _MappedLayout(dtype, offset, ("x", "y", "z"), color_names)
+    layout = _with_color_mode(path, count, layout)
+    return PointSource(path, count, "PLY", color_names is not None, layout), ""
+
+
+def _with_color_mode(path: Path, count: int, layout: _MappedLayout) -> _MappedLayout:
+    """``layout`` with its colour mode decided from the first points."""
+    if layout.color_names is None:
+        return layout
+    if all(layout.dtype[c] == np.uint8 for c in layout.color_names):
+        mode = "uint8"
+    else:
+        block = _window(path, layout, 0, min(count, COLOR_PROBE_POINTS))
+        mode = _color_mode(np.stack([native(block[c]) for c in layout.color_names], 1))
+        del block
+    return _MappedLayout(layout.dtype, layout.offset, layout.xyz_names,
+                         layout.color_names, mode)
+
+
+def _window(path: Path, layout: _MappedLayout, a: int, b: int) -> np.memmap:
+    """Records ``a .. b - 1`` (C order) memory-mapped, read-only."""
+    return np.memmap(path, dtype=layout.dtype, mode="r",
+                     offset=layout.offset + a * layout.dtype.itemsize, shape=(b - a,))
+
+
+def _mapped_chunks(source: PointSource, chunk_size: int, start: int,
+                   stop: int) -> Iterator[Chunk]:
+    lay: _MappedLayout = source._layout
+    path = source.path
+    for a in range(start, stop, chunk_size):
+        b = min(a + chunk_size, stop)
+        m = b - a
+        xyz = np.empty((m, 3), dtype=np.float64)
+        colors = None
+        if lay.xyz_names is not None:  # structured records (PLY, structured NPY)
+            block = _window(path, lay, a, b)
+            for i, nm in enumerate(lay.xyz_names):
+                xyz[:, i] = block[nm]
+            if lay.color_names is not None:
+                rgb = np.stack([native(block[c]) for c in lay.color_names], 1)
+                colors = _apply_color_mode(rgb, lay.color_mode)
+            del block
+        elif lay.fortran:  # plain (n, k) Fortran order: one window per column
+            isz = lay.dtype.itemsize
+            for i in range(3):
+                col = np.memmap(path, dtype=lay.dtype, mode="r", shape=(m,),
+                                offset=lay.offset + (i * source.count + a) * isz)
+                xyz[:, i] = col
+                del col
+        else:  # plain (n, k) C order
+            rows = np.memmap(path, dtype=lay.dtype, mode="r", shape=(m, lay.ncols),
+                             offset=lay.offset + a * lay.ncols * lay.dtype.itemsize)
+            xyz[:] = rows[:, :3]
+            del rows
+        yield a, xyz, colors
+
+
+# ------------------------------------------------------------------ NPY
+
+
+def _open_npy(path: Path) -> tuple[PointSource | None, str]:
+    from numpy.lib import format as npformat
+
+    with open(path, "rb") as fh:
+        if fh.read(6) != b"\x93NUMPY":
+            raise fail(path, "not a .npy file (no NUMPY magic)")
+        fh.seek(0)
+        try:
+            version = npformat.read_magic(fh)
+            if version == (1, 0):
+                shape, fortran, dtype = npformat.read_array_header_1_0(fh)
+            elif version in ((2, 0), (3, 0)):
+                shape, fortran, dtype = npformat.read_array_header_2_0(fh)
+            else:
+                raise ValueError(f"unsupported .npy version {version}")
+        except ValueError as exc:
+            raise fail(path, f"not a valid .npy file ({exc})") from None
+        offset = fh.tell()
+    if dtype.hasobject:
+        raise fail(path, "not a valid .npy file (it holds Python objects; "
+                         "pickled arrays are refused)")
+    size = path.stat().st_size
+    need = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+    if offset + need > size:
+        raise fail(path, f"truncated .npy file (shape {shape} needs {need} data bytes, "
+                         f"the file holds {max(size - offset, 0)})")
+    if dtype.names:
+        count = int(np.prod(shape, dtype=np.int64))
+        names = list(dtype.names)
+        lower = {nm.lower(): nm for nm in names}
+        if not all(c in lower for c in "xyz"):
+            raise fail(path, f"structured .npy has no x/y/z fields (fields: {', '.join(names)})")
+        if count == 0:
+            raise fail(path, "NPY file holds zero points")
+        if fortran and len(shape) > 1:
+            return None, "multi-dimensional Fortran-ordered structured .npy"
+        xyz_names = tuple(lower[c] for c in "xyz")
+        for nm in xyz_names:
+            if dtype[nm].shape != () or dtype[nm].kind not in "biuf":
+                raise fail(path, f"structured .npy field {nm!r} is not a numeric scalar")
+        color_names = None
+        for triple in _NPY_COLOR_NAMES:
+            if all(c in lower for c in triple):
+                color_names = tuple(lower[c] for c in triple)
+                break
+        layout = _MappedLayout(dtype, offset, xyz_names, color_names)
+        layout = _with_color_mode(path, count, layout)
+        return PointSource(path, count, "NPY", color_names is not None, layout), ""
+    if dtype.kind not in "biuf":
+        raise fail(path, f".npy array has non-numeric dtype {dtype}")
+    if len(shape) != 2 or shape[1] < 3:
+        raise fail(path, f".npy array must be (n, 3) or (n, >=3), found shape {shape}")
+    count = int(shape[0])
+    if count == 0:
+        raise fail(path, "NPY file holds zero points")
+    layout = _MappedLayout(dtype, offset, ncols=int(shape[1]), fortran=bool(fortran))
+    return PointSource(path, count, "NPY", False, layout), ""
