@@ -230,3 +230,43 @@ def test_draw_bad_drawing_options(drawn, tmp_path, capsys, args, needle):
     err = capsys.readouterr().err.strip()
     assert needle in err and len(err.splitlines()) == 1
     assert not out.exists()
+
+
+def test_draw_tiled_matches_untiled(drawn, tmp_path):
+    """--tiles N (inline scheduler): the same files, the same labels in file order, the same lines."""
+    from stoneline.io import read_cloud
+
+    scan, out = drawn
+    tiled = tmp_path / "tiled"
+    assert main(["draw", str(scan), "-o", str(tiled), "-q", "--tiles", "3", "--scheduler", "inline"]) == 0
+    assert sorted(p.name for p in tiled.iterdir()) == sorted(DRAW_FILES)
+    a, b = read_cloud(out / "features.ply"), read_cloud(tiled / "features.ply")
+    assert np.array_equal(a.global_xyz(), b.global_xyz())
+    assert np.mean(a.fields["label"] == b.fields["label"]) >= 0.99
+    report = json.loads((tiled / "report.json").read_text())
+    assert report["tiles"]["count"] == 3 and report["points"] == len(a)
+    assert main(["evaluate", str(tiled / "lines.ply"), "--truth", str(out / "lines.ply")]) == 0
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--tiles", "0"], "--tiles"),
+    (["--tiles", "many"], "--tiles"),
+    (["--workers", "2"], "--workers needs --tiles"),
+    (["--tiles", "2", "--max-memory", "lots"], "--max-memory"),
+    (["--tiles", "2", "--scheduler", "localhost"], "--scheduler"),
+    (["--tiles", "2", "--sample", "1000"], "--sample"),
+])
+def test_draw_tile_options_checked(drawn, tmp_path, capsys, argv, message):
+    scan, _ = drawn
+    out = tmp_path / "o"
+    assert main(["draw", str(scan), "-o", str(out), "-q"] + argv) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_parse_memory():
+    from stoneline.cli import parse_memory
+
+    assert parse_memory("6G") == 6 * 2**30
+    assert parse_memory("512MiB") == 512 * 2**20
+    assert parse_memory("1e9") == 1e9

@@ -113,27 +113,43 @@ def _summary(name: str, n: int, det, seconds: float) -> str:
             f"boundary {c[BOUNDARY]}{extra}, {seconds:.2f} s")
 
 
-def _features(cloud, det, input_path: Path) -> tuple[dict, list]:
-    """Vertex columns and header comments of the labelled-points PLY."""
+def _feature_columns(xyz, labels, normals, score) -> dict:
+    """Vertex columns of the labelled-points PLY for global ``xyz`` and their results."""
     from .drawing.preview import label_colors
 
-    xyz = cloud.global_xyz()
-    rgb = label_colors(det.labels)
-    vertex = {
+    rgb = label_colors(labels)
+    return {
         "x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2],
-        "nx": det.normals[:, 0].astype(np.float32), "ny": det.normals[:, 1].astype(np.float32),
-        "nz": det.normals[:, 2].astype(np.float32),
-        "score": det.score.astype(np.float32), "label": det.labels,
+        "nx": normals[:, 0].astype(np.float32), "ny": normals[:, 1].astype(np.float32),
+        "nz": normals[:, 2].astype(np.float32),
+        "score": score.astype(np.float32), "label": labels,
         "red": rgb[:, 0], "green": rgb[:, 1], "blue": rgb[:, 2],
     }
-    comments = [
+
+
+def _feature_comments(det, input_path: Path) -> list:
+    return [
         f"stoneline {__version__} detect",
         f"input {input_path.name}",
         "labels 0 none 1 ridge 2 valley 3 boundary",
         f"radius {det.radius:.9g} threshold {det.threshold:.9g}",
         "params " + json.dumps(det.info["params"], separators=(",", ":")),
     ]
-    return vertex, comments
+
+
+def _features(cloud, det, input_path: Path) -> tuple[dict, list]:
+    """Vertex columns and header comments of the labelled-points PLY."""
+    return _feature_columns(cloud.global_xyz(), det.labels, det.normals, det.score), _feature_comments(det, input_path)
+
+
+def _write_features_streamed(path: Path, input_path: Path, det) -> None:
+    """The labelled-points PLY of a tiled run: the input read again chunk by chunk, in file order."""
+    from .io import iter_chunks, open_source, write_ply_chunks
+
+    source = open_source(input_path)
+    chunks = (_feature_columns(xyz, det.labels[a:a + len(xyz)], det.normals[a:a + len(xyz)], det.score[a:a + len(xyz)])
+              for a, xyz, _ in iter_chunks(source))
+    write_ply_chunks(path, source.count, chunks, comments=_feature_comments(det, input_path))
 
 
 def _stages(names, quiet: bool, stream=None):
@@ -201,11 +217,13 @@ def _versions() -> dict:
 
 
 def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | None, quiet: bool = False,
-             gparams=None) -> dict:
+             gparams=None, tiling: dict | None = None) -> dict:
     """Read, run the whole method, write the 3D line files, the drawing and the report; return the report.
 
     The files of :data:`DRAW_FILES` are written together (staged, then
     moved into ``outdir``): a failure leaves ``outdir`` as it was.
+    ``tiling`` (keywords of :func:`stoneline.tiled.draw_tiled`: ``tiles_arg``,
+    ``scheduler``, ``workers``, ``max_memory``) runs the method over tiles.
     """
     from .drawing.html import write_viewer
     from .drawing.layout import scale_text
@@ -216,59 +234,108 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
 
     gparams = gparams or DrawingParams()
     t0 = time.perf_counter()
-    cloud = _load(input_path, sample)
-    seconds = {"read": time.perf_counter() - t0}
-    on_stage, bar = _stages(DETECT_STAGES + LINE_STAGES + ("drawing", "write"), quiet)
-    with bar:
-        result = draw_cloud(cloud, dparams, lparams, on_stage=on_stage)
-        det, lines = result.detection, result.lines
-        on_stage("drawing")
-        t = time.perf_counter()
-        provenance = {"input": input_path.name, "stoneline": __version__,
-                      "detect": det.info["params"], "lines": lines.info["params"], "drawing": _jsonable(gparams)}
-        sheet, drawing_info = make_sheet(cloud, result, gparams, title=input_path.name, metadata=provenance)
-        seconds["drawing"] = time.perf_counter() - t
-        on_stage("write")
-        t = time.perf_counter()
-        offset = np.asarray(cloud.offset, dtype=np.float64)
-        head = [f"stoneline {__version__} draw", f"input {input_path.name}",
-                "kind 1 ridge 2 valley 3 boundary"]
-        vertex, comments = _features(cloud, det, input_path)
-        used = det.used if det.used is not None else slice(None)
-        with staged_outputs(outdir, DRAW_FILES) as stage:
+    if tiling is None:
+        cloud = _load(input_path, sample)
+        seconds = {"read": time.perf_counter() - t0}
+        on_stage, bar = _stages(DETECT_STAGES + LINE_STAGES + ("drawing", "write"), quiet)
+        with bar:
+            result = draw_cloud(cloud, dparams, lparams, on_stage=on_stage)
+            det, lines = result.detection, result.lines
+            on_stage("drawing")
+            count = len(cloud)
+            t = time.perf_counter()
+            sheet, drawing_info, provenance = _sheet(input_path, cloud, result, gparams)
+            seconds["drawing"] = time.perf_counter() - t
+            on_stage("write")
+    else:
+        from .tiled import draw_tiled
+
+        if sample is not None:
+            raise InvalidParameterError("--sample cannot be combined with --tiles (it samples the whole mesh in memory)")
+        on_progress, bar = _tile_progress(quiet)
+        with bar:
+            tr = draw_tiled(input_path, dparams, lparams, on_progress=on_progress, **tiling)
+            on_progress("drawing", 0, 1)
+            det, lines, result, cloud, count = tr.detection, tr.lines, tr.drawing, tr.draw_cloud, tr.count
+            seconds = {"read": 0.0}
+            t = time.perf_counter()
+            sheet, drawing_info, provenance = _sheet(input_path, cloud, result, gparams)
+            seconds["drawing"] = time.perf_counter() - t
+            on_progress("write", 0, 1)
+    t = time.perf_counter()
+    offset = np.asarray(cloud.offset, dtype=np.float64)
+    head = [f"stoneline {__version__} draw", f"input {input_path.name}",
+            "kind 1 ridge 2 valley 3 boundary"]
+    used = result.detection.used if result.detection.used is not None else slice(None)
+    with staged_outputs(outdir, DRAW_FILES) as stage:
+        if tiling is None:
+            vertex, comments = _features(cloud, det, input_path)
             write_ply(stage / "features.ply", vertex, comments=comments)
-            write_lines_ply(stage / "lines.ply", lines.polylines, offset=offset, comments=head)
-            write_lines_obj(stage / "lines.obj", lines.polylines, offset=offset, comments=head)
-            write_lines_dxf3d(stage / "lines_3d.dxf", lines.polylines, offset=offset, comments=head)
-            plot_lines(cloud.xyz[used], lines.polylines, stage / "preview.png", title=input_path.name)
-            write_svg(sheet, stage / "drawing.svg")
-            write_pdf(sheet, stage / "drawing.pdf")
-            write_dxf(sheet, stage / "drawing.dxf", show_hidden=True)  # CAD users switch layers themselves
-            dpi = png_dpi(sheet.width, sheet.height)
-            write_png(sheet, stage / "drawing.png", dpi=dpi)
-            drawing_info["png_dpi"] = dpi
-            colors = cloud.colors[used] if cloud.colors is not None else None
-            write_viewer(stage / "viewer.html", cloud.xyz[used], lines.polylines, colors=colors,
-                         title=input_path.name, metadata=provenance)
-            seconds["write"] = time.perf_counter() - t
-            seconds.update(det.info["seconds"])
-            seconds.update(lines.info["seconds"])
-            seconds["total"] = time.perf_counter() - t0
-            report = _draw_report(input_path, cloud, det, lines, seconds)
-            report["drawing"] = drawing_info
-            (stage / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+        else:
+            _write_features_streamed(stage / "features.ply", input_path, det)
+        write_lines_ply(stage / "lines.ply", lines.polylines, offset=offset, comments=head)
+        write_lines_obj(stage / "lines.obj", lines.polylines, offset=offset, comments=head)
+        write_lines_dxf3d(stage / "lines_3d.dxf", lines.polylines, offset=offset, comments=head)
+        plot_lines(cloud.xyz[used], lines.polylines, stage / "preview.png", title=input_path.name)
+        write_svg(sheet, stage / "drawing.svg")
+        write_pdf(sheet, stage / "drawing.pdf")
+        write_dxf(sheet, stage / "drawing.dxf", show_hidden=True)  # CAD users switch layers themselves
+        dpi = png_dpi(sheet.width, sheet.height)
+        write_png(sheet, stage / "drawing.png", dpi=dpi)
+        drawing_info["png_dpi"] = dpi
+        colors = cloud.colors[used] if cloud.colors is not None else None
+        write_viewer(stage / "viewer.html", cloud.xyz[used], lines.polylines, colors=colors,
+                     title=input_path.name, metadata=provenance)
+        seconds["write"] = time.perf_counter() - t
+        seconds.update(det.info["seconds"])
+        seconds.update(lines.info["seconds"])
+        seconds["total"] = time.perf_counter() - t0
+        report = _draw_report(input_path, count, offset, det, lines, seconds)
+        report["drawing"] = drawing_info
+        if tiling is not None:
+            report["tiles"] = det.info["tiles"]
+        (stage / "report.json").write_text(json.dumps(report, indent=2) + "\n")
     if drawing_info["units_guessed"] and not quiet:
         print(f"stoneline: warning: units guessed as {drawing_info['units']} from the extent "
               f"{drawing_info['extent']:.4g}; give --units mm|cm|m to confirm", file=sys.stderr)
     if not quiet:
         c = report["counts"]["points"]
         n_lines = lines.info["lines"]
-        print(f"{input_path.name}: {len(cloud)} points, ridge {c['ridge']}, valley {c['valley']}, "
+        tiled = "" if tiling is None else f" in {det.info['tiles']['count']} tiles"
+        print(f"{input_path.name}: {count} points{tiled}, ridge {c['ridge']}, valley {c['valley']}, "
               f"boundary {c['boundary']} -> lines: {n_lines['ridge']} ridge, {n_lines['valley']} valley, "
               f"{n_lines['boundary']} boundary; drawing at {scale_text(sheet.scale)} on "
               f"{sheet.width:.0f} x {sheet.height:.0f} mm, {seconds['total']:.2f} s")
         print(f"  wrote {', '.join(DRAW_FILES)} to {outdir}")
     return report
+
+
+def _sheet(input_path: Path, cloud, result, gparams):
+    """The drawing sheet, its info, and the provenance written into every drawing file."""
+    from .pipeline import make_sheet
+
+    provenance = {"input": input_path.name, "stoneline": __version__, "detect": result.detection.info.get("params")
+                  or {}, "lines": result.lines.info["params"], "drawing": _jsonable(gparams)}
+    sheet, info = make_sheet(cloud, result, gparams, title=input_path.name, metadata=provenance)
+    return sheet, info, provenance
+
+
+def _tile_progress(quiet: bool, stream=None):
+    """A progress callback over the passes and tiles of a tiled run, and its bar (terminal only)."""
+    from tqdm import tqdm
+
+    stream = sys.stderr if stream is None else stream
+    bar = tqdm(total=1, unit="tile", leave=False, file=stream, mininterval=0.2,
+               disable=quiet or not stream.isatty(), bar_format="{desc:<16} {bar} {n_fmt}/{total_fmt} {elapsed}")
+
+    def on_progress(stage, done, total):
+        if bar.total != total:
+            bar.reset(total=total)
+        bar.n = done
+        bar.set_description_str(stage)
+        bar.refresh()
+
+    return on_progress, bar
 
 
 #: Most pixels of drawing.png: an A2 sheet still gets 300 dpi.
@@ -288,7 +355,7 @@ def _jsonable(params) -> dict:
     return json.loads(json.dumps(asdict(params), default=str))
 
 
-def _draw_report(input_path: Path, cloud, det, lines, seconds: dict) -> dict:
+def _draw_report(input_path: Path, count: int, offset, det, lines, seconds: dict) -> dict:
     """The provenance of a ``draw`` run: input, parameters, versions, seconds, counts."""
     from datetime import datetime, timezone
 
@@ -297,8 +364,8 @@ def _draw_report(input_path: Path, cloud, det, lines, seconds: dict) -> dict:
     counts = np.bincount(det.labels, minlength=4)
     return {
         "input": str(input_path),
-        "points": int(len(cloud)),
-        "offset": [float(v) for v in cloud.offset],
+        "points": int(count),
+        "offset": [float(v) for v in offset],
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "versions": _versions(),
         "parameters": {
@@ -418,9 +485,60 @@ def cmd_draw(args) -> int:
     dparams = _detect_params(args)
     lparams = _line_params(args)
     gparams = _drawing_params(args)
+    tiling = _tiling(args)
     _check_outdir(args.output, [args.input])
-    run_draw(args.input, args.output, dparams, lparams, args.sample, quiet=args.quiet, gparams=gparams)
+    run_draw(args.input, args.output, dparams, lparams, args.sample, quiet=args.quiet, gparams=gparams, tiling=tiling)
     return EXIT_OK
+
+
+def parse_memory(text: str) -> float:
+    """Bytes from '8G', '512M', '1.5GB', '2e9' (K, M, G, T are powers of 1024)."""
+    t = str(text).strip().upper().removesuffix("B").removesuffix("I")
+    mult = {"K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}.get(t[-1:], 1)
+    try:
+        v = float(t[:-1] if mult != 1 else t) * mult
+    except ValueError:
+        raise InvalidParameterError(f"--max-memory: expected a size like 8G or 512M, got {text!r}") from None
+    if not (np.isfinite(v) and v > 0):
+        raise InvalidParameterError(f"--max-memory must be > 0, got {text!r}")
+    return v
+
+
+def _tiling(args) -> dict | None:
+    """The tiled-run keywords from --tiles, --scheduler, --workers, --max-memory (None: untiled)."""
+    tiles = getattr(args, "tiles", None)
+    others = [o for o, v in (("--scheduler", args.scheduler), ("--workers", args.workers),
+                             ("--max-memory", args.max_memory)) if v is not None]
+    if tiles is None:
+        if others:
+            raise InvalidParameterError(f"{others[0]} needs --tiles auto|N")
+        return None
+    if tiles != "auto":
+        try:
+            tiles = int(tiles)
+        except ValueError:
+            raise InvalidParameterError(f"--tiles must be 'auto' or a whole number >= 1, got {args.tiles!r}") from None
+        if tiles < 1:
+            raise InvalidParameterError(f"--tiles must be 'auto' or a whole number >= 1, got {args.tiles!r}")
+    if args.workers is not None and args.workers < 1:
+        raise InvalidParameterError(f"--workers must be >= 1, got {args.workers}")
+    if args.scheduler is not None and args.workers is not None:
+        raise InvalidParameterError("--workers sizes the local cluster; an existing --scheduler has its own workers")
+    sched = args.scheduler
+    if sched is not None and sched != "inline" and "://" not in sched:
+        raise InvalidParameterError(f"--scheduler must be an address like tcp://HOST:PORT (or 'inline'), got {sched!r}")
+    return {"tiles_arg": tiles, "scheduler": sched, "workers": args.workers,
+            "max_memory": None if args.max_memory is None else parse_memory(args.max_memory)}
+
+
+def _add_tile_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("large clouds")
+    g.add_argument("--tiles", metavar="auto|N", help="split the cloud into spatial tiles run as dask tasks "
+                   "(auto: tiles of at most 2M points, fitted to --max-memory)")
+    g.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run the tiles on this dask scheduler "
+                   "(default: a local cluster; 'inline' = one after the other in this process)")
+    g.add_argument("--workers", type=int, help="workers of the local cluster (default: cores, at most 4)")
+    g.add_argument("--max-memory", metavar="SIZE", help="memory the tiles may use together, e.g. 6G")
 
 
 def _ply_has_edges(path: Path) -> bool:
@@ -699,6 +817,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_detect_options(w)
     _add_line_options(w)
     _add_drawing_options(w)
+    _add_tile_options(w)
     w.set_defaults(func=cmd_draw)
 
     b = sub.add_parser("benchmark", help="compare the methods on files with truth (the paper's Tables 1-2)",

@@ -451,7 +451,7 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
     dcolors = np.concatenate([x["colors"] for x in d]) if all(x["colors"] is not None for x in d) else None
     sample = Detection(labels=np.concatenate([x["labels"] for x in d]), score=np.zeros(len(dxyz)),
                        normals=np.concatenate([x["normals"] for x in d]).astype(np.float64), radius=radius,
-                       threshold=xi, info={"mean_spacing": spacing * widen},
+                       threshold=xi, info={"mean_spacing": spacing * widen, "params": info["params"]},
                        local_spacing=(np.concatenate([x["local"] for x in d]) * widen).astype(np.float32))
     cloud = PointCloud(xyz=dxyz, offset=sc.offset, colors=dcolors, source=str(path))
     lines_obj = Lines(polylines=lines, refined=np.zeros((0, 3)), sparse={}, info=linfo)

@@ -6,6 +6,8 @@ read_cloud(path) -> PointCloud
     Any registered format, chosen by extension (:data:`READERS`).
 write_ply(path, vertex, comments=(), edges=None)
     Binary little-endian PLY, written atomically.
+write_ply_chunks(path, count, chunks, comments=())
+    The same, one chunk of columns at a time (clouds too large to pack at once).
 sample_surface(cloud, n, seed=0) -> PointCloud
     Area-uniform samples on a mesh's triangles.
 write_lines_ply(path, polylines, offset=(0, 0, 0), comments=()), read_lines_ply(path)
@@ -33,7 +35,7 @@ from ._registry import READERS, read_cloud, register_reader
 from .lines import read_lines_ply, write_lines_dxf3d, write_lines_obj, write_lines_ply
 from .sampling import sample_surface
 from .stream import PointSource, iter_chunks, open_source, read_rows
-from .writers import atomic_output, staged_outputs, write_ply
+from .writers import atomic_output, staged_outputs, write_ply, write_ply_chunks
 
 __all__ = [
     "READERS",
@@ -51,4 +53,5 @@ __all__ = [
     "write_lines_obj",
     "write_lines_ply",
     "write_ply",
+    "write_ply_chunks",
 ]

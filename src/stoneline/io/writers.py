@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import uuid
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -185,3 +185,56 @@ def write_ply(
         raise InvalidParameterError(
             f"{path}: cannot write output ({exc.strerror or exc})"
         ) from None
+
+
+def write_ply_chunks(path: str | os.PathLike, count: int, chunks: Iterable[Mapping[str, np.ndarray]],
+                     comments: Sequence[str] = ()) -> None:
+    """Write a binary little-endian PLY ``vertex`` element chunk by chunk, atomically.
+
+    For clouds too large to pack at once: memory is one chunk.
+
+    Parameters
+    ----------
+    path : str or path-like
+    count : int
+        Total rows; the chunks must add up to it.
+    chunks : iterable of dict of str to (m,) ndarray
+        Columns as for :func:`write_ply`, the same names and dtypes in every chunk.
+    comments : sequence of str, default=()
+    """
+    comments = [str(c) for c in comments]
+    for c in comments:
+        if "\n" in c or "\r" in c:
+            raise InvalidParameterError(f"write_ply: comment {c[:40]!r} holds a line break")
+    path = Path(path)
+    written = 0
+    dtype = None
+    try:
+        with atomic_output(path) as tmp:
+            with open(tmp, "wb") as fh:
+                for cols in chunks:
+                    rec = _structured("vertex", cols)
+                    if dtype is None:
+                        dtype = rec.dtype
+                        fh.write(_ply_header(dtype, count, comments))
+                    elif rec.dtype != dtype:
+                        raise InvalidParameterError("write_ply_chunks: every chunk must have the same columns")
+                    rec.tofile(fh)
+                    written += len(rec)
+                if dtype is None:
+                    raise InvalidParameterError("write_ply_chunks: no chunks")
+            if written != count:
+                raise InvalidParameterError(f"write_ply_chunks: {written} rows written, {count} announced")
+    except OSError as exc:
+        raise InvalidParameterError(f"{path}: cannot write output ({exc.strerror or exc})") from None
+
+
+def _ply_header(dtype: np.dtype, count: int, comments: Sequence[str]) -> bytes:
+    """The header of a binary little-endian PLY with one ``vertex`` element of ``dtype``'s fields."""
+    lines = ["ply", "format binary_little_endian 1.0"]
+    lines += [f"comment {c}" for c in comments]
+    lines.append(f"element vertex {int(count)}")
+    for name in dtype.names:
+        lines.append(f"property {_PLY_KINDS[dtype[name].newbyteorder('=')]} {name}")
+    lines.append("end_header")
+    return ("\n".join(lines) + "\n").encode("ascii")
