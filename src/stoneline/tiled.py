@@ -28,8 +28,15 @@ from .errors import InvalidInputError, InvalidParameterError
 CHUNK = 1_000_000
 #: Largest tile (points owned) that ``--tiles auto`` plans.
 MAX_TILE_POINTS = 2_000_000
-#: Peak memory of one tile's passes, bytes per point read (measured: ~1 KB/pt for detection, plus the halo).
+#: ``--tiles auto`` makes two tiles per worker, but none smaller than this (the halo would dominate).
+MIN_TILE_POINTS = 250_000
+#: Peak memory of one tile's passes, bytes per point read (detection alone measures ~1 KB/pt).
 TILE_BYTES_PER_POINT = 1300
+#: Memory per input point outside the working tiles: the per-tile states on the workers and the
+#: driver's per-row results (labels, scores, normals, the pass-3 results being gathered).
+RESULT_BYTES_PER_POINT = 120
+#: Memory of each process of a run (driver, scheduler, each nanny and worker) before any data.
+PROCESS_BYTES = 300 * 2**20
 #: Up to this many points the radius is estimated on the whole cloud, exactly as untiled.
 EXACT_RADIUS_POINTS = 4_000_000
 #: Most points the drawing's depth buffers get (a uniform sample beyond).
@@ -263,19 +270,39 @@ def _threads(n):
 # ---------------------------------------------------------------- the driver
 
 
+def tile_points_for(max_memory: float, n: int, workers: int) -> int:
+    """Most points a tile may own so that a run on ``n`` points with ``workers`` fits in ``max_memory`` bytes.
+
+    Every worker works on one tile at a time; the halo is taken as 30 % more
+    points read.  See :data:`TILE_BYTES_PER_POINT`, :data:`RESULT_BYTES_PER_POINT`,
+    :data:`PROCESS_BYTES`.
+    """
+    workers = max(int(workers), 1)
+    free = max_memory - PROCESS_BYTES * (2 * workers + 2) - RESULT_BYTES_PER_POINT * n
+    cap = int(free / workers / (TILE_BYTES_PER_POINT * 1.3))
+    if cap < 20_000:
+        need = PROCESS_BYTES * (2 * workers + 2) + RESULT_BYTES_PER_POINT * n + 20_000 * workers * TILE_BYTES_PER_POINT * 1.3
+        raise InvalidParameterError(f"--max-memory {max_memory / 2**30:.3g} GiB is too little for {n:,} points on "
+                                    f"{workers} workers: it needs about {need / 2**30:.2g} GiB (or fewer --workers)")
+    return cap
+
+
+def default_memory() -> float:
+    """80 % of the memory available now."""
+    import psutil
+
+    return 0.8 * float(psutil.virtual_memory().available)
+
+
 def plan_for(sc: Scan, counts, origin, cell, radius: float, lparams, tiles_arg, workers: int,
              max_memory: float | None) -> tiles.TilePlan:
     """Tiles for ``--tiles auto`` (by memory and :data:`MAX_TILE_POINTS`) or ``--tiles N``."""
     halo = tiles.halo_width(radius, lparams.refine_radius)
     if tiles_arg == "auto":
-        cap = MAX_TILE_POINTS
+        # at least two tiles per worker, so that every worker has work, unless tiles get small
+        cap = min(MAX_TILE_POINTS, max(int(np.ceil(sc.finite / (2 * max(workers, 1)))), MIN_TILE_POINTS))
         if max_memory is not None:
-            # every worker holds one tile at a time, plus its halo (taken as 30 % here)
-            per_worker = max_memory / max(workers, 1)
-            cap = int(min(cap, per_worker / (TILE_BYTES_PER_POINT * 1.3)))
-            if cap < 10_000:
-                raise InvalidParameterError(f"--max-memory {max_memory / 2**30:.3g} GiB leaves tiles of under "
-                                            f"10,000 points for {workers} workers; give more memory or fewer workers")
+            cap = min(cap, tile_points_for(max_memory, sc.finite, workers))
         return tiles.plan_tiles(counts, origin, cell, halo, max_points=cap)
     return tiles.plan_tiles(counts, origin, cell, halo, n_tiles=int(tiles_arg))
 
@@ -314,6 +341,8 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
 
     if dparams.use_normals:
         raise InvalidParameterError("--use-normals is not available with --tiles")
+    if max_memory is None:
+        max_memory = default_memory()
     t0 = time.perf_counter()
     sec = {}
     progress = on_progress or (lambda *a: None)

@@ -54,6 +54,7 @@ offset was subtracted).
 
 from __future__ import annotations
 
+import functools
 import operator
 import os
 from collections.abc import Iterator
@@ -115,9 +116,35 @@ class _MappedLayout:
     fortran: bool = False
 
 
-@dataclass(frozen=True)
 class _MemoryLayout:
-    cloud: Any  # PointCloud
+    """A whole cloud read into memory.  Pickled, it carries only its path: a
+    worker process reads the file itself (once, :func:`_read_whole`) instead of
+    receiving the cloud through the scheduler."""
+
+    def __init__(self, path: Path, cloud=None):
+        self.path = Path(path)
+        self._cloud = cloud
+
+    @property
+    def cloud(self):
+        if self._cloud is None:
+            st = self.path.stat()
+            self._cloud = _read_whole(str(self.path), st.st_mtime_ns, st.st_size)
+        return self._cloud
+
+    def __getstate__(self):
+        return {"path": self.path}
+
+    def __setstate__(self, state):
+        self.path, self._cloud = state["path"], None
+
+
+@functools.lru_cache(maxsize=1)
+def _read_whole(path: str, mtime_ns: int, size: int):
+    """The cloud of a non-streamable file, read once per process (keyed by path, time and size)."""
+    from ._registry import read_cloud
+
+    return read_cloud(path)
 
 
 @dataclass(frozen=True)
@@ -140,7 +167,8 @@ class PointSource:
     -----
     The source holds no open file: each :func:`iter_chunks` call reopens
     ``path``, so a source can be pickled and shared by worker processes
-    (a ``"memory"`` source carries its cached cloud along).  Equality and
+    (a ``"memory"`` source pickles as its path only: each worker process
+    reads the file itself, once).  Equality and
     hashing use the four public fields only.
     """
 
@@ -200,7 +228,7 @@ def open_source(path: str | os.PathLike, *, allow_memory: bool = True) -> PointS
         raise fail(path, f"{reason} {_STREAM_HINT}")
     cloud = read_cloud(path)
     return PointSource(path, len(cloud), "memory", cloud.colors is not None,
-                       _MemoryLayout(cloud))
+                       _MemoryLayout(path, cloud))
 
 
 def iter_chunks(
