@@ -320,7 +320,10 @@ def detect_points(
     """Label the feature points of a cloud (DESIGN §2 steps 1-7).
 
     The stages run on the points in :func:`spatial_order`; the results are
-    returned in the order given.
+    returned in the order given.  Exact duplicates (found by the neighbour
+    pass, so a cloud without any pays nothing) are merged: the method runs
+    on the first copy of each, and every copy gets its result (``used``
+    marks the copies kept; ``info["merged_duplicates"]`` counts the others).
 
     Parameters
     ----------
@@ -349,18 +352,31 @@ def detect_points(
     if n < 4:
         raise InvalidInputError(f"cloud has {n} points; at least 4 are needed")
     t = stage("neighbors")
+    given = points
     order = spatial_order(points)
-    given, points = points, np.ascontiguousarray(points[order], dtype=np.float64)
-    if input_normals is not None:
-        input_normals = input_normals[order]
+    points = np.ascontiguousarray(points[order], dtype=np.float64)
     tree = neighbors.build_tree(points)
     # the radius's sample is drawn from the points as given, so it does not depend on the sort
     radius = params.radius or neighbors.estimate_radius(given, params.neighbors, tree=tree)
     nbh, nn, local = neighbour_pass(points, radius, params, tree=tree)
-    del tree, given
+    n_dup = int(np.count_nonzero(nbh.dist[:, 1] == 0)) if nbh.dist.shape[1] > 1 else 0
+    source = order  # row of the input behind each row worked on
+    rep = None
+    if n_dup:
+        # exact duplicates: keep the first copy (in input order) of each, and start again without the others
+        rep = _kept_copies(points, order, nbh.dist[:, 1] == 0)
+        kept = np.flatnonzero(rep == np.arange(n))
+        points, source = np.ascontiguousarray(points[kept]), order[kept]
+        tree = neighbors.build_tree(points)
+        radius = params.radius or neighbors.estimate_radius(given[np.sort(source)], params.neighbors, tree=tree)
+        nbh, nn, local = neighbour_pass(points, radius, params, tree=tree)
+    del tree
+    if input_normals is not None:
+        input_normals = input_normals[source]
     sec["neighbors"] = time.perf_counter() - t
     info["mean_neighbors"] = float(nbh.counts.mean())
-    info["duplicate_points"] = int(np.count_nonzero(nbh.dist[:, 1] == 0)) if nbh.dist.shape[1] > 1 else 0
+    info["duplicate_points"] = n_dup
+    info["merged_duplicates"] = n - len(source)
     nn = nn[np.isfinite(nn)]
     if not len(nn):
         raise InvalidInputError(f"no point has a distinct neighbour within {BOUNDARY_REACH * radius:.6g}: "
@@ -394,10 +410,36 @@ def detect_points(
     labels = final_labels(score, depth, gap, xi, radius, params)
     sec["boundary"] = time.perf_counter() - t
     info["undefined_normals"] = int(np.count_nonzero(~np.isfinite(nrm[:, 0])))
-    back = np.empty_like(order)
-    back[order] = np.arange(n)
+    # back to the input's order; a merged copy gets the result of the copy kept
+    back = np.empty(n, dtype=np.int64)
+    used = None
+    if rep is None:
+        back[order] = np.arange(n)
+    else:
+        pos = np.full(n, -1, dtype=np.int64)
+        pos[kept] = np.arange(len(kept))
+        back[order] = pos[rep]
+        used = np.zeros(n, dtype=bool)
+        used[source] = True
     return Detection(labels=labels[back], score=score[back], normals=nrm[back], radius=float(radius), threshold=xi,
-                     info=info, local_spacing=local[back])
+                     info=info, local_spacing=local[back], used=used)
+
+
+def _kept_copies(points: np.ndarray, order: np.ndarray, dup: np.ndarray) -> np.ndarray:
+    """For every row, the row of the copy kept: of exact duplicates, the one first in the input.
+
+    ``dup`` marks the rows that have a copy (found by the neighbour pass);
+    only they are sorted.  ``order`` gives each row's position in the input.
+    """
+    rep = np.arange(len(points))
+    D = np.flatnonzero(dup)
+    if len(D):
+        sub = points[D]
+        o = np.lexsort((order[D], sub[:, 2], sub[:, 1], sub[:, 0]))  # by coordinates, then input position
+        srt = sub[o]
+        new = np.r_[True, np.any(srt[1:] != srt[:-1], axis=1)]
+        rep[D[o]] = D[o][new][np.cumsum(new) - 1]
+    return rep
 
 
 def abs_score_stats(score: np.ndarray, percentile: float | None = None) -> dict:
@@ -429,44 +471,28 @@ def detect_cloud(cloud: PointCloud, params: DetectParams = DetectParams(), *, on
     The result stays aligned with the cloud: dropped points get label 0,
     score and normal NaN (their count is ``info["dropped_nonfinite"]``);
     every copy of a duplicated point gets the result of its first copy
-    (``info["merged_duplicates"]`` copies were merged).  Duplicates are
-    found by the neighbour pass itself, so a cloud without any costs nothing.
+    (:func:`detect_points` merges them; ``info["merged_duplicates"]``).
     """
     xyz = cloud.xyz
     finite = np.flatnonzero(np.isfinite(xyz).all(axis=1))
-    rows = finite  # the points the method runs on
     n_bad = len(xyz) - len(finite)
     normals = cloud.normals
-
-    def run(sel):
-        return detect_points(xyz[sel], params, input_normals=None if normals is None else normals[sel],
-                             viewpoint=cloud.viewpoint, on_stage=on_stage)
-
-    det = run(rows if n_bad else slice(None))
-    inverse = None
-    n_merged = 0
-    if det.info.get("duplicate_points", 0):
-        first, inverse = _first_copies(xyz[rows])
-        n_merged = len(rows) - len(first)
-        rows = rows[first]
-        det = run(rows)
-    if n_bad or inverse is not None:
-        where = np.full(len(xyz), -1, dtype=np.int64)
-        where[finite] = np.arange(len(finite)) if inverse is None else inverse
-        ok = where >= 0
+    sel = finite if n_bad else slice(None)
+    det = detect_points(xyz[sel], params, input_normals=None if normals is None else normals[sel],
+                        viewpoint=cloud.viewpoint, on_stage=on_stage)
+    if n_bad:
         labels = np.zeros(len(xyz), np.uint8)
-        labels[ok] = det.labels[where[ok]]
+        labels[finite] = det.labels
         score = np.full(len(xyz), np.nan)
-        score[ok] = det.score[where[ok]]
+        score[finite] = det.score
         nrm = np.full((len(xyz), 3), np.nan)
-        nrm[ok] = det.normals[where[ok]]
+        nrm[finite] = det.normals
         local = np.full(len(xyz), np.nan, dtype=np.float32)
-        local[ok] = det.local_spacing[where[ok]]
+        local[finite] = det.local_spacing
         used = np.zeros(len(xyz), dtype=bool)
-        used[rows] = True
+        used[finite] = True if det.used is None else det.used
         det = replace(det, labels=labels, score=score, normals=nrm, used=used, local_spacing=local)
     det.info["dropped_nonfinite"] = int(n_bad)
-    det.info["merged_duplicates"] = int(n_merged)
     det.info["params"] = asdict(params)
     return det
 

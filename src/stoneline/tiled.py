@@ -376,7 +376,7 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
             (os.cpu_count() or 1)
         plan = plan_for(sc, counts, origin, cell, radius, lparams, tiles_arg, n_workers, max_memory)
         T = len(plan.tiles)
-        viewpoint = None  # streamed formats carry none
+        viewpoint = _viewpoint(source, sc)
 
         t = time.perf_counter()
         f1 = [executor.submit(_task_geometry, source, sc, plan, i, radius, dparams, viewpoint, threads)
@@ -463,7 +463,8 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
     info = {
         "seconds": sec, "mean_spacing": spacing, "mean_neighbors": sum(s["neighbors"] for s in s1) / max(owned, 1),
         "duplicate_points": len(gone), "truncated_neighborhoods": sum(s["truncated"] for s in s1),
-        "orientation": f"seed toward {tuple(float(v) for v in dparams.toward)}", "components": n_comp,
+        "orientation": "viewpoint" if viewpoint is not None else f"seed toward {tuple(float(v) for v in dparams.toward)}",
+        "components": n_comp,
         "undefined_normals": sum(s["undefined"] for s in s1), "dropped_nonfinite": sc.count - sc.finite,
         "merged_duplicates": len(gone), "params": _asdict(dparams),
         "tiles": {"count": T, "workers": n_workers, "halo": plan.halo,
@@ -487,6 +488,16 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
     drawing = Drawing3D(detection=sample, lines=lines_obj, offset=np.asarray(sc.offset, dtype=np.float64))
     sec["total"] = time.perf_counter() - t0
     return TiledResult(detection=full, lines=lines_obj, drawing=drawing, draw_cloud=cloud, count=n)
+
+
+def _viewpoint(source, sc: Scan):
+    """The sensor position in the run's local coordinates: only formats read whole (E57, PCD) record one."""
+    if source.format != "memory":
+        return None
+    cloud = source._layout.cloud
+    if cloud.viewpoint is None:
+        return None
+    return np.asarray(cloud.viewpoint, dtype=np.float64) + cloud.offset - sc.offset
 
 
 def _asdict(params) -> dict:

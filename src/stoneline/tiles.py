@@ -224,20 +224,18 @@ def prepare(tp: TilePoints, radius: float, params):
     4th-neighbour distances, and the merged owned copies as (their ids,
     the id of the copy kept).
     """
-    from .pipeline import _first_copies, neighbour_pass, spatial_order
+    from .pipeline import _kept_copies, neighbour_pass, spatial_order
 
     order = spatial_order(tp.xyz)
     tp = _take(tp, order)
     nbh, nn, local = neighbour_pass(tp.xyz, radius, params)
     copies = (np.zeros(0, np.int64), np.zeros(0, np.int64))
     if nbh.dist.shape[1] > 1 and np.any(nbh.dist[:, 1] == 0):
-        # first copy by file row, as the untiled run keeps it
-        by_id = np.argsort(tp.ids, kind="stable")
-        first, inverse = _first_copies(tp.xyz[by_id])
-        kept_of = by_id[first][inverse]  # row of the copy kept, per row in by_id order
-        gone = (kept_of != by_id) & tp.core[by_id]
-        copies = (tp.ids[by_id[gone]], tp.ids[kept_of[gone]])
-        tp = _take(tp, np.sort(by_id[first]))
+        # the first copy by file row is kept, as untiled
+        rep = _kept_copies(tp.xyz, tp.ids, nbh.dist[:, 1] == 0)
+        gone = (rep != np.arange(len(rep))) & tp.core
+        copies = (tp.ids[gone], tp.ids[rep[gone]])
+        tp = _take(tp, np.flatnonzero(rep == np.arange(len(rep))))
         nbh, nn, local = neighbour_pass(tp.xyz, radius, params)
     return tp, nbh, nn, local, copies
 
