@@ -119,3 +119,18 @@ def test_paper_preset_runs_and_flags_its_share(rng):
     det = detect_points(pts, PRESETS["paper"])
     share = np.isin(det.labels, (RIDGE, VALLEY)).mean()
     assert 0.15 < share <= 0.2 + 1e-9
+
+
+@pytest.mark.parametrize("make", [cube, pocket_box, open_square])
+def test_grid_and_kdtree_neighbourhoods_give_the_same_detection(rng, monkeypatch, make):
+    import stoneline.neighbors as nbr
+
+    pts = make(rng, 12000)
+    grid = detect_points(pts, DetectParams())
+    monkeypatch.setattr(nbr, "_GRID_MAX_AXIS", 0)  # the KD-tree fallback
+    tree = detect_points(pts, DetectParams())
+    assert np.array_equal(grid.labels, tree.labels)
+    assert np.array_equal(grid.normals, tree.normals)
+    assert np.array_equal(grid.score, tree.score, equal_nan=True)
+    assert np.array_equal(grid.local_spacing, tree.local_spacing, equal_nan=True)
+    assert grid.info["truncated_neighborhoods"] == tree.info["truncated_neighborhoods"]

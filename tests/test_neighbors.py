@@ -48,3 +48,106 @@ def test_radius_errors(rng):
 def test_mean_spacing_of_grid():
     g = np.stack(np.meshgrid(np.arange(30.0), np.arange(30.0)), -1).reshape(-1, 2)
     assert np.isclose(mean_spacing(np.c_[g, np.zeros(len(g))]), 1.0)
+
+
+# ---------------------------------------------------------------- grid search vs KD-tree
+
+
+def _clouds():
+    rng = np.random.default_rng(7)
+    yield "random 3D", rng.uniform(size=(6000, 3)), 0.05
+    yield "plane", plane(rng, 6000), 0.03
+    yield "sphere", sphere(rng, 6000), 0.06
+    yield "duplicates", np.repeat(rng.uniform(size=(1500, 3)), 3, axis=0), 0.1
+    yield "line", np.c_[np.linspace(0.0, 1.0, 3000), np.zeros((3000, 2))], 0.002
+    yield "clusters", np.concatenate([rng.normal(size=(3000, 3)) * 1e-3, rng.uniform(size=(3000, 3))]), 0.02
+    yield "integer grid", np.stack(np.meshgrid(*[np.arange(12.0)] * 3), -1).reshape(-1, 3), 1.5
+
+
+def _assert_same_neighbourhoods(pts, a, b):
+    """Equal counts, distances and truncation; the sets differ only by ties at the row's last distance."""
+    assert a.idx.shape == b.idx.shape and a.idx.dtype == b.idx.dtype == np.int32
+    assert a.dist.dtype == b.dist.dtype == np.float32
+    assert np.array_equal(a.counts, b.counts)
+    assert np.array_equal(a.counts_reach, b.counts_reach)
+    assert a.truncated == b.truncated
+    assert np.array_equal(a.dist, b.dist)
+    assert np.all(a.idx[:, 0] == np.arange(len(pts)))  # the grid always lists the point itself first
+    has_self = (b.idx == np.arange(len(pts))[:, None]).any(1)  # the KD-tree may drop it for k duplicates
+    assert np.all(b.idx[has_self, 0] == np.nonzero(has_self)[0])
+    for nbh in (a, b):
+        valid = nbh.idx >= 0
+        assert np.array_equal(valid.sum(1), nbh.counts_reach)
+        d = np.linalg.norm(pts[np.maximum(nbh.idx, 0)] - pts[:, None], axis=2).astype(np.float32)
+        assert np.array_equal(np.where(valid, d, np.inf), nbh.dist)  # each index at its listed distance
+    for i in np.nonzero((np.sort(a.idx, 1) != np.sort(b.idx, 1)).any(1))[0]:
+        assert a.counts_reach[i] == a.idx.shape[1]  # only a full row can drop a tied point
+        diff = np.setxor1d(a.idx[i], b.idx[i])
+        d = np.linalg.norm(pts[diff] - pts[i], axis=1).astype(np.float32)
+        assert np.all(d == a.dist[i, -1])
+
+
+@pytest.mark.parametrize("reach", [1.0, 1.5])
+@pytest.mark.parametrize("k", [1, 8, 32])
+def test_grid_search_matches_kdtree(reach, k):
+    for _, pts, r in _clouds():
+        a = radius_neighbors(pts, r, k, reach=reach, method="grid")
+        b = radius_neighbors(pts, r, k, reach=reach, method="kdtree")
+        _assert_same_neighbourhoods(pts, a, b)
+
+
+def test_grid_search_small_cloud_and_wide_rows():
+    pts = np.random.default_rng(3).uniform(size=(5, 3))
+    a = radius_neighbors(pts, 10.0, 32, method="grid")
+    b = radius_neighbors(pts, 10.0, 32, method="kdtree")
+    assert a.idx.shape == (5, 5)
+    _assert_same_neighbourhoods(pts, a, b)
+    assert a.truncated == 0  # fewer points than max_neighbors: k = n, nothing dropped
+
+
+def test_grid_falls_back_on_huge_extent_and_crowds(monkeypatch):
+    import stoneline.neighbors as nbr
+
+    rng = np.random.default_rng(5)
+    # two patches 1e7 radii apart: more than _GRID_MAX_AXIS cells per axis
+    far = np.concatenate([plane(rng, 2000) * 0.05, plane(rng, 2000) * 0.05 + 1e5])
+    assert nbr._grid_neighbors(far, 0.005, 16, 1.5) is None
+    _assert_same_neighbourhoods(far, radius_neighbors(far, 0.005, 16, reach=1.5),
+                                radius_neighbors(far, 0.005, 16, reach=1.5, method="kdtree"))
+    # wide but still gridded: 1e5 radii along each axis, few points per cell
+    sparse = rng.uniform(size=(3000, 3)) * 1e5
+    assert nbr._grid_neighbors(sparse, 1.0, 8, 1.5) is not None
+    # a crowd far above the candidate budget goes to the KD-tree
+    crowd = np.concatenate([np.zeros((3000, 3)), rng.uniform(size=(100, 3))])
+    assert nbr._grid_neighbors(crowd, 0.5, 16, 1.0) is None
+    _assert_same_neighbourhoods(crowd, radius_neighbors(crowd, 0.5, 16, method="grid"),
+                                radius_neighbors(crowd, 0.5, 16, method="kdtree"))
+    # every path of radius_neighbors with the grid switched off is the KD-tree's
+    monkeypatch.setattr(nbr, "_GRID_MAX_AXIS", 0)
+    pts = sphere(rng, 3000)
+    _assert_same_neighbourhoods(pts, radius_neighbors(pts, 0.08, 32, reach=1.5),
+                                radius_neighbors(pts, 0.08, 32, reach=1.5, method="kdtree"))
+
+
+def test_flat_and_degenerate_extents():
+    rng = np.random.default_rng(11)
+    xy = rng.uniform(size=(4000, 2))
+    for pts in (np.c_[xy, np.zeros(4000)], np.c_[xy[:, 0], np.zeros(4000), xy[:, 1]],
+                np.c_[np.zeros(4000), np.zeros(4000), xy[:, 0]], np.zeros((50, 3))):
+        a = radius_neighbors(pts, 0.02, 24, reach=1.5, method="grid")
+        b = radius_neighbors(pts, 0.02, 24, reach=1.5, method="kdtree")
+        _assert_same_neighbourhoods(pts, a, b)
+
+
+def test_method_is_checked(rng):
+    with pytest.raises(InvalidParameterError, match="method"):
+        radius_neighbors(plane(rng, 100), 0.1, 8, method="octree")
+
+
+def test_nearest_distinct_skips_duplicates_and_padding():
+    from stoneline.neighbors import nearest_distinct
+
+    d = np.array([[0.0, 0.0, 2.0], [1.0, 3.0, np.inf], [0.0, np.inf, np.inf], [0.0, 0.0, 0.0]], dtype=np.float32)
+    assert np.array_equal(nearest_distinct(d), [2.0, 1.0, np.nan, np.nan], equal_nan=True)
+    assert nearest_distinct(d[:, 1:]).dtype == np.float64
+    assert np.array_equal(nearest_distinct(d.astype(np.float64)), [2.0, 1.0, np.nan, np.nan], equal_nan=True)

@@ -1,10 +1,13 @@
-"""Neighbourhoods: KD-tree, automatic radius, fixed-width neighbour arrays.
+"""Neighbourhoods: automatic radius, fixed-radius search, fixed-width neighbour arrays.
 
 DESIGN §2.1 and the paper's "Parameter sensitivity analysis": the radius r of
 Eq. (1) is chosen so that the mean neighbour count is close to an expected
 value (default 16, the paper's best).  Neighbourhoods are stored as a
 fixed-width ``(n, k)`` int32 index array, sorted by distance, padded with -1;
-column 0 is the point itself.
+column 0 is the point itself.  The fixed-radius search runs on a uniform
+grid of cells one search radius wide (a few times faster than the KD-tree
+here, and insensitive to the points' order); the KD-tree serves the clouds
+such a grid suits badly, and the radius estimate.
 """
 
 from __future__ import annotations
@@ -99,7 +102,8 @@ def estimate_radius(
         tree = build_tree(points)
     rng = np.random.default_rng(seed)
     sample = points[rng.choice(n, size=min(n, sample_size), replace=False)]
-    ext = np.ptp(points, axis=0)
+    lo, hi = bounds(points)
+    ext = hi - lo
     ext = np.where(ext > 0, ext, ext.max() * 1e-3)
     area = 2.0 * (ext[0] * ext[1] + ext[1] * ext[2] + ext[0] * ext[2])
     if not np.isfinite(area) or area <= 0:
@@ -129,12 +133,23 @@ def radius_neighbors(
     *,
     tree: cKDTree | None = None,
     reach: float = 1.0,
+    method: str = "auto",
 ) -> Neighborhoods:
     """All neighbours within ``radius`` (at most ``max_neighbors``, nearest first).
 
     With ``reach`` > 1 the arrays also hold the neighbours out to
     ``reach * radius`` (still at most ``max_neighbors``); ``counts`` marks the
-    prefix within ``radius``, so one KD-tree pass serves both.
+    prefix within ``radius``, so one pass serves both.
+
+    The search runs on a uniform grid of cells ``reach * radius`` wide (each
+    point scans the 27 cells about its own); the KD-tree is the fallback for
+    clouds whose grid would be too fine (more than ``_GRID_MAX_AXIS`` cells
+    along an axis) or too crowded (more than ``_GRID_MAX_CANDIDATES``
+    candidates per point).  Both give the same counts, distances and
+    neighbour sets, up to the order of points at exactly the same distance
+    and which of them a full row keeps.  The grid always lists the point
+    itself in column 0; the KD-tree only if it is among the k nearest (more
+    than k - 1 exact duplicates may crowd it out).
 
     Parameters
     ----------
@@ -143,7 +158,11 @@ def radius_neighbors(
     max_neighbors : int
         Width k of the arrays; a point with more neighbours keeps the k nearest.
     tree : cKDTree, optional
+        Used by the KD-tree search only.
     reach : float, default=1.0
+    method : {"auto", "grid", "kdtree"}, default="auto"
+        "auto": the grid unless it would be too fine or too crowded; "grid":
+        the grid even when crowded (still the KD-tree where too fine).
 
     Returns
     -------
@@ -151,10 +170,19 @@ def radius_neighbors(
     """
     if not radius > 0:
         raise InvalidParameterError(f"--radius must be > 0, got {radius}")
-    if tree is None:
-        tree = build_tree(points)
+    if method not in ("auto", "grid", "kdtree"):
+        raise InvalidParameterError(f"radius_neighbors: method must be auto, grid or kdtree, got {method!r}")
     n = len(points)
     k = int(min(max_neighbors, n))
+    if method != "kdtree" and k >= 1:
+        out = _grid_neighbors(points, float(radius), k, float(reach), force=method == "grid")
+        if out is not None:
+            idx, dist, counts, counts_reach, n_trunc = out
+            truncated = int(n_trunc) if k == max_neighbors else 0
+            return Neighborhoods(idx=idx, dist=dist, counts=counts, counts_reach=counts_reach,
+                                 radius=float(radius), truncated=truncated)
+    if tree is None:
+        tree = build_tree(points)
     dist, idx = tree.query(points, k=k, distance_upper_bound=reach * radius, workers=-1)
     if k == 1:
         dist, idx = dist[:, None], idx[:, None]
@@ -163,6 +191,297 @@ def radius_neighbors(
     dist = dist.astype(np.float32)  # only for callers that want it: halve its memory
     return Neighborhoods(idx=idx, dist=dist, counts=counts, counts_reach=counts_reach,
                          radius=float(radius), truncated=truncated)
+
+
+#: Most cells per axis of the search grid (beyond it: the KD-tree).
+_GRID_MAX_AXIS = 1 << 20
+#: Most candidate points the grid search may look at per point, on average,
+#: before the KD-tree (which prunes by the k-th distance) is the better choice.
+_GRID_MAX_CANDIDATES = 1500
+
+
+def bounds(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-axis minimum and maximum of ``points`` ((n, 3), n >= 1) in one parallel pass.
+
+    All NaN if a coordinate is NaN.  (numpy's ``min`` and ``max`` along axis 0
+    are several times slower on an (n, 3) array.)
+    """
+    p = np.asarray(points)
+    if p.ndim != 2 or p.shape[1] != 3 or len(p) == 0 or p.dtype.kind != "f":
+        return p.min(axis=0).astype(np.float64), p.max(axis=0).astype(np.float64)
+    return _bounds(p, min(len(p), 16 * nb.get_num_threads()))
+
+
+@nb.njit(cache=True, parallel=True)
+def _bounds(p, n_chunks):  # pragma: no cover - numba
+    n = len(p)
+    part = np.empty((n_chunks, 6))
+    for ch in nb.prange(n_chunks):
+        lo0 = lo1 = lo2 = np.inf
+        hi0 = hi1 = hi2 = -np.inf
+        bad = False
+        for i in range(ch * n // n_chunks, (ch + 1) * n // n_chunks):
+            x, y, z = float(p[i, 0]), float(p[i, 1]), float(p[i, 2])
+            bad |= not (x == x and y == y and z == z)
+            lo0 = min(lo0, x)
+            hi0 = max(hi0, x)
+            lo1 = min(lo1, y)
+            hi1 = max(hi1, y)
+            lo2 = min(lo2, z)
+            hi2 = max(hi2, z)
+        part[ch, 0], part[ch, 1], part[ch, 2] = lo0, lo1, lo2
+        part[ch, 3], part[ch, 4], part[ch, 5] = hi0, hi1, hi2
+        if bad:
+            part[ch, :] = np.nan
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for d in range(3):
+        lo[d] = np.inf
+        hi[d] = -np.inf
+        for ch in range(n_chunks):
+            a = part[ch, d]
+            b = part[ch, 3 + d]
+            if not a == a:
+                lo[d] = np.nan
+                hi[d] = np.nan
+                break
+            lo[d] = min(lo[d], a)
+            hi[d] = max(hi[d], b)
+    return lo, hi
+
+
+def _grid_neighbors(points, radius, k, reach, force=False):
+    """The grid search of :func:`radius_neighbors`; None where the KD-tree should serve."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    n = len(pts)
+    reach_r = reach * radius
+    if n == 0 or not 1e-150 < reach_r < 1e150:  # keep reach_r^2 and its bucket scale normal numbers
+        return None
+    lo, hi = bounds(pts)
+    ext = hi - lo  # NaN or inf where a coordinate is not finite
+    # a cell a hair wider than the search radius: a neighbour closer than it
+    # is in an adjacent cell despite the rounding of the cell coordinates
+    h = reach_r * (1.0 + 1e-6)
+    dims = np.floor(ext / h).astype(np.float64) + 1.0
+    if not np.isfinite(dims).all() or dims.max() > _GRID_MAX_AXIS:
+        return None
+    dims = dims.astype(np.int64)
+    keys = _cell_keys(pts, lo, 1.0 / h, dims)
+    order = np.argsort(keys, kind="stable")
+    ukeys, starts = _cells(keys, order)
+    del keys
+    n_chunks = min(len(ukeys), 256 * nb.get_num_threads())
+    if not force and _grid_work(ukeys, starts, dims, n_chunks) > _GRID_MAX_CANDIDATES * n:
+        return None
+    ps = pts[order]
+    # allocated by numpy, which asks for huge pages: half the page faults
+    idx = np.empty((n, k), dtype=np.int32)
+    dist = np.empty((n, k), dtype=np.float32)
+    counts = np.empty(n, dtype=np.int32)
+    counts_reach = np.empty(n, dtype=np.int32)
+    n_trunc = _grid_search(ps, order, ukeys, starts, dims, radius, reach_r * reach_r, n_chunks,
+                           idx, dist, counts, counts_reach)
+    return idx, dist, counts, counts_reach, n_trunc
+
+
+@nb.njit(cache=True, parallel=True, error_model="numpy")
+def _cell_keys(pts, lo, inv_h, dims):  # pragma: no cover - numba
+    """Linear cell index per point, x fastest."""
+    n = len(pts)
+    keys = np.empty(n, dtype=np.int64)
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    for i in nb.prange(n):
+        cx = min(int(np.floor((pts[i, 0] - lo[0]) * inv_h)), nx - 1)
+        cy = min(int(np.floor((pts[i, 1] - lo[1]) * inv_h)), ny - 1)
+        cz = min(int(np.floor((pts[i, 2] - lo[2]) * inv_h)), nz - 1)
+        keys[i] = (cz * ny + cy) * nx + cx
+    return keys
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _cells(keys, order):  # pragma: no cover - numba
+    """Occupied cells (sorted keys) and where each starts in ``order`` (+ the end)."""
+    n = len(order)
+    m = 0
+    prev = -1
+    for s in range(n):
+        key = keys[order[s]]
+        if key != prev:
+            m += 1
+            prev = key
+    ukeys = np.empty(m, dtype=np.int64)
+    starts = np.empty(m + 1, dtype=np.int64)
+    m = 0
+    prev = -1
+    for s in range(n):
+        key = keys[order[s]]
+        if key != prev:
+            ukeys[m] = key
+            starts[m] = s
+            m += 1
+            prev = key
+    starts[m] = n
+    return ukeys, starts
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _lower(a, x):  # pragma: no cover - numba
+    """First index of sorted ``a`` with a[i] >= x."""
+    lo = 0
+    hi = len(a)
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if a[mid] < x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _runs(ukeys, starts, dims, c, r0, r1):  # pragma: no cover - numba
+    """The 9 runs of sorted points covering the 27 cells about cell ``c``; how many."""
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    key = ukeys[c]
+    cx = key % nx
+    cy = (key // nx) % ny
+    cz = key // (nx * ny)
+    x0 = max(cx - 1, 0)
+    x1 = min(cx + 1, nx - 1)
+    m = 0
+    for z in range(max(cz - 1, 0), min(cz + 1, nz - 1) + 1):
+        for y in range(max(cy - 1, 0), min(cy + 1, ny - 1) + 1):
+            base = (z * ny + y) * nx
+            a = _lower(ukeys, base + x0)
+            b = _lower(ukeys, base + x1 + 1)
+            if a < b:
+                r0[m] = starts[a]
+                r1[m] = starts[b]
+                m += 1
+    return m
+
+
+@nb.njit(cache=True, parallel=True, error_model="numpy")
+def _grid_work(ukeys, starts, dims, n_chunks):  # pragma: no cover - numba
+    """Number of candidate pairs the grid search looks at."""
+    nc = len(ukeys)
+    part = np.zeros(n_chunks, dtype=np.int64)
+    for ch in nb.prange(n_chunks):
+        r0 = np.empty(9, dtype=np.int64)
+        r1 = np.empty(9, dtype=np.int64)
+        for c in range(ch * nc // n_chunks, (ch + 1) * nc // n_chunks):
+            m = _runs(ukeys, starts, dims, c, r0, r1)
+            cand = 0
+            for t in range(m):
+                cand += r1[t] - r0[t]
+            part[ch] += cand * (starts[c + 1] - starts[c])
+    return part.sum()
+
+
+@nb.njit(cache=True, parallel=True, error_model="numpy")
+def _grid_search(ps, order, ukeys, starts, dims, radius, reach2, n_chunks,
+                 idx, dist, counts, counts_reach):  # pragma: no cover - numba
+    """k nearest within sqrt(reach2) of every point, laid out as :func:`_compact` does.
+
+    ``ps`` are the points in cell order (``ps[s] = points[order[s]]``).
+    Squared distances are summed as cKDTree sums them ((dx^2 + dy^2) +
+    dz^2) and must be strictly below ``reach2``, so the sets are the
+    KD-tree's.  The point itself goes to column 0; the other candidates are
+    ordered by a stable counting sort on the squared distance (2 m + 1
+    buckets over [0, reach2), then an insertion pass inside the buckets), so
+    equal distances keep the scan order and the k nearest are a prefix.
+    """
+    n = len(ps)
+    nc = len(ukeys)
+    k = idx.shape[1]
+    trunc = np.zeros(n, dtype=np.uint8)
+    for ch in nb.prange(n_chunks):
+        r0 = np.empty(9, dtype=np.int64)
+        r1 = np.empty(9, dtype=np.int64)
+        cap = 0
+        tmp = np.empty(0)
+        cd = np.empty(0)
+        cu = np.empty(0, dtype=np.int64)
+        sd = np.empty(0)
+        su = np.empty(0, dtype=np.int64)
+        hist = np.empty(0, dtype=np.int64)
+        for c in range(ch * nc // n_chunks, (ch + 1) * nc // n_chunks):
+            nr = _runs(ukeys, starts, dims, c, r0, r1)
+            total = 0
+            for t in range(nr):
+                total += r1[t] - r0[t]
+            if total + 1 > cap:  # room for every candidate of this cell
+                cap = 2 * (total + 1)
+                tmp = np.empty(cap)
+                cd = np.empty(cap)
+                cu = np.empty(cap, dtype=np.int64)
+                sd = np.empty(cap)
+                su = np.empty(cap, dtype=np.int64)
+                hist = np.empty(2 * cap + 2, dtype=np.int64)
+            for s in range(starts[c], starts[c + 1]):
+                qx = ps[s, 0]
+                qy = ps[s, 1]
+                qz = ps[s, 2]
+                m = 0
+                for t in range(nr):
+                    a0 = r0[t]
+                    a1 = r1[t]
+                    for u in range(a0, a1):  # vectorises
+                        dx = ps[u, 0] - qx
+                        dy = ps[u, 1] - qy
+                        dz = ps[u, 2] - qz
+                        tmp[u - a0] = dx * dx + dy * dy + dz * dz
+                    for u in range(a0, a1):  # branch-free compaction
+                        d2 = tmp[u - a0]
+                        cd[m] = d2
+                        cu[m] = u
+                        m += (d2 < reach2) & (u != s)
+                nbk = 2 * m + 1
+                scale = nbk / reach2
+                for b in range(nbk + 1):
+                    hist[b] = 0
+                for t in range(m):
+                    hist[min(int(cd[t] * scale), nbk - 1) + 1] += 1
+                for b in range(1, nbk + 1):
+                    hist[b] += hist[b - 1]
+                for t in range(m):
+                    b = min(int(cd[t] * scale), nbk - 1)
+                    pos = hist[b]
+                    hist[b] = pos + 1
+                    sd[pos] = cd[t]
+                    su[pos] = cu[t]
+                for t in range(1, m):
+                    x = sd[t]
+                    if sd[t - 1] > x:
+                        y = su[t]
+                        q = t
+                        while q > 0 and sd[q - 1] > x:
+                            sd[q] = sd[q - 1]
+                            su[q] = su[q - 1]
+                            q -= 1
+                        sd[q] = x
+                        su[q] = y
+                i = order[s]
+                mk = min(m + 1, k)
+                idx[i, 0] = i
+                dist[i, 0] = 0.0
+                c_in = 1
+                for a in range(1, mk):
+                    d = np.sqrt(sd[a - 1])
+                    idx[i, a] = order[su[a - 1]]
+                    dist[i, a] = d
+                    c_in += d < radius
+                for a in range(mk, k):
+                    idx[i, a] = -1
+                    dist[i, a] = np.inf
+                counts[i] = c_in
+                counts_reach[i] = mk
+                if mk == k and (k == 1 or np.sqrt(sd[k - 2]) < radius):
+                    trunc[i] = 1
+    n_trunc = 0
+    for i in range(n):
+        n_trunc += trunc[i]
+    return n_trunc
 
 
 @nb.njit(cache=True, parallel=True)
@@ -205,10 +524,28 @@ def nearest_distinct(dist: np.ndarray) -> np.ndarray:
     the distance to its nearest *distinct* neighbour.
     """
     d = np.asarray(dist)
-    pos = (d > 0).argmax(axis=1)
-    out = d[np.arange(len(d)), pos].astype(np.float64)
-    ok = (d[np.arange(len(d)), pos] > 0) & np.isfinite(out)
-    return np.where(ok, out, np.nan)
+    if d.ndim != 2 or d.shape[1] == 0 or d.dtype.kind != "f":
+        pos = (d > 0).argmax(axis=1)
+        out = d[np.arange(len(d)), pos].astype(np.float64)
+        ok = (d[np.arange(len(d)), pos] > 0) & np.isfinite(out)
+        return np.where(ok, out, np.nan)
+    return _nearest_distinct(d)
+
+
+@nb.njit(cache=True, parallel=True)
+def _nearest_distinct(d):  # pragma: no cover - numba
+    n, k = d.shape
+    out = np.empty(n)
+    for i in nb.prange(n):
+        v = np.nan
+        for a in range(k):
+            x = d[i, a]
+            if x > 0:
+                if np.isfinite(x):
+                    v = float(x)
+                break
+        out[i] = v
+    return out
 
 
 def mean_spacing(points: np.ndarray, *, tree: cKDTree | None = None, k: int = 8) -> float:

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import breadth_first_order
 
 
 @nb.njit(cache=True)
@@ -45,24 +43,217 @@ def centroid_cov(points, idx_row, m):  # pragma: no cover - numba
     return c, cov
 
 
-@nb.njit(cache=True, parallel=True)
-def _pca_kernel(points, idx, counts):  # pragma: no cover - numba
+@nb.njit(cache=True, error_model="numpy")
+def _rotate(a, v, p, q):  # pragma: no cover - numba
+    """One Jacobi rotation zeroing a[p, q] of the symmetric 3x3 ``a``; ``v`` collects the rotations."""
+    apq = a[p, q]
+    if apq == 0.0:
+        return
+    theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+    t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
+    if theta < 0.0:
+        t = -t
+    c = 1.0 / np.sqrt(t * t + 1.0)
+    s = t * c
+    a[p, p] -= t * apq
+    a[q, q] += t * apq
+    a[p, q] = 0.0
+    a[q, p] = 0.0
+    r = 3 - p - q
+    arp = a[r, p]
+    arq = a[r, q]
+    a[r, p] = c * arp - s * arq
+    a[p, r] = a[r, p]
+    a[r, q] = s * arp + c * arq
+    a[q, r] = a[r, q]
+    for d in range(3):
+        vp = v[d, p]
+        vq = v[d, q]
+        v[d, p] = c * vp - s * vq
+        v[d, q] = s * vp + c * vq
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _eigh3(a, v, w):  # pragma: no cover - numba
+    """Eigen-decomposition of the symmetric 3x3 ``a`` (destroyed) by cyclic Jacobi rotations.
+
+    ``w`` gets the eigenvalues ascending, the columns of ``v`` the matching
+    unit eigenvectors.  Jacobi is as accurate as LAPACK's ``syevd`` here
+    (eigenvector error ~ eps |M| / gap) and needs no allocation or library call.
+    """
+    for d in range(3):
+        for e in range(3):
+            v[d, e] = 0.0
+        v[d, d] = 1.0
+    for sweep in range(64):
+        if a[0, 1] == 0.0 and a[0, 2] == 0.0 and a[1, 2] == 0.0:
+            break
+        for p, q in ((0, 1), (0, 2), (1, 2)):
+            g = 100.0 * abs(a[p, q])
+            if sweep > 3 and abs(a[p, p]) + g == abs(a[p, p]) and abs(a[q, q]) + g == abs(a[q, q]):
+                a[p, q] = 0.0  # below rounding of both diagonal entries: converged
+                a[q, p] = 0.0
+            else:
+                _rotate(a, v, p, q)
+    # ascending order of the eigenvalues (and their vectors)
+    i0, i1, i2 = 0, 1, 2
+    if a[i1, i1] < a[i0, i0]:
+        i0, i1 = i1, i0
+    if a[i2, i2] < a[i1, i1]:
+        i1, i2 = i2, i1
+    if a[i1, i1] < a[i0, i0]:
+        i0, i1 = i1, i0
+    w[0] = a[i0, i0]
+    w[1] = a[i1, i1]
+    w[2] = a[i2, i2]
+    return i0, i1, i2
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _smallest_eigh(a00, a01, a02, a11, a12, a22):  # pragma: no cover - numba
+    """Smallest eigenpair and the other two eigenvalues of a symmetric PSD 3x3.
+
+    The smallest root of the characteristic polynomial det(M - l I) by
+    Newton's method from 0 (monotone for a polynomial with real roots, 2-4
+    steps where lambda_0 << lambda_1, as on a surface); its eigenvector the
+    longest cross product of two rows of M - lambda_0 I; lambda_1, lambda_2
+    from the remaining quadratic.  Agrees with LAPACK to ~1e-14 (eigenvector
+    error ~ eps |M| / gap, like any backward-stable method).  ``ok`` is False
+    where lambda_0 is (nearly) a repeated eigenvalue: the cross products
+    vanish and the caller should use :func:`_eigh3`.
+    """
+    c2 = a00 + a11 + a22
+    m01 = a00 * a11 - a01 * a01
+    m02 = a00 * a22 - a02 * a02
+    m12 = a11 * a22 - a12 * a12
+    c1 = m01 + m02 + m12
+    c0 = a00 * m12 - a01 * (a01 * a22 - a12 * a02) + a02 * (a01 * a12 - a11 * a02)
+    lam = 0.0
+    for it in range(100):
+        f = ((c2 - lam) * lam - c1) * lam + c0
+        df = (2.0 * c2 - 3.0 * lam) * lam - c1
+        if not df < 0.0:
+            break
+        new = lam - f / df
+        if not new > lam:  # converged (or, at the first step, a root just below 0)
+            if it == 0 and new < lam:
+                lam = new
+            break
+        lam = new
+    b00 = a00 - lam
+    b11 = a11 - lam
+    b22 = a22 - lam
+    x0 = a01 * a12 - a02 * b11  # row 0 x row 1
+    y0 = a02 * a01 - b00 * a12
+    z0 = b00 * b11 - a01 * a01
+    x1 = a01 * b22 - a02 * a12  # row 0 x row 2
+    y1 = a02 * a02 - b00 * b22
+    z1 = b00 * a12 - a01 * a02
+    x2 = b11 * b22 - a12 * a12  # row 1 x row 2
+    y2 = a12 * a02 - a01 * b22
+    z2 = a01 * a12 - b11 * a02
+    n0 = x0 * x0 + y0 * y0 + z0 * z0
+    n1 = x1 * x1 + y1 * y1 + z1 * z1
+    n2 = x2 * x2 + y2 * y2 + z2 * z2
+    if n0 >= n1 and n0 >= n2:
+        x, y, z, nn = x0, y0, z0, n0
+    elif n1 >= n2:
+        x, y, z, nn = x1, y1, z1, n1
+    else:
+        x, y, z, nn = x2, y2, z2, n2
+    length = np.sqrt(nn)
+    s = c2 - lam  # lambda_1 + lambda_2
+    p = c1 - lam * s  # lambda_1 lambda_2
+    l2 = 0.5 * (s + np.sqrt(max(s * s - 4.0 * p, 0.0)))
+    l1 = p / l2 if l2 > 0.0 else 0.0
+    frob2 = a00 * a00 + a11 * a11 + a22 * a22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12)
+    # |cross| ~ (lambda_1 - lambda_0)(lambda_2 - lambda_0): relative to |M|^2,
+    # well away from rounding unless lambda_0 is nearly repeated
+    ok = length > 1e-6 * frob2 and lam <= l1 <= l2
+    if not ok:
+        length = 1.0
+    return x / length, y / length, z / length, lam, l1, l2, ok
+
+
+@nb.njit(cache=True, parallel=True, error_model="numpy")
+def _pca_kernel(points, idx, counts, n_chunks, normals, centroids, evals):  # pragma: no cover - numba
     n, k = idx.shape
-    normals = np.full((n, 3), np.nan)
-    centroids = np.full((n, 3), np.nan)
-    evals = np.full((n, 3), np.nan)
-    for i in nb.prange(n):
-        m = counts[i]
-        c, cov = centroid_cov(points, idx[i], m)
-        centroids[i] = c
-        if m < 3:
-            continue
-        w, v = np.linalg.eigh(cov)
-        evals[i] = w
-        normals[i, 0] = v[0, 0]
-        normals[i, 1] = v[1, 0]
-        normals[i, 2] = v[2, 0]
-    return normals, centroids, evals
+    for ch in nb.prange(n_chunks):
+        cov = np.empty((3, 3))
+        vec = np.empty((3, 3))
+        w = np.empty(3)
+        for i in range(ch * n // n_chunks, (ch + 1) * n // n_chunks):
+            m = counts[i]
+            # centroid and covariance as :func:`centroid_cov`, with the same
+            # sums in the same order, without its two allocations per point
+            cx = 0.0
+            cy = 0.0
+            cz = 0.0
+            for a in range(m):
+                j = idx[i, a]
+                cx += points[j, 0]
+                cy += points[j, 1]
+                cz += points[j, 2]
+            cx /= m
+            cy /= m
+            cz /= m
+            centroids[i, 0] = cx
+            centroids[i, 1] = cy
+            centroids[i, 2] = cz
+            for d in range(3):
+                normals[i, d] = np.nan
+                evals[i, d] = np.nan
+            if m < 3:
+                continue
+            s00 = 0.0
+            s01 = 0.0
+            s02 = 0.0
+            s11 = 0.0
+            s12 = 0.0
+            s22 = 0.0
+            for a in range(m):
+                j = idx[i, a]
+                dx = points[j, 0] - cx
+                dy = points[j, 1] - cy
+                dz = points[j, 2] - cz
+                s00 += dx * dx
+                s01 += dx * dy
+                s02 += dx * dz
+                s11 += dy * dy
+                s12 += dy * dz
+                s22 += dz * dz
+            cov[0, 0] = s00 / m
+            cov[0, 1] = s01 / m
+            cov[0, 2] = s02 / m
+            cov[1, 1] = s11 / m
+            cov[1, 2] = s12 / m
+            cov[2, 2] = s22 / m
+            cov[1, 0] = cov[0, 1]
+            cov[2, 0] = cov[0, 2]
+            cov[2, 1] = cov[1, 2]
+            if not (np.isfinite(s00) and np.isfinite(s11) and np.isfinite(s22)
+                    and np.isfinite(s01) and np.isfinite(s02) and np.isfinite(s12)):
+                continue
+            x, y, z, l0, l1, l2, ok = _smallest_eigh(cov[0, 0], cov[0, 1], cov[0, 2], cov[1, 1], cov[1, 2], cov[2, 2])
+            if ok:
+                evals[i, 0] = l0
+                evals[i, 1] = l1
+                evals[i, 2] = l2
+                normals[i, 0] = x
+                normals[i, 1] = y
+                normals[i, 2] = z
+                continue
+            i0, _, _ = _eigh3(cov, vec, w)  # a nearly repeated smallest eigenvalue
+            evals[i, 0] = w[0]
+            evals[i, 1] = w[1]
+            evals[i, 2] = w[2]
+            x = vec[0, i0]
+            y = vec[1, i0]
+            z = vec[2, i0]
+            nrm = np.sqrt(x * x + y * y + z * z)
+            normals[i, 0] = x / nrm
+            normals[i, 1] = y / nrm
+            normals[i, 2] = z / nrm
 
 
 def pca_normals(points: np.ndarray, idx: np.ndarray, counts: np.ndarray):
@@ -84,56 +275,164 @@ def pca_normals(points: np.ndarray, idx: np.ndarray, counts: np.ndarray):
     eigenvalues : (n, 3) float64 ndarray
         Ascending eigenvalues lambda_0 <= lambda_1 <= lambda_2 of M_i.
     """
-    return _pca_kernel(points, idx, counts.astype(np.int64))
+    n = idx.shape[0]
+    # allocated by numpy (huge pages), filled in parallel
+    normals, centroids, evals = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    _pca_kernel(points, idx, counts.astype(np.int64), min(n, 64 * nb.get_num_threads()), normals, centroids, evals)
+    return normals, centroids, evals
 
 
-@nb.njit(cache=True)
-def _find(parent, i):  # pragma: no cover - numba
-    while parent[i] != i:
-        parent[i] = parent[parent[i]]  # path halving
-        i = parent[i]
-    return i
+#: Hoppe's weight 1 - |n_i.n_j| is quantised to this many steps (16 bits).
+_W_STEPS = 65535
+_NO_EDGE = _W_STEPS + 1
 
 
-@nb.njit(cache=True)
-def _kruskal(n, rows, cols, order):  # pragma: no cover - numba
-    """Minimum spanning forest of the edges taken in ``order``; component ids."""
-    parent = np.arange(n)
-    size = np.ones(n, dtype=np.int64)
-    out_r = np.empty(max(n - 1, 0), dtype=np.int64)
-    out_c = np.empty(max(n - 1, 0), dtype=np.int64)
-    m = 0
-    for e in order:
-        a = _find(parent, rows[e])
-        b = _find(parent, cols[e])
-        if a == b:
-            continue
-        if size[a] < size[b]:
-            a, b = b, a
-        parent[b] = a
-        size[a] += size[b]
-        out_r[m] = rows[e]
-        out_c[m] = cols[e]
-        m += 1
-    comp = np.empty(n, dtype=np.int64)
+@nb.njit(cache=True, parallel=True, error_model="numpy")
+def _graph_weights(normals, ok, idx, k, w):  # pragma: no cover - numba
+    """Quantised weight of every edge i -> idx[i, a], 1 <= a < k, of the Riemannian graph.
+
+    Edge e = i (k - 1) + a - 1; ``_NO_EDGE`` where there is none: a padding
+    or undefined neighbour, the point itself, or i -> j with j < i when
+    j -> i is an edge too (that copy, with the same weight, comes first in
+    the stable order, so Kruskal would always reject this one).
+    """
+    n = idx.shape[0]
+    kg = k - 1
+    for i in nb.prange(n):
+        base = i * kg
+        for a in range(1, k):
+            e = base + a - 1
+            j = idx[i, a]
+            if j < 0 or j == i or not ok[i] or not ok[j]:
+                w[e] = _NO_EDGE
+                continue
+            if j < i:
+                mirror = False
+                for b in range(1, k):
+                    if idx[j, b] == i:
+                        mirror = True
+                        break
+                if mirror:
+                    w[e] = _NO_EDGE
+                    continue
+            dot = normals[i, 0] * normals[j, 0] + normals[i, 1] * normals[j, 1] + normals[i, 2] * normals[j, 2]
+            w[e] = np.uint32(np.rint((1.0 - abs(dot)) * float(_W_STEPS)))
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _sorted_edges(w, idx, k):  # pragma: no cover - numba
+    """The edges (u, v) in increasing weight, stable (a counting sort); the missing ones left out.
+
+    Laid out in order, so that Kruskal reads them sequentially.
+    """
+    kg = k - 1
+    hist = np.zeros(_NO_EDGE + 2, dtype=np.int64)
+    for e in range(len(w)):
+        hist[w[e] + 1] += 1
+    for b in range(1, _NO_EDGE + 1):
+        hist[b] += hist[b - 1]
+    m = hist[_NO_EDGE]
+    eu = np.empty(m, dtype=np.int32)
+    ev = np.empty(m, dtype=np.int32)
+    for e in range(len(w)):
+        b = w[e]
+        if b < _NO_EDGE:
+            u = e // kg
+            pos = hist[b]
+            eu[pos] = u
+            ev[pos] = idx[u, e - u * kg + 1]
+            hist[b] = pos + 1
+    return eu, ev
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _find_parity(parent, parity, x):  # pragma: no cover - numba
+    """Root of ``x`` and the parity of x's sign relative to it (path halving)."""
+    p = 0
+    while parent[x] != x:
+        up = parent[x]
+        parity[x] ^= parity[up]
+        parent[x] = parent[up]
+        p ^= parity[x]
+        x = parent[x]
+    return x, p
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _orient_kernel(points, normals, ok, eu, ev, d, viewpoint, use_viewpoint):  # pragma: no cover - numba
+    """Kruskal's minimum spanning forest, the normal signs carried along it.
+
+    A union-find whose links also record the sign of n_child . n_parent
+    (parity 1 = opposite): each point's sign relative to its component's
+    root is the product along the tree path, as the breadth-first
+    propagation from a seed would give.  Returns the sign per point and the
+    number of components with a defined normal.
+    """
+    n = len(points)
+    parent = np.arange(n).astype(np.int32)
+    parity = np.zeros(n, dtype=np.uint8)
+    size = np.ones(n, dtype=np.int32)
+    n_ok = 0
     for i in range(n):
-        comp[i] = _find(parent, i)
-    return out_r[:m], out_c[:m], comp
-
-
-@nb.njit(cache=True)
-def _propagate_signs(order, parent, flip, root_sign):  # pragma: no cover - numba
-    sign = np.ones(len(flip))
-    for t in range(len(order)):
-        i = order[t]
-        p = parent[i]
-        if p < 0:
+        if ok[i]:
+            n_ok += 1
+    joined = 0
+    for t in range(len(eu)):
+        if joined >= n_ok - 1:
+            break  # one tree spans every defined point
+        u = eu[t]
+        v = ev[t]
+        ru, pu = _find_parity(parent, parity, u)
+        rv, pv = _find_parity(parent, parity, v)
+        if ru == rv:
             continue
-        if p == len(flip):  # the virtual root above every seed
-            sign[i] = root_sign[i]
+        dot = normals[u, 0] * normals[v, 0] + normals[u, 1] * normals[v, 1] + normals[u, 2] * normals[v, 2]
+        f = 1 if dot < 0 else 0
+        if size[ru] < size[rv]:
+            ru, rv = rv, ru
+            pu, pv = pv, pu
+        parent[rv] = ru
+        parity[rv] = pu ^ pv ^ f
+        size[ru] += size[rv]
+        joined += 1
+    # per point: root and parity; per component: the seed, its highest point
+    # along d (the last index among equal heights)
+    root = np.empty(n, dtype=np.int64)
+    par = np.empty(n, dtype=np.uint8)
+    seed = np.full(n, -1, dtype=np.int64)
+    best = np.full(n, -np.inf)
+    n_comp = 0
+    for i in range(n):
+        r, p = _find_parity(parent, parity, i)
+        root[i] = r
+        par[i] = p
+        if not ok[i]:
+            continue
+        h = points[i, 0] * d[0] + points[i, 1] * d[1] + points[i, 2] * d[2]
+        if seed[r] < 0:
+            n_comp += 1
+            seed[r] = i
+            best[r] = h
+        elif h >= best[r]:
+            seed[r] = i
+            best[r] = h
+    sign = np.ones(n)
+    for i in range(n):
+        if not ok[i]:
+            continue
+        s = seed[root[i]]
+        if use_viewpoint:
+            tx = viewpoint[0] - points[s, 0]
+            ty = viewpoint[1] - points[s, 1]
+            tz = viewpoint[2] - points[s, 2]
         else:
-            sign[i] = sign[p] * flip[i]
-    return sign
+            tx, ty, tz = d[0], d[1], d[2]
+        toward = normals[s, 0] * tx + normals[s, 1] * ty + normals[s, 2] * tz
+        sg = -1.0 if toward < 0 else 1.0
+        if par[i] != par[s]:
+            sg = -sg
+        sign[i] = sg
+    return sign, n_comp
 
 
 def orient_normals(
@@ -168,48 +467,25 @@ def orient_normals(
     n_components : int
         Number of connected components of the graph.
     """
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64)
     n = len(points)
     ok = np.isfinite(normals).all(axis=1)
     k = min(graph_neighbors + 1, idx.shape[1])
-    nb_idx = idx[:, 1:k]
-    rows = np.repeat(np.arange(n), k - 1)
-    cols = nb_idx.ravel()
-    keep = (cols >= 0) & ok[rows] & ok[np.maximum(cols, 0)] & (rows != cols)
-    rows, cols = rows[keep], cols[keep]
-    dots = np.einsum("ij,ij->i", normals[rows], normals[cols])
-    # Hoppe's weight 1 - |n_i.n_j| quantised to 16 bits: numpy's stable sort
-    # of uint16 is a radix sort, and Kruskal's union-find then runs in numba
-    w = np.round((1.0 - np.abs(dots)) * 65535.0).astype(np.uint16)
-    order = np.argsort(w, kind="stable")
-    t_rows, t_cols, comp = _kruskal(n, rows, cols, order)
-    n_comp = int(len(np.unique(comp[ok]))) if ok.any() else 0
-    tree_rows = np.r_[t_rows, t_cols]
-    tree_cols = np.r_[t_cols, t_rows]
-
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
-    height = np.where(ok, points @ d, -np.inf)
-    # extreme point per component: sort by (component, height)
-    order = np.lexsort((height, comp))
-    last = np.r_[np.nonzero(np.diff(comp[order]))[0], n - 1]
-    seeds = order[last]
-    seeds = seeds[ok[seeds]]
-    if viewpoint is not None:
-        toward = np.asarray(viewpoint, dtype=np.float64) - points[seeds]
+    if n == 0:
+        return normals.copy(), 0
+    if k >= 2:
+        # Hoppe's weight 1 - |n_i.n_j| quantised to 16 bits: a counting sort
+        # orders the edges, Kruskal's union-find then runs in numba
+        w = np.empty(n * (k - 1), dtype=np.uint32)
+        _graph_weights(normals, ok, idx, k, w)
+        eu, ev = _sorted_edges(w, idx, k)
+        del w
     else:
-        toward = np.broadcast_to(d, (len(seeds), 3))
-    root_sign = np.ones(n)
-    root_sign[seeds] = np.where(np.einsum("ij,ij->i", normals[seeds], toward) < 0, -1.0, 1.0)
-
-    # one BFS from a virtual root linked to every seed
-    root = n
-    r2 = np.r_[tree_rows, np.full(len(seeds), root), seeds]
-    c2 = np.r_[tree_cols, seeds, np.full(len(seeds), root)]
-    full = coo_matrix((np.ones(len(r2)), (r2, c2)), shape=(n + 1, n + 1)).tocsr()
-    bfs, parent = breadth_first_order(full, root, directed=False, return_predecessors=True)
-    parent = parent.astype(np.int64)
-    # flip[i]: sign of n_i . n_parent(i)
-    pi = np.where((parent[:n] >= 0) & (parent[:n] < n), parent[:n], 0)
-    flip = np.where(np.einsum("ij,ij->i", normals, normals[pi]) < 0, -1.0, 1.0)
-    sign = _propagate_signs(bfs.astype(np.int64), parent, flip, root_sign)
-    return normals * sign[:n, None], int(n_comp)
+        eu = ev = np.zeros(0, dtype=np.int32)
+    use_vp = viewpoint is not None
+    vp = np.asarray(viewpoint, dtype=np.float64).reshape(3) if use_vp else np.zeros(3)
+    sign, n_comp = _orient_kernel(points, normals, ok, eu, ev, d, vp, use_vp)
+    return normals * sign[:, None], int(n_comp)
