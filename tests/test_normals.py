@@ -142,3 +142,17 @@ def test_orientation_without_graph_columns(rng):
     assert n_comp == 400 and np.all(got[:, 2] == 1.0)  # every point its own component, seeded toward +z
     got, n_comp = orient_normals(pts, np.full((400, 3), np.nan), np.arange(400, dtype=np.int32)[:, None])
     assert n_comp == 0 and np.isnan(got).all()
+
+
+def test_orient_returns_components_of_separate_parts(rng):
+    from stoneline.neighbors import radius_neighbors
+    from stoneline.normals import orient_normals, pca_normals
+
+    a = np.c_[rng.uniform(0, 1, (2000, 2)), np.zeros(2000)]
+    pts = np.vstack([a, a + [5.0, 0, 0]])
+    nbh = radius_neighbors(pts, 0.06, 32)
+    nrm, _, _ = pca_normals(pts, nbh.idx, nbh.counts)
+    out, n_comp, comp = orient_normals(pts, nrm, nbh.idx, return_components=True)
+    assert n_comp == 2 and set(np.unique(comp)) == {0, 1}
+    assert len(np.unique(comp[:2000])) == 1 and comp[0] != comp[-1]
+    assert np.all(out[:, 2] > 0)

@@ -432,7 +432,7 @@ def _orient_kernel(points, normals, ok, eu, ev, d, viewpoint, use_viewpoint):  #
         if par[i] != par[s]:
             sg = -sg
         sign[i] = sg
-    return sign, n_comp
+    return sign, n_comp, root
 
 
 def orient_normals(
@@ -443,7 +443,8 @@ def orient_normals(
     graph_neighbors: int = 6,
     direction=(0.0, 0.0, 1.0),
     viewpoint: np.ndarray | None = None,
-) -> tuple[np.ndarray, int]:
+    return_components: bool = False,
+):
     """Consistently orient ``normals`` by a minimum spanning tree.
 
     Parameters
@@ -459,6 +460,8 @@ def orient_normals(
         Seeds are each component's extreme point along it, normal along it.
     viewpoint : (3,) float ndarray, optional
         If given, each component's seed normal faces it instead.
+    return_components : bool, default=False
+        Also return each point's component.
 
     Returns
     -------
@@ -466,6 +469,9 @@ def orient_normals(
         Oriented normals.
     n_components : int
         Number of connected components of the graph.
+    components : (n,) int32 ndarray
+        Only with ``return_components``: 0 .. n_components - 1 per point,
+        -1 where the normal is undefined.
     """
     points = np.ascontiguousarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
@@ -475,7 +481,7 @@ def orient_normals(
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
     if n == 0:
-        return normals.copy(), 0
+        return (normals.copy(), 0, np.zeros(0, np.int32)) if return_components else (normals.copy(), 0)
     if k >= 2:
         # Hoppe's weight 1 - |n_i.n_j| quantised to 16 bits: a counting sort
         # orders the edges, Kruskal's union-find then runs in numba
@@ -487,5 +493,10 @@ def orient_normals(
         eu = ev = np.zeros(0, dtype=np.int32)
     use_vp = viewpoint is not None
     vp = np.asarray(viewpoint, dtype=np.float64).reshape(3) if use_vp else np.zeros(3)
-    sign, n_comp = _orient_kernel(points, normals, ok, eu, ev, d, vp, use_vp)
-    return normals * sign[:, None], int(n_comp)
+    sign, n_comp, root = _orient_kernel(points, normals, ok, eu, ev, d, vp, use_vp)
+    if not return_components:
+        return normals * sign[:, None], int(n_comp)
+    comp = np.full(n, -1, dtype=np.int32)
+    if ok.any():
+        comp[ok] = np.unique(root[ok], return_inverse=True)[1].reshape(-1)
+    return normals * sign[:, None], int(n_comp), comp

@@ -245,24 +245,6 @@ def _take(tp: TilePoints, rows) -> TilePoints:
                       colors=None if tp.colors is None else tp.colors[rows])
 
 
-def graph_components(nrm: np.ndarray, idx: np.ndarray, graph_neighbors: int = 6) -> np.ndarray:
-    """Connected components of the orientation graph (first neighbours, defined normals); -1 where undefined."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    n = len(nrm)
-    ok = np.isfinite(nrm).all(axis=1)
-    k = min(graph_neighbors + 1, idx.shape[1])
-    rows = np.repeat(np.arange(n), k - 1)
-    cols = idx[:, 1:k].ravel()
-    keep = (cols >= 0) & ok[rows] & ok[np.maximum(cols, 0)]
-    g = coo_matrix((np.ones(int(keep.sum()), dtype=np.int8), (rows[keep], cols[keep])), shape=(n, n))
-    _, comp = connected_components(g, directed=False)
-    comp = comp.astype(np.int32)
-    comp[~ok] = -1
-    return comp
-
-
 def _distance_outside(xyz, lo, hi):
     """Distance of each point to the box (0 inside)."""
     d = np.maximum(np.maximum(lo - xyz, xyz - hi), 0.0)
@@ -295,8 +277,8 @@ def pass_geometry(tp: TilePoints, tile: Tile, radius: float, params, viewpoint=N
     nrm, centroids = unoriented_normals(tp.xyz, nbh, params)
     d = np.asarray(params.toward, dtype=np.float64)
     d = d / np.linalg.norm(d)
-    nrm, _ = normals.orient_normals(tp.xyz, nrm, nbh.idx, direction=d, viewpoint=viewpoint)
-    comp = graph_components(nrm, nbh.idx)
+    nrm, _, comp = normals.orient_normals(tp.xyz, nrm, nbh.idx, direction=d, viewpoint=viewpoint,
+                                          return_components=True)
     terms = roughness_terms(tp.xyz, nrm, centroids, nbh, params)
     del centroids
     summary = {
