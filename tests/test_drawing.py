@@ -196,3 +196,90 @@ def test_png_resolution_is_capped_for_huge_sheets():
         dpi = png_dpi(w, h)
         assert (w / 25.4 * dpi) * (h / 25.4 * dpi) <= MAX_PNG_PIXELS * 1.0001
         assert max(w, h) / 25.4 * dpi <= 65000
+
+
+# ------------------------------------------------- fast kernels vs their references
+
+
+def test_edt_matches_scipy(rng):
+    from scipy import ndimage
+
+    from stoneline.drawing.visibility import _edt
+
+    for shape, p in (((1, 1), 0.0), ((1, 9), 0.5), ((9, 1), 0.5), ((40, 60), 0.3), ((40, 60), 0.97)):
+        m = rng.random(shape) < p
+        np.testing.assert_array_equal(_edt(m), ndimage.distance_transform_edt(m))
+    blobs = np.pad(ndimage.gaussian_filter(rng.random((120, 150)), 5) > 0.5, 1)
+    np.testing.assert_array_equal(_edt(blobs), ndimage.distance_transform_edt(blobs))
+
+
+def test_splat_is_the_nearest_depth_over_each_disc(rng):
+    pts = rng.uniform(0, 1, (3000, 3))
+    rad = rng.uniform(0.005, 0.03, len(pts))
+    buf = depth_buffer(pts, rad, 0.01)
+    ny, nx = buf.depth.shape
+    ch = buf.h0 + (np.arange(nx) + 0.5) * buf.cell
+    cv = buf.v0 + (np.arange(ny) + 0.5) * buf.cell
+    want = np.full((ny, nx), -np.inf, dtype=np.float32)
+    r = np.maximum(rad, 0.5 * buf.cell)
+    for (h, v, d), rk in zip(pts, r):  # brute force, cell by cell
+        inside = (ch[None, :] - h) ** 2 + (cv[:, None] - v) ** 2 <= rk * rk
+        want = np.where(inside & (d > want), np.float32(d), want)
+    np.testing.assert_array_equal(buf.depth, want)
+
+
+def test_split_visible_lines_is_split_visible_per_line_and_compact_draws_the_same(rng):
+    from stoneline.drawing.visibility import split_visible_lines
+
+    pts = sphere(rng, 20000, radius=1.0)
+    sp = mean_spacing(pts)
+    frame = object_frame(pts, **FRONT)
+    buf = depth_buffer(frame.project(pts, "front"), 2.3 * sp, 0.75 * sp)
+    lines = [frame.project(rng.normal(size=(k, 3)) / 1.5, "front") for k in (1, 2, 3, 7, 20)]
+    lines.append(np.repeat(lines[-1][:1], 3, axis=0))  # a line of one point, repeated
+    for min_run in (1, 3):
+        many = split_visible_lines(lines, buf, 2 * sp, min_run, splat=2.3 * sp)
+        assert len(many) == len(lines)
+        for line, runs in zip(lines, many):
+            one = split_visible(line, buf, 2 * sp, min_run, splat=2.3 * sp)
+            assert [v for _, v in one] == [v for _, v in runs]
+            for (a, _), (b, _) in zip(one, runs):
+                np.testing.assert_array_equal(a, b)
+        compact = split_visible_lines(lines, buf, 2 * sp, min_run, splat=2.3 * sp, compact=True)
+        for runs, small in zip(many, compact):
+            assert [v for _, v in runs] == [v for _, v in small]
+            for (a, _), (b, _) in zip(runs, small):
+                # the same ends, fewer points, every sample on the compact path
+                np.testing.assert_array_equal(a[[0, -1]], b[[0, -1]])
+                assert len(b) <= len(a)
+                s0, s1 = b[:-1], b[1:]
+                d = s1 - s0
+                t = np.clip(((a[:, None] - s0) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-300), 0, 1)
+                gap = np.linalg.norm(s0 + t[..., None] * d - a[:, None], axis=-1).min(axis=1)
+                assert gap.max() < 1e-12
+
+
+def test_shared_frame_coordinates_give_every_view_as_project(rng):
+    pts = rng.normal(size=(500, 3))
+    frame = object_frame(pts)
+    coords = frame.coordinates(pts)
+    for v in VIEW_NAMES:
+        np.testing.assert_allclose(frame.in_view(coords, v), frame.project(pts, v), rtol=0, atol=1e-12)
+    with pytest.raises(InvalidParameterError, match="unknown view"):
+        frame.in_view(coords, "side")
+
+
+def test_composed_sheet_is_the_same_every_time(rng):
+    pts = cube(rng, 20000)
+    sp = mean_spacing(pts)
+    lines = [Polyline(np.array([[-1, -1, 1], [0.2, -1, 1], [1, -1, 1.0]]), RIDGE),
+             Polyline(np.array([[-1, 1, 1], [1, 1, 1.0]]), RIDGE)]
+    frame = object_frame(pts, **FRONT)
+    a, b = (compose_sheet(pts, lines, frame, views=("front", "left"), units="m", spacing=sp) for _ in range(2))
+    assert len(a.strokes) == len(b.strokes)
+    for s, t in zip(a.strokes, b.strokes):
+        assert s.layer == t.layer and s.closed == t.closed
+        np.testing.assert_array_equal(s.points, t.points)
+    # the hidden back edge and the visible front edge are both drawn, each as few points as it needs
+    assert {s.layer for s in a.strokes} >= {"RIDGE", "HIDDEN", "OUTLINE"}
+    assert max(len(s.points) for s in a.strokes if s.layer in ("RIDGE", "HIDDEN")) <= 8

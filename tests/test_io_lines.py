@@ -321,6 +321,30 @@ def test_dxf_units_empty_and_reproducible(tmp_path):
     assert {"RIDGE", "VALLEY", "BOUNDARY"} <= {layer.dxf.name for layer in doc.layers}
 
 
+def test_dxf_files_are_the_same_in_every_process(tmp_path):
+    """ezdxf orders its CLASS entries by iterating a set: not by the hash seed of the process."""
+    import subprocess
+    import sys
+
+    script = (
+        "import sys, numpy as np\n"
+        "from stoneline.curves import Polyline\n"
+        "from stoneline.io import write_lines_dxf3d\n"
+        "from stoneline.drawing.render import write_dxf\n"
+        "from stoneline.drawing.sheet import Label, Sheet, Stroke\n"
+        "pl = [Polyline(np.random.default_rng(0).random((5, 3)), 1, False)]\n"
+        "write_lines_dxf3d(sys.argv[1] + '_3d.dxf', pl)\n"
+        "s = Sheet(100.0, 50.0, 2.0, strokes=[Stroke(np.array([[1.0, 2.0], [30.0, 4.0]]), 'HIDDEN')],\n"
+        "          labels=[Label(5.0, 5.0, 'x', 2.0)])\n"
+        "write_dxf(s, sys.argv[1] + '_2d.dxf')\n"
+    )
+    for seed in ("1", "4"):
+        env = dict(os.environ, PYTHONHASHSEED=seed)
+        subprocess.run([sys.executable, "-c", script, str(tmp_path / seed)], check=True, env=env)
+    for kind in ("_3d.dxf", "_2d.dxf"):
+        assert (tmp_path / ("1" + kind)).read_bytes() == (tmp_path / ("4" + kind)).read_bytes()
+
+
 # --------------------------------------------------------------- validation
 
 
@@ -390,3 +414,19 @@ def test_plot_lines_rejects_bad_input(tmp_path):
     with pytest.raises(InvalidParameterError, match="Polyline"):
         plot_lines(np.zeros((4, 3)), [np.zeros((2, 3))], path)
     assert not path.exists()
+
+
+def test_plot_lines_does_not_need_pyplot(tmp_path):
+    """The preview is drawn on a Figure with its own Agg canvas: pyplot is never imported."""
+    import subprocess
+    import sys
+
+    script = (
+        "import sys, numpy as np\n"
+        "from stoneline.curves import Polyline\n"
+        "from stoneline.drawing.preview import plot_lines\n"
+        "plot_lines(np.random.default_rng(0).random((500, 3)), [Polyline(np.eye(3), 1)], sys.argv[1])\n"
+        "assert 'matplotlib.pyplot' not in sys.modules\n"
+    )
+    subprocess.run([sys.executable, "-c", script, str(tmp_path / "p.png")], check=True)
+    assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"

@@ -194,7 +194,8 @@ def write_viewer(path, points, polylines, *, colors=None, title: str = "", max_p
     else:
         sub, sub_cols = pts, cols
     m = len(sub)
-    center = (pts.min(axis=0) + pts.max(axis=0)) / 2.0
+    # column by column: the same extremes as min(axis=0), a few times faster on (n, 3)
+    center = (np.array([pts[:, k].min() for k in range(3)]) + np.array([pts[:, k].max() for k in range(3)])) / 2.0
     sub_local = sub - center
 
     # -- line segments as vertex pairs, grouped by kind

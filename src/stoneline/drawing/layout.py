@@ -22,7 +22,7 @@ from ..detect import BOUNDARY, RIDGE, VALLEY
 from ..errors import InvalidParameterError
 from .sheet import DEFAULT_WEIGHTS, Label, Sheet, Stroke, ViewBox
 from .views import Frame
-from .visibility import depth_buffer, outline_contours, split_visible
+from .visibility import depth_buffer, outline_contours, split_visible_lines
 
 #: Millimetres per input unit.
 UNITS_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
@@ -75,23 +75,41 @@ class ViewGeometry:
     bounds: tuple = (0.0, 0.0, 0.0, 0.0)  # h0, v0, h1, v1
 
 
+def _simplify_2d(points: np.ndarray, tol: float, closed: bool = False) -> np.ndarray:
+    """:func:`simplify_polyline` of a 2D polyline (its distances are taken in 3D: z = 0)."""
+    p = np.asarray(points, dtype=np.float64)
+    return simplify_polyline(np.c_[p, np.zeros(len(p))], tol, closed=closed)[:, :2]
+
+
 def view_geometry(points_mm: np.ndarray, polylines_mm: list, frame: Frame, view: str, spacing_mm: float,
-                  radius_mm) -> ViewGeometry:
-    """Project, splat, outline and split the lines of one view (object mm)."""
-    hvd = frame.project(points_mm, view)
+                  radius_mm, *, coords: np.ndarray | None = None, line_coords: list | None = None,
+                  splat: float | None = None) -> ViewGeometry:
+    """Project, splat, outline and split the lines of one view (object mm).
+
+    ``coords`` (``frame.coordinates(points_mm)``), ``line_coords`` (the same
+    of each polyline, closed ones with their first vertex repeated at the
+    end) and ``splat`` (the median of ``radius_mm``) may be given when
+    several views are drawn: they are the same for all.
+    """
+    hvd = frame.project(points_mm, view) if coords is None else frame.in_view(coords, view)
     cell = 0.75 * spacing_mm
     buf = depth_buffer(hvd, radius_mm, cell)
     # holes smaller than a disc of 4 spacings are gaps of the sampling, not of the object
-    splat = float(np.median(radius_mm))
+    splat = float(np.median(radius_mm)) if splat is None else float(splat)
     outer, inner = outline_contours(buf, jump=10.0 * spacing_mm, close=2, splat=splat,
                                     min_cells=int(np.pi * (4.0 * spacing_mm / buf.cell) ** 2))
-    smooth = [simplify_polyline(smooth_polyline(c, 3, closed=True), 0.25 * buf.cell, closed=True) for c in outer]
-    inner = [simplify_polyline(smooth_polyline(c, 2), 0.25 * buf.cell) for c in inner]
+    smooth = [_simplify_2d(smooth_polyline(c, 3, closed=True), 0.25 * buf.cell, closed=True) for c in outer]
+    inner = [_simplify_2d(smooth_polyline(c, 2), 0.25 * buf.cell) for c in inner]
     tol = 4.0 * spacing_mm  # with the slope allowance of split_visible (docs/drawing.md)
+    if line_coords is None:
+        line_hvd = [frame.project(pl.points if not pl.closed else np.vstack([pl.points, pl.points[:1]]), view)
+                    for pl in polylines_mm]
+    else:
+        line_hvd = [frame.in_view(c, view) for c in line_coords]
     lines = []
-    for pl in polylines_mm:
-        p = pl.points if not pl.closed else np.vstack([pl.points, pl.points[:1]])
-        for run, visible in split_visible(frame.project(p, view), buf, tol, splat=splat):
+    # the runs keep the line's vertices and their ends: the samples between lie on its segments
+    for pl, runs in zip(polylines_mm, split_visible_lines(line_hvd, buf, tol, splat=splat, compact=True)):
+        for run, visible in runs:
             lines.append((run, KIND_LAYER[pl.kind] if visible else "HIDDEN"))
     # the drawn geometry sets the view's extent (stray points dropped from the outline do not)
     drawn = smooth + inner + [ln for ln, _ in lines]
@@ -225,7 +243,13 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
     pts = np.asarray(points, dtype=np.float64) * to_mm
     lines_mm = [Polyline(pl.points * to_mm, pl.kind, pl.closed) for pl in polylines]
     radius = (2.0 * spacing if local_spacing is None else np.asarray(local_spacing)) * to_mm
-    geoms = [view_geometry(pts, lines_mm, frame, v, spacing * to_mm, radius) for v in views]
+    # one projection onto the frame serves every view (each view permutes and signs its columns)
+    coords = frame.coordinates(pts)
+    line_coords = [frame.coordinates(pl.points if not pl.closed else np.vstack([pl.points, pl.points[:1]]))
+                   for pl in lines_mm]
+    splat = float(np.median(radius))
+    geoms = [view_geometry(pts, lines_mm, frame, v, spacing * to_mm, radius, coords=coords, line_coords=line_coords,
+                           splat=splat) for v in views]
     width, height, cell = _grid(geoms)
     if paper == "fit":
         n = float(scale) if scale is not None else 1.0
@@ -267,7 +291,10 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
         oy = top + g.bounds[3] / n
 
         def to_sheet(hv):
-            return np.c_[ox + hv[:, 0] / n, oy - hv[:, 1] / n]
+            out = np.empty((len(hv), 2))
+            np.add(ox, hv[:, 0] / n, out=out[:, 0])
+            np.subtract(oy, hv[:, 1] / n, out=out[:, 1])
+            return out
 
         for ln, layer in g.lines:
             if layer == "HIDDEN":

@@ -20,6 +20,20 @@ def label_colors(labels: np.ndarray) -> np.ndarray:
     return LABEL_COLORS[np.minimum(labels, len(LABEL_COLORS) - 1)]
 
 
+def _figure(size: tuple, dpi: float):
+    """A matplotlib Figure on its own Agg canvas.
+
+    No pyplot: its import alone costs about half a second, and it keeps
+    every figure alive until closed; the pictures are the same.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, dpi=dpi)
+    FigureCanvasAgg(fig)
+    return fig
+
+
 def plot_labels(points: np.ndarray, labels: np.ndarray, path, *, title: str = "", max_points: int = 400_000) -> None:
     """Save a PNG of the labelled points from the front, the side and the top.
 
@@ -36,10 +50,7 @@ def plot_labels(points: np.ndarray, labels: np.ndarray, path, *, title: str = ""
     max_points : int, default=400000
         Larger clouds are subsampled (deterministically) for the picture.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
     finite = np.isfinite(points).all(axis=1)
     pts, lab = points[finite], labels[finite]
@@ -48,7 +59,8 @@ def plot_labels(points: np.ndarray, labels: np.ndarray, path, *, title: str = ""
         pts, lab = pts[keep], lab[keep]
     colors = label_colors(lab) / 255.0
     ext = np.ptp(pts, axis=0) if len(pts) else np.ones(3)
-    fig, axes = plt.subplots(1, 3, figsize=(15, 5.5), dpi=110)
+    fig = _figure((15, 5.5), 110)
+    axes = fig.subplots(1, 3)
     size = float(np.clip(4.0e4 / max(len(pts), 1), 0.4, 6.0))
     for ax, (name, h, v, d, sign) in zip(axes, VIEWS):
         # grey points first, then features; within each, far to near
@@ -64,7 +76,7 @@ def plot_labels(points: np.ndarray, labels: np.ndarray, path, *, title: str = ""
             ax.set_xlim(pts[:, h].min() - pad, pts[:, h].max() + pad)
             ax.set_ylim(pts[:, v].min() - pad, pts[:, v].max() + pad)
     handles = [
-        plt.Line2D([], [], marker="o", ls="", color=LABEL_COLORS[i] / 255.0, label=name)
+        Line2D([], [], marker="o", ls="", color=LABEL_COLORS[i] / 255.0, label=name)
         for i, name in ((1, "ridge"), (2, "valley"), (3, "boundary"))
     ]
     fig.legend(handles=handles, loc="lower center", ncol=3, frameon=False)
@@ -72,7 +84,6 @@ def plot_labels(points: np.ndarray, labels: np.ndarray, path, *, title: str = ""
         fig.suptitle(title)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     fig.savefig(path, format="png")
-    plt.close(fig)
 
 
 def plot_lines(points: np.ndarray, polylines, path, *, title: str = "", max_points: int = 100_000,
@@ -105,11 +116,8 @@ def plot_lines(points: np.ndarray, polylines, path, *, title: str = "", max_poin
         Bad ``points`` shape, a non-Polyline, an unknown view, or an
         unwritable path.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
+    from matplotlib.lines import Line2D
 
     from ..curves import Polyline
     from ..errors import InvalidParameterError
@@ -148,7 +156,9 @@ def plot_lines(points: np.ndarray, polylines, path, *, title: str = "", max_poin
         segs, seg_kind = np.zeros((0, 2, 3)), np.zeros(0, np.int64)
     seg_colors = LABEL_COLORS[np.clip(seg_kind, 0, len(LABEL_COLORS) - 1)] / 255.0
 
-    pts = pts[np.isfinite(pts).all(axis=1)]
+    finite = np.isfinite(pts).all(axis=1)
+    if not finite.all():
+        pts = pts[finite]
     if len(pts) > max_points:
         keep = np.random.default_rng(0).choice(len(pts), int(max_points), replace=False)
         pts = pts[np.sort(keep)]
@@ -157,7 +167,8 @@ def plot_lines(points: np.ndarray, polylines, path, *, title: str = "", max_poin
     size = float(np.clip(4.0e4 / max(len(pts), 1), 0.4, 6.0))
     grey = LABEL_COLORS[0] / 255.0
 
-    fig, axes = plt.subplots(1, len(views), figsize=(5 * len(views), 5.5), dpi=110, squeeze=False)
+    fig = _figure((5 * len(views), 5.5), 110)
+    axes = fig.subplots(1, len(views), squeeze=False)
     for ax, name in zip(axes[0], views):
         _, h, v, _, _ = by_name[name]
         if len(pts):
@@ -174,7 +185,7 @@ def plot_lines(points: np.ndarray, polylines, path, *, title: str = "", max_poin
             ax.set_xlim(everything[:, h].min() - pad, everything[:, h].max() + pad)
             ax.set_ylim(everything[:, v].min() - pad, everything[:, v].max() + pad)
     handles = [
-        plt.Line2D([], [], ls="-", lw=1.5, color=LABEL_COLORS[i] / 255.0, label=name)
+        Line2D([], [], ls="-", lw=1.5, color=LABEL_COLORS[i] / 255.0, label=name)
         for i, name in ((1, "ridge"), (2, "valley"), (3, "boundary"))
     ]
     fig.legend(handles=handles, loc="lower center", ncol=3, frameon=False)
@@ -186,8 +197,6 @@ def plot_lines(points: np.ndarray, polylines, path, *, title: str = "", max_poin
             fig.savefig(tmp, format="png")
     except OSError as exc:
         raise InvalidParameterError(f"{path}: cannot write output ({exc.strerror or exc})") from None
-    finally:
-        plt.close(fig)
 
 
 def plot_methods(points: np.ndarray, labels_by_method: dict, path, *, title: str = "", truth=None,
@@ -206,10 +215,6 @@ def plot_methods(points: np.ndarray, labels_by_method: dict, path, *, title: str
     truth : (n,) uint8 or bool ndarray, optional
         Drawn as the first panel (bool: feature points in red).
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
 
     panels = []
     if truth is not None:
@@ -223,7 +228,8 @@ def plot_methods(points: np.ndarray, labels_by_method: dict, path, *, title: str
     pts = points[keep]
     _, h, v, d, sign = VIEWS[0]
     size = float(np.clip(3.0e4 / max(len(pts), 1), 0.3, 5.0))
-    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 4.2), dpi=110, squeeze=False)
+    fig = _figure((3.6 * len(panels), 4.2), 110)
+    axes = fig.subplots(1, len(panels), squeeze=False)
     for ax, (name, labels) in zip(axes[0], panels):
         lab = np.asarray(labels)[keep]
         order = np.lexsort((sign * pts[:, d], lab > 0))
@@ -237,17 +243,13 @@ def plot_methods(points: np.ndarray, labels_by_method: dict, path, *, title: str
         fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, format="png")
-    plt.close(fig)
 
 
 def plot_series(series: dict, path, *, xlabel: str, ylabel: str = "F1", title: str = "", logx: bool = False) -> None:
     """Save a PNG line plot: ``series`` maps a name to (x values, y values)."""
-    import matplotlib
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
+    fig = _figure((6.4, 4.2), 110)
+    ax = fig.subplots()
     for name, (x, y) in series.items():
         ax.plot(x, y, marker="o", label=name)
     if logx:
@@ -261,4 +263,3 @@ def plot_series(series: dict, path, *, xlabel: str, ylabel: str = "F1", title: s
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, format="png")
-    plt.close(fig)

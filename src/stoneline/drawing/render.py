@@ -444,6 +444,27 @@ def _chunks(text: str, size: int = DXF_CHUNK) -> list[str]:
     return out
 
 
+def _add_lwpolyline(msp, x: np.ndarray, y: np.ndarray, closed: bool, layer: str):
+    """``msp.add_lwpolyline`` of the points (x, y), without its loop over the points.
+
+    ezdxf keeps the points of an LWPOLYLINE as an (m, 5) float64 array of
+    (x, y, start width, end width, bulge): it is filled at once (the file is
+    the same).  With an ezdxf that stores them otherwise, the points go
+    through ``set_points``.
+    """
+    e = msp.add_lwpolyline([], format="xy", close=closed, dxfattribs={"layer": layer})
+    store = getattr(e, "lwpoints", None)
+    values = getattr(store, "values", None)
+    if isinstance(values, np.ndarray) and values.ndim == 2 and values.shape[1] == 5:
+        v = np.zeros((len(x), 5), dtype=np.float64)
+        v[:, 0] = x
+        v[:, 1] = y
+        store.values = v
+    else:  # pragma: no cover - another ezdxf layout
+        e.set_points(np.column_stack([x, y]).tolist(), format="xy")
+    return e
+
+
 def write_dxf(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = False,
               reproducible: bool = True) -> None:
     """Write a sheet as a 2D DXF R2010 drawing in the object's real millimetres.
@@ -486,7 +507,7 @@ def write_dxf(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
     import ezdxf
     from ezdxf.enums import TextEntityAlignment
 
-    from ..io.lines import _EZDXF_LOCK  # shared: the fixed-metadata switch is process-global
+    from ..io.lines import _EZDXF_LOCK, _save_dxf  # shared: the fixed-metadata switch is process-global
 
     func = "write_dxf"
     strokes, meta = _check_sheet(func, sheet)
@@ -536,9 +557,7 @@ def write_dxf(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
                     for p, lay, closed in strokes:
                         if lay != layer:
                             continue
-                        xy = np.column_stack([p[:, 0] * s, (H - p[:, 1]) * s])
-                        msp.add_lwpolyline(xy.tolist(), format="xy", close=closed,
-                                           dxfattribs={"layer": layer})
+                        _add_lwpolyline(msp, p[:, 0] * s, (H - p[:, 1]) * s, closed, layer)
                     for lab in sheet.labels:
                         if lab.layer != layer:
                             continue
@@ -546,7 +565,7 @@ def write_dxf(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
                                          dxfattribs={"layer": layer, "style": "Standard"})
                         t.set_placement((float(lab.x) * s, (H - float(lab.y)) * s),
                                         align=align[lab.anchor])
-                doc.saveas(tmp)
+                _save_dxf(doc, tmp)
             finally:
                 ezdxf.options.write_fixed_meta_data_for_testing = saved
     except OSError as exc:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from ..errors import InvalidParameterError
@@ -74,6 +75,55 @@ class Frame:
         h, v, d = self.axes(view)
         return np.asarray(points, dtype=np.float64) @ np.stack([h, v, d], axis=1)
 
+    def coordinates(self, points: np.ndarray) -> np.ndarray:
+        """(n, 3) points → (n, 3) coordinates along (right, up, toward).
+
+        Every view's (h, v, d) are these, permuted and signed
+        (:meth:`in_view`): one pass serves all the views.  The same values
+        as :meth:`project` to rounding (``x r_x + y r_y + z r_z`` in this
+        order, without BLAS, whose threads only get in the way of the
+        ones numba leaves spinning after the detection).
+        """
+        p = np.asarray(points, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise InvalidParameterError(f"Frame.coordinates: expected (n, 3) points, found shape {p.shape}")
+        return _coordinates(p, np.ascontiguousarray(np.stack([self.right, self.up, self.toward], axis=1),
+                                                    dtype=np.float64))
+
+    @staticmethod
+    def in_view(coords: np.ndarray, view: str) -> np.ndarray:
+        """(n, 3) :meth:`coordinates` → (n, 3) (h, v, d) of ``view`` (as :meth:`project`)."""
+        if view not in _VIEW_COLUMNS:
+            raise InvalidParameterError(f"unknown view {view!r}; expected one of {', '.join(VIEW_NAMES)}")
+        out = np.empty(coords.shape, dtype=np.float64)
+        for k, (col, sign) in enumerate(_VIEW_COLUMNS[view]):
+            if sign > 0:
+                out[:, k] = coords[:, col]
+            else:
+                np.negative(coords[:, col], out=out[:, k])
+        return out
+
+
+@nb.njit(cache=True)
+def _coordinates(p, m):  # pragma: no cover - numba
+    out = np.empty((p.shape[0], 3))
+    for i in range(p.shape[0]):
+        x, y, z = p[i, 0], p[i, 1], p[i, 2]
+        for c in range(3):
+            out[i, c] = x * m[0, c] + y * m[1, c] + z * m[2, c]
+    return out
+
+
+#: (column of (right, up, toward), sign) of each view's h, v and d (the table of :meth:`Frame.axes`).
+_VIEW_COLUMNS = {
+    "front": ((0, 1), (1, 1), (2, 1)),
+    "back": ((0, -1), (1, 1), (2, -1)),
+    "left": ((2, 1), (1, 1), (0, -1)),
+    "right": ((2, -1), (1, 1), (0, 1)),
+    "top": ((0, 1), (2, -1), (1, 1)),
+    "bottom": ((0, 1), (2, 1), (1, -1)),
+}
+
 
 def _axis_name(v: np.ndarray) -> str:
     k = int(np.argmax(np.abs(v)))
@@ -85,7 +135,15 @@ def _occupied_area(p2: np.ndarray, cell: float) -> float:
     if len(p2) == 0:
         return 0.0
     key = np.floor((p2 - p2.min(axis=0)) / cell).astype(np.int64)
-    return float(len(np.unique(key[:, 0] * (key[:, 1].max() + 1) + key[:, 1])) * cell * cell)
+    flat = key[:, 0] * (key[:, 1].max() + 1) + key[:, 1]
+    size = int(flat.max()) + 1
+    if size <= 64 * len(flat) + 1_000_000:  # a grid of flags: no sort
+        seen = np.zeros(size, dtype=bool)
+        seen[flat] = True
+        count = int(np.count_nonzero(seen))
+    else:
+        count = len(np.unique(flat))
+    return float(count * cell * cell)
 
 
 def object_frame(points: np.ndarray, *, up=None, front=None, normals: np.ndarray | None = None,
@@ -114,12 +172,13 @@ def object_frame(points: np.ndarray, *, up=None, front=None, normals: np.ndarray
     -------
     Frame
     """
-    p = np.asarray(points, dtype=np.float64)
-    p = p[np.isfinite(p).all(axis=1)]
+    p = np.ascontiguousarray(points, dtype=np.float64)
+    finite = np.isfinite(p).all(axis=1)
+    if not finite.all():
+        p = p[finite]
     if len(p) < 3:
         raise InvalidParameterError("object_frame: at least 3 finite points are needed")
-    c = p - p.mean(axis=0)
-    sample = c[:: max(1, len(c) // 200_000)]
+    sample = p[:: max(1, len(p) // 200_000)] - p.mean(axis=0)  # centred
     rules = []
     if up is None:
         if is_mesh:
@@ -160,8 +219,10 @@ def object_frame(points: np.ndarray, *, up=None, front=None, normals: np.ndarray
         cand = a2 if area(a2) >= area(a1) else a1
         s = 0.0
         if normals is not None:
-            n = np.asarray(normals, dtype=np.float64)
-            n = n[np.isfinite(n).all(axis=1)]
+            n = np.ascontiguousarray(normals, dtype=np.float64)
+            finite = np.isfinite(n).all(axis=1)
+            if not finite.all():
+                n = n[finite]
             if len(n):
                 proj = n @ cand
                 if abs(proj.sum()) > 0.05 * np.abs(proj).sum():

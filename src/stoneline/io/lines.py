@@ -35,6 +35,26 @@ DXF_UNITS = {"mm": 4, "cm": 5, "m": 6}
 _EZDXF_LOCK = threading.Lock()
 
 
+def _save_dxf(doc, path) -> None:
+    """``doc.saveas(path)``, with the CLASSES section in a fixed order.
+
+    When it saves, ezdxf registers the CLASS entries its DXF version
+    requires, then one for each entity type in use by iterating a set,
+    whose order changes with Python's string hashing from one process to
+    the next.  Registered here first, in ezdxf's order and then sorted,
+    they come out the same in every process (a class is registered once).
+    """
+    try:
+        from ezdxf.sections.classes import REQ_R2004, REQUIRED_CLASSES
+
+        first = list(REQUIRED_CLASSES.get(doc.dxfversion, REQ_R2004))
+    except ImportError:  # pragma: no cover - another ezdxf layout
+        first = []
+    for name in first + sorted(doc.entitydb.dxf_types_in_use()):
+        doc.classes.add_class(name)
+    doc.saveas(path)
+
+
 # --------------------------------------------------------------- validation
 
 
@@ -510,7 +530,7 @@ def write_lines_dxf3d(path: str | os.PathLike, polylines: Sequence[Polyline],
                 for p, kind, closed in items:
                     msp.add_polyline3d((p + off).tolist(), close=closed,
                                        dxfattribs={"layer": KIND_NAMES[kind].upper()})
-                doc.saveas(tmp)
+                _save_dxf(doc, tmp)
             finally:
                 ezdxf.options.write_fixed_meta_data_for_testing = saved
     except OSError as exc:
