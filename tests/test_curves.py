@@ -129,3 +129,15 @@ def test_grow_curves_checks_its_seed_order():
     for bad in (np.arange(10), np.r_[np.arange(10), 10**9], np.r_[-1, np.arange(1, 11)], np.arange(11) + 0.0):
         with pytest.raises(InvalidParameterError, match="order"):
             grow_curves(pts, 0.3, order=bad)
+
+
+def test_simplify_2d_points_is_deterministic_and_matches_3d(rng):
+    from stoneline.curves import simplify_polyline
+
+    t = np.linspace(0, np.pi, 200)
+    p2 = np.c_[np.cos(t), np.sin(t)] + rng.normal(0, 1e-4, (200, 2))
+    a = simplify_polyline(p2, 0.01)
+    assert a.shape[1] == 2
+    assert np.array_equal(a, simplify_polyline(p2.copy(), 0.01))
+    b = simplify_polyline(np.c_[p2, np.zeros(200)], 0.01)
+    assert np.array_equal(a, b[:, :2])

@@ -151,3 +151,21 @@ def test_nearest_distinct_skips_duplicates_and_padding():
     assert np.array_equal(nearest_distinct(d), [2.0, 1.0, np.nan, np.nan], equal_nan=True)
     assert nearest_distinct(d[:, 1:]).dtype == np.float64
     assert np.array_equal(nearest_distinct(d.astype(np.float64)), [2.0, 1.0, np.nan, np.nan], equal_nan=True)
+
+
+def test_spatial_order_is_a_stable_morton_permutation(rng):
+    from stoneline.neighbors import spatial_order
+
+    p = rng.uniform(0, 1, (5000, 3))
+    o = spatial_order(p)
+    assert np.array_equal(np.sort(o), np.arange(5000))
+    # consecutive points are close: far closer than in random order
+    step = np.linalg.norm(np.diff(p[o], axis=0), axis=1).mean()
+    assert step < 0.25 * np.linalg.norm(np.diff(p, axis=0), axis=1).mean()
+    q = np.vstack([p, p])  # equal points keep their input order
+    oq = spatial_order(q)
+    first = {}
+    for pos, i in enumerate(oq):
+        first.setdefault(i % 5000, []).append(i)
+    assert all(v[0] < v[1] for v in first.values())
+    assert len(spatial_order(np.zeros((3, 3)))) == 3

@@ -570,18 +570,22 @@ def simplify_polyline(points: np.ndarray, tol: float, closed: bool = False) -> n
     """Drop vertices that lie within ``tol`` of the simplified line (Ramer–Douglas–Peucker).
 
     The end points of an open line are kept; a loop is split at its vertex
-    farthest from the first so that it keeps its shape.
+    farthest from the first so that it keeps its shape.  Points are 3D or 2D
+    ((m, 3) or (m, 2)).
     """
     p = np.ascontiguousarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] not in (2, 3):
+        raise InvalidParameterError(f"simplify_polyline: expected (m, 2) or (m, 3) points, got {p.shape}")
     if len(p) < 3 or not tol > 0:
         return p
+    q = p if p.shape[1] == 3 else np.ascontiguousarray(np.c_[p, np.zeros(len(p))])  # the kernel reads x, y, z
     if not closed:
-        return p[_rdp_keep(p, tol * tol)]
-    far = int(np.argmax(np.linalg.norm(p - p[0], axis=1)))
+        return p[_rdp_keep(q, tol * tol)]
+    far = int(np.argmax(np.linalg.norm(q - q[0], axis=1)))
     if far == 0:
         return p[:1]
-    a = _rdp_keep(p[: far + 1], tol * tol)
-    b = _rdp_keep(np.vstack([p[far:], p[:1]]), tol * tol)[:-1]
+    a = _rdp_keep(q[: far + 1], tol * tol)
+    b = _rdp_keep(np.vstack([q[far:], q[:1]]), tol * tol)[:-1]
     return p[np.r_[a, b[1:]]]
 
 

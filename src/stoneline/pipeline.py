@@ -188,30 +188,6 @@ def _baseline_score(points, nrm, nbh, radius, params: DetectParams, info: dict):
     return score, bool(mod.LENGTH_UNITS), (None if mod.LENGTH_UNITS else plain)
 
 
-def spatial_order(points: np.ndarray) -> np.ndarray:
-    """A permutation putting ``points`` in Morton (Z-curve) order on a 2^10 grid.
-
-    Neighbours then sit close in memory: the KD-tree queries and every
-    per-neighbourhood kernel run 2-3x faster on a cloud in random order.
-    """
-    p = np.asarray(points, dtype=np.float64)
-    if len(p) < 2:
-        return np.arange(len(p))
-    lo = p.min(axis=0)
-    span = float(np.ptp(p, axis=0).max())
-    q = np.zeros(p.shape, dtype=np.uint64) if not span > 0 else \
-        np.minimum((p - lo) * (1023.0 / span), 1023.0).astype(np.uint64)
-
-    def spread(x):  # 10 bits -> every third bit of 30
-        x = (x | (x << np.uint64(16))) & np.uint64(0x030000FF)
-        x = (x | (x << np.uint64(8))) & np.uint64(0x0300F00F)
-        x = (x | (x << np.uint64(4))) & np.uint64(0x030C30C3)
-        return (x | (x << np.uint64(2))) & np.uint64(0x09249249)
-
-    code = spread(q[:, 0]) | (spread(q[:, 1]) << np.uint64(1)) | (spread(q[:, 2]) << np.uint64(2))
-    return np.argsort(code.astype(np.uint32), kind="stable")
-
-
 def neighbour_pass(points: np.ndarray, radius: float, params: DetectParams, *, tree=None):
     """The one neighbour pass of detection: Omega(p) within r, and out to BOUNDARY_REACH r.
 
@@ -319,7 +295,7 @@ def detect_points(
 ) -> Detection:
     """Label the feature points of a cloud (DESIGN §2 steps 1-7).
 
-    The stages run on the points in :func:`spatial_order`; the results are
+    The stages run on the points in :func:`~stoneline.neighbors.spatial_order`; the results are
     returned in the order given.  Exact duplicates (found by the neighbour
     pass, so a cloud without any pays nothing) are merged: the method runs
     on the first copy of each, and every copy gets its result (``used``
@@ -353,7 +329,7 @@ def detect_points(
         raise InvalidInputError(f"cloud has {n} points; at least 4 are needed")
     t = stage("neighbors")
     given = points
-    order = spatial_order(points)
+    order = neighbors.spatial_order(points)
     points = np.ascontiguousarray(points[order], dtype=np.float64)
     tree = neighbors.build_tree(points)
     # the radius's sample is drawn from the points as given, so it does not depend on the sort

@@ -224,9 +224,9 @@ def prepare(tp: TilePoints, radius: float, params):
     4th-neighbour distances, and the merged owned copies as (their ids,
     the id of the copy kept).
     """
-    from .pipeline import _kept_copies, neighbour_pass, spatial_order
+    from .pipeline import _kept_copies, neighbour_pass
 
-    order = spatial_order(tp.xyz)
+    order = neighbors.spatial_order(tp.xyz)
     tp = _take(tp, order)
     nbh, nn, local = neighbour_pass(tp.xyz, radius, params)
     copies = (np.zeros(0, np.int64), np.zeros(0, np.int64))

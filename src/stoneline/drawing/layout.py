@@ -75,12 +75,6 @@ class ViewGeometry:
     bounds: tuple = (0.0, 0.0, 0.0, 0.0)  # h0, v0, h1, v1
 
 
-def _simplify_2d(points: np.ndarray, tol: float, closed: bool = False) -> np.ndarray:
-    """:func:`simplify_polyline` of a 2D polyline (its distances are taken in 3D: z = 0)."""
-    p = np.asarray(points, dtype=np.float64)
-    return simplify_polyline(np.c_[p, np.zeros(len(p))], tol, closed=closed)[:, :2]
-
-
 def view_geometry(points_mm: np.ndarray, polylines_mm: list, frame: Frame, view: str, spacing_mm: float,
                   radius_mm, *, coords: np.ndarray | None = None, line_coords: list | None = None,
                   splat: float | None = None) -> ViewGeometry:
@@ -98,8 +92,8 @@ def view_geometry(points_mm: np.ndarray, polylines_mm: list, frame: Frame, view:
     splat = float(np.median(radius_mm)) if splat is None else float(splat)
     outer, inner = outline_contours(buf, jump=10.0 * spacing_mm, close=2, splat=splat,
                                     min_cells=int(np.pi * (4.0 * spacing_mm / buf.cell) ** 2))
-    smooth = [_simplify_2d(smooth_polyline(c, 3, closed=True), 0.25 * buf.cell, closed=True) for c in outer]
-    inner = [_simplify_2d(smooth_polyline(c, 2), 0.25 * buf.cell) for c in inner]
+    smooth = [simplify_polyline(smooth_polyline(c, 3, closed=True), 0.25 * buf.cell, closed=True) for c in outer]
+    inner = [simplify_polyline(smooth_polyline(c, 2), 0.25 * buf.cell) for c in inner]
     tol = 4.0 * spacing_mm  # with the slope allowance of split_visible (docs/drawing.md)
     if line_coords is None:
         line_hvd = [frame.project(pl.points if not pl.closed else np.vstack([pl.points, pl.points[:1]]), view)
