@@ -174,7 +174,7 @@ def radius_neighbors(
         raise InvalidParameterError(f"radius_neighbors: method must be auto, grid or kdtree, got {method!r}")
     n = len(points)
     k = int(min(max_neighbors, n))
-    if method != "kdtree" and k >= 1:
+    if method == "grid" or (method == "auto" and n >= _GRID_MIN_POINTS and k >= 1):
         out = _grid_neighbors(points, float(radius), k, float(reach), force=method == "grid")
         if out is not None:
             idx, dist, counts, counts_reach, n_trunc = out
@@ -195,6 +195,9 @@ def radius_neighbors(
 
 #: Most cells per axis of the search grid (beyond it: the KD-tree).
 _GRID_MAX_AXIS = 1 << 20
+#: Fewer points than this go to the KD-tree: the grid's fixed costs (bounds, cell
+#: sorting, waking numba's threads) outweigh its speed on small clouds.
+_GRID_MIN_POINTS = 20_000
 #: Most candidate points the grid search may look at per point, on average,
 #: before the KD-tree (which prunes by the k-th distance) is the better choice.
 _GRID_MAX_CANDIDATES = 1500

@@ -262,9 +262,11 @@ def _task_lines(source, sc, plan, t, radius, spacing, xi, dparams, lparams, stat
 
 
 def _threads(n):
+    """numba threads for a task (0: leave the worker's default)."""
     import numba
 
-    numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
+    if n:
+        numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
 
 
 # ---------------------------------------------------------------- the driver
@@ -372,8 +374,8 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
         executor = InlineExecutor() if scheduler == "inline" else DaskExecutor(scheduler, workers)
     try:
         n_workers = getattr(executor, "workers", 1)
-        threads = max(1, (os.cpu_count() or 1) // n_workers) if scheduler is None or scheduler == "inline" else \
-            (os.cpu_count() or 1)
+        # a local cluster shares this machine's cores; workers elsewhere keep numba's default (0)
+        threads = max(1, (os.cpu_count() or 1) // n_workers) if scheduler is None or scheduler == "inline" else 0
         plan = plan_for(sc, counts, origin, cell, radius, lparams, tiles_arg, n_workers, max_memory)
         T = len(plan.tiles)
         viewpoint = _viewpoint(source, sc)
@@ -421,28 +423,34 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
         f3 = [executor.submit(_task_lines, source, sc, plan, i, radius, spacing, xi, dparams, lparams, states2[i],
                               draw_rate, threads) for i in range(T)]
         del states2
-        r3 = _collect(executor, f3, "lines", progress)
+        # the per-row results go into place as each tile finishes, so only one tile's are held at a time
+        n = sc.count
+        labels = np.zeros(n, dtype=np.uint8)
+        score = np.full(n, np.nan, dtype=np.float32)
+        nrm = np.full((n, 3), np.nan, dtype=np.float32)
+        pieces, draws = [], [None] * T
+        refine_truncated = 0
+        sparse_counts = {k: 0 for k in (detect.RIDGE, detect.VALLEY, detect.BOUNDARY)}
+
+        def absorb(i, r):
+            nonlocal refine_truncated
+            labels[r["ids"]] = r["labels"]
+            score[r["ids"]] = r["score"]
+            nrm[r["ids"]] = r["normals"]
+            pieces.extend((i, pl, a, b) for pl, a, b in r["lines"])
+            refine_truncated += r["info"]["refine_truncated"]
+            for k, v in r["info"]["sparse"].items():
+                sparse_counts[k] += v
+            draws[i] = r["draw"]
+
+        _collect(executor, f3, "lines", progress, consume=absorb)
+        del f3
         sec["lines"] = time.perf_counter() - t
     finally:
         if own:
             executor.close()
 
     t = time.perf_counter()
-    n = sc.count
-    labels = np.zeros(n, dtype=np.uint8)
-    score = np.full(n, np.nan, dtype=np.float32)
-    nrm = np.full((n, 3), np.nan, dtype=np.float32)
-    pieces = []
-    refine_truncated = 0
-    sparse_counts = {k: 0 for k in (detect.RIDGE, detect.VALLEY, detect.BOUNDARY)}
-    for i, r in enumerate(r3):
-        labels[r["ids"]] = r["labels"]
-        score[r["ids"]] = r["score"]
-        nrm[r["ids"]] = r["normals"]
-        pieces.extend((i, pl, a, b) for pl, a, b in r["lines"])
-        refine_truncated += r["info"]["refine_truncated"]
-        for k, v in r["info"]["sparse"].items():
-            sparse_counts[k] += v
     # copies of a duplicated point get the result of the copy kept, as untiled
     gone = np.concatenate([s["copies"][0] for s in s1]) if s1 else np.zeros(0, np.int64)
     kept = np.concatenate([s["copies"][1] for s in s1]) if s1 else np.zeros(0, np.int64)
@@ -475,7 +483,7 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
     full = Detection(labels=labels, score=score, normals=nrm, radius=radius, threshold=xi, info=info)
 
     # the drawing is made from the owned points, or a uniform sample of them
-    d = [r["draw"] for r in r3]
+    d = draws
     dxyz = np.concatenate([x["xyz"] for x in d])
     widen = 1.0 / np.sqrt(draw_rate)  # a thinned cloud splats wider
     dcolors = np.concatenate([x["colors"] for x in d]) if all(x["colors"] is not None for x in d) else None
@@ -506,20 +514,31 @@ def _asdict(params) -> dict:
     return asdict(params)
 
 
-def _collect(executor, futures, stage, progress):
-    """Results of ``futures`` in order, reporting each as it finishes."""
+def _collect(executor, futures, stage, progress, consume=None):
+    """Results of ``futures`` in order, reporting each as it finishes.
+
+    With ``consume``, ``consume(index, result)`` is called as each finishes
+    and nothing is kept (None is returned).
+    """
     total = len(futures)
     progress(stage, 0, total)
     if isinstance(executor, DaskExecutor):
         from distributed import as_completed
 
+        where = {f.key: i for i, f in enumerate(futures)}
         done = 0
-        for _ in as_completed(futures):
+        for f in as_completed(futures):
+            if consume is not None:
+                consume(where[f.key], f.result())
+                f.release()
             done += 1
             progress(stage, done, total)
-        return executor.gather(futures)
+        return None if consume is not None else executor.gather(futures)
     out = []
     for i, f in enumerate(futures):
-        out.append(f.result())
+        if consume is not None:
+            consume(i, f.result())
+        else:
+            out.append(f.result())
         progress(stage, i + 1, total)
-    return out
+    return None if consume is not None else out
