@@ -176,3 +176,45 @@ def test_dask_local_cluster_two_workers(tmp_path):
     assert np.mean(tr.detection.labels == un.detection.labels) >= 0.99
     sc = curve_scores(tr.lines.polylines, un.lines.polylines, 3 * un.detection.info["mean_spacing"])
     assert sc["completeness"] >= 0.95 and sc["precision"] >= 0.95
+
+
+def test_solve_orientation_many_components():
+    """Tens of thousands of tile components (node ids beyond int32 products) still pair up right."""
+    m = 30_000
+    ids = np.arange(m, dtype=np.int64)
+    comp = np.arange(m, dtype=np.int32)
+    up = np.tile(np.float32([0, 0, 1]), (m, 1))
+    flipped = np.where((np.arange(m) % 3 == 0)[:, None], -up, up)
+    t0 = {"components": m, "seeds": {c: (1.0, 1.0) for c in range(m)},
+          "band": {"ids": ids, "core": np.ones(m, bool), "comp": comp, "normals": up}}
+    t1 = {"components": m, "seeds": {},
+          "band": {"ids": ids, "core": np.zeros(m, bool), "comp": comp, "normals": flipped}}
+    flips, n_comp = tiles.solve_orientation([t0, t1])
+    assert n_comp == m
+    assert all(f == 1.0 for f in flips[0].values())
+    got = np.array([flips[1][c] for c in range(m)])
+    assert np.array_equal(got, np.where(np.arange(m) % 3 == 0, -1.0, 1.0))
+
+
+def test_row_sample_is_uniform_and_independent_of_the_data_stream():
+    n = 200_000
+    x = np.random.default_rng([0, 0]).random(n)  # data made with the stream a sampler might use
+    keep = tiles.row_sample(np.arange(n), 0.2)
+    assert keep.mean() == pytest.approx(0.2, abs=0.005)
+    assert x[keep].mean() == pytest.approx(0.5, abs=0.01)  # not a strip of small x
+    assert np.array_equal(keep[1000:2000], tiles.row_sample(np.arange(1000, 2000), 0.2))
+
+
+def test_radius_from_a_sample_matches_the_exact_radius(box_file):
+    from stoneline.io.stream import open_source
+    from stoneline.tiled import _density_and_sample, _radius, scan
+
+    src = open_source(box_file)
+    sc = scan(src)
+    origin, cell, dims = tiles.planning_grid(sc.lo - sc.offset, sc.hi - sc.offset)
+    _, full = _density_and_sample(src, sc, origin, cell, dims, 1.0)
+    _, part = _density_and_sample(src, sc, origin, cell, dims, 0.3)
+    exact, is_exact = _radius(full, sc.finite, DetectParams())
+    approx, approx_exact = _radius(part, sc.finite, DetectParams())
+    assert is_exact and not approx_exact
+    assert approx == pytest.approx(exact, rel=0.05)

@@ -113,7 +113,7 @@ class DaskExecutor:
         if address is None:
             n = n_workers or max(1, min(os.cpu_count() or 1, 4))
             self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, memory_limit=0,
-                                        dashboard_address=None, silence_logs=logging.ERROR)
+                                        dashboard_address=":0", silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
         else:
             try:
@@ -213,14 +213,15 @@ def _density_and_sample(source, sc: Scan, origin, cell, dims, keep: float, seed:
     sample = []
     for start, xyz, _ in iter_chunks(source, chunk):
         xyz = xyz - sc.offset
-        xyz = xyz[np.isfinite(xyz).all(axis=1)]
+        finite = np.isfinite(xyz).all(axis=1)
+        xyz = xyz[finite]
         c = np.clip(np.floor((xyz - origin) / cell), 0, dims - 1).astype(np.int64)
         counts += np.bincount(np.ravel_multi_index(c.T, dims), minlength=len(counts))
         if keep >= 1.0:
             sample.append(xyz)
         elif keep > 0:
-            rng = np.random.default_rng([seed, start])
-            sample.append(xyz[rng.random(len(xyz)) < keep])
+            ok_rows = np.flatnonzero(finite)
+            sample.append(xyz[tiles.row_sample(start + ok_rows, keep, seed)])
     sample = np.concatenate(sample) if sample else np.zeros((0, 3))
     return counts.reshape(tuple(dims)), sample
 

@@ -341,7 +341,7 @@ def solve_orientation(summaries: list) -> tuple[list, int]:
     if n_nodes == 0:
         return [{} for _ in summaries], 0
     ids = np.concatenate([s["band"]["ids"] for s in summaries])
-    node = np.concatenate([base[t] + s["band"]["comp"] for t, s in enumerate(summaries)])
+    node = np.concatenate([base[t] + s["band"]["comp"].astype(np.int64) for t, s in enumerate(summaries)])
     core = np.concatenate([s["band"]["core"] for s in summaries])
     nrm = np.concatenate([s["band"]["normals"] for s in summaries]).astype(np.float64)
     own_ids, own_node, own_nrm = ids[core], node[core], nrm[core]
@@ -369,9 +369,6 @@ def solve_orientation(summaries: list) -> tuple[list, int]:
     mst = minimum_spanning_tree(g)
     mst = mst + mst.T
     n_comp, label = connected_components(mst, directed=False)
-    sign_of = {}
-    for e in range(len(ea)):
-        sign_of[(int(ea[e]), int(eb[e]))] = agree[e]
     # seed per cloud component: the highest owned point of its nodes
     best = {}
     for t, s in enumerate(summaries):
@@ -379,15 +376,26 @@ def solve_orientation(summaries: list) -> tuple[list, int]:
             k = int(label[base[t] + c])
             if k not in best or height > best[k][0]:
                 best[k] = (height, base[t] + c, facing)
-    flip = np.ones(n_nodes)
-    mst = mst.tocsr()
-    for k, (_, root, facing) in best.items():
-        flip[root] = -1.0 if facing < 0 else 1.0
-        order, parent = breadth_first_order(mst, root, directed=False, return_predecessors=True)
-        for i in order[1:]:
-            p = int(parent[i])
-            key = (min(p, int(i)), max(p, int(i)))
-            flip[i] = flip[p] * sign_of[key]
+    # one breadth-first pass from a virtual root above every seed; a node's flip is its parent's
+    # times their agreement, a seed's is how its highest point faces
+    seeds = np.array([v[1] for v in best.values()], dtype=np.int64)
+    facing = np.array([-1.0 if v[2] < 0 else 1.0 for v in best.values()])
+    root = n_nodes
+    tree = mst.tocoo()
+    rows = np.r_[tree.row, np.full(len(seeds), root)]
+    cols = np.r_[tree.col, seeds]
+    full = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n_nodes + 1, n_nodes + 1)).tocsr()
+    order, parent = breadth_first_order(full, root, directed=False, return_predecessors=True)
+    agree_m = coo_matrix((np.r_[agree, agree], (np.r_[ea, eb], np.r_[eb, ea])), shape=(n_nodes, n_nodes)).tocsr()
+    flip = np.ones(n_nodes + 1)
+    flip[seeds] = facing
+    inner = order[1:]
+    inner = inner[parent[inner] != root]
+    step = np.asarray(agree_m[parent[inner], inner]).ravel() if len(inner) else np.zeros(0)
+    step_of = np.ones(n_nodes + 1)
+    step_of[inner] = step
+    for i in inner:  # parents come first in breadth-first order
+        flip[i] = flip[parent[i]] * step_of[i]
     used_components = len(best)
     out = []
     for t, s in enumerate(summaries):
@@ -499,12 +507,26 @@ def pass_lines(tp: TilePoints, tile: Tile, radius: float, spacing: float, xi: fl
                     "sparse": {k: int(np.count_nonzero(tile.in_box(v))) for k, v in sparse.items()}}}
     rows = np.flatnonzero(core)
     if draw_rate < 1.0:
-        rng = np.random.default_rng([seed, tile.index])
-        rows = rows[rng.random(len(rows)) < draw_rate]
+        rows = rows[row_sample(tp.ids[rows], draw_rate, seed)]
     out["draw"] = {"xyz": tp.xyz[rows], "local": state["local"][rows], "labels": labels[rows],
                    "normals": state["normals"][rows].astype(np.float32),
                    "colors": None if tp.colors is None else tp.colors[rows]}
     return out
+
+
+def row_sample(rows: np.ndarray, rate: float, seed: int = 0) -> np.ndarray:
+    """Whether each file row is in a uniform sample of ``rate``: a hash of the row number.
+
+    The same row is chosen whatever tile or chunk reads it, and the choice
+    is independent of any random stream the data itself was made with (a
+    sampler seeded like a generator of the file picks a spatial strip).
+    """
+    x = np.asarray(rows, dtype=np.uint64) + np.uint64(0x9E3779B97F4A7C15) * np.uint64(seed + 1)
+    with np.errstate(over="ignore"):  # splitmix64
+        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        x = x ^ (x >> np.uint64(31))
+    return (x >> np.uint64(11)).astype(np.float64) * (1.0 / 2**53) < rate
 
 
 # ---------------------------------------------------------------- lines across borders
