@@ -154,6 +154,19 @@ def test_duplicates_and_nan_rows_are_handled_like_untiled(tmp_path, rng):
     assert np.array_equal(tr.detection.labels[-301:-1], tr.detection.labels[:300])
 
 
+def test_plan_from_a_sample_keeps_every_cell_owned(box_file, monkeypatch):
+    """With the radius and the density from a sample, no point is left without a tile."""
+    import stoneline.tiled as tiled
+
+    monkeypatch.setattr(tiled, "EXACT_RADIUS_POINTS", 20_000)
+    tr = draw_tiled(box_file, DetectParams(), LineParams(), tiles_arg=12, scheduler="inline")
+    info = tr.detection.info
+    assert not info["tiles"]["radius_exact"]
+    assert np.all(np.isfinite(tr.detection.score))  # every row owned and scored
+    un = draw_cloud(read_cloud(box_file))
+    assert tr.detection.radius == pytest.approx(un.detection.radius, rel=0.05)
+
+
 def test_use_normals_refused_with_tiles(box_file):
     with pytest.raises(Exception, match="--use-normals"):
         draw_tiled(box_file, DetectParams(use_normals=True), LineParams(), tiles_arg=2, scheduler="inline")
@@ -207,13 +220,11 @@ def test_row_sample_is_uniform_and_independent_of_the_data_stream():
 
 def test_radius_from_a_sample_matches_the_exact_radius(box_file):
     from stoneline.io.stream import open_source
-    from stoneline.tiled import _density_and_sample, _radius, scan
+    from stoneline.tiled import _radius, scan
 
     src = open_source(box_file)
-    sc = scan(src)
-    origin, cell, dims = tiles.planning_grid(sc.lo - sc.offset, sc.hi - sc.offset)
-    _, full = _density_and_sample(src, sc, origin, cell, dims, 1.0)
-    _, part = _density_and_sample(src, sc, origin, cell, dims, 0.3)
+    sc, full = scan(src, keep=1.0)
+    _, part = scan(src, keep=0.3)
     exact, is_exact = _radius(full, sc.finite, DetectParams())
     approx, approx_exact = _radius(part, sc.finite, DetectParams())
     assert is_exact and not approx_exact

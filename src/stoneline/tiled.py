@@ -16,11 +16,12 @@ debugging).
 from __future__ import annotations
 
 import os
+import tempfile
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import detect, tiles
+from . import detect, neighbors, tiles
 from .cloud import PointCloud, choose_offset
 from .errors import InvalidInputError, InvalidParameterError
 
@@ -157,27 +158,37 @@ class Scan:
     offset: np.ndarray
 
 
-def scan(source, chunk: int = CHUNK) -> Scan:
-    """Count, bounds and per-chunk boxes of the finite points of a source."""
+def scan(source, chunk: int = CHUNK, keep: float = 0.0, seed: int = 0) -> tuple[Scan, np.ndarray]:
+    """One pass over a source: count, bounds and per-chunk boxes of the finite points, and a sample.
+
+    The sample is every finite point with ``keep`` >= 1, else the rows of
+    :func:`stoneline.tiles.row_sample` at rate ``keep`` (global coordinates).
+    """
     from .io.stream import iter_chunks
 
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
     finite = 0
-    boxes = []
+    boxes, sample = [], []
     for start, xyz, _ in iter_chunks(source, chunk):
         ok = np.isfinite(xyz).all(axis=1)
         finite += int(ok.sum())
         if ok.any():
-            a, b = xyz[ok].min(axis=0), xyz[ok].max(axis=0)
+            a, b = neighbors.bounds(xyz[ok])
             lo, hi = np.minimum(lo, a), np.maximum(hi, b)
         else:
             a, b = np.full(3, np.inf), np.full(3, -np.inf)
         boxes.append((start, start + len(xyz), a, b))
+        if keep >= 1.0:
+            sample.append(xyz[ok])
+        elif keep > 0:
+            rows = np.flatnonzero(ok)
+            sample.append(xyz[rows[tiles.row_sample(start + rows, keep, seed)]])
     if finite == 0:
         raise InvalidInputError(f"{source.path}: no point has finite coordinates")
     offset = choose_offset(np.vstack([lo, hi]))
-    return Scan(count=source.count, finite=finite, lo=lo, hi=hi, chunks=tuple(boxes), offset=offset)
+    sample = np.concatenate(sample) - offset if sample else np.zeros((0, 3))
+    return Scan(count=source.count, finite=finite, lo=lo, hi=hi, chunks=tuple(boxes), offset=offset), sample
 
 
 def read_tile(source, sc: Scan, plan: tiles.TilePlan, t: int, chunk: int = CHUNK) -> tiles.TilePoints:
@@ -205,25 +216,11 @@ def read_tile(source, sc: Scan, plan: tiles.TilePlan, t: int, chunk: int = CHUNK
                             colors=np.concatenate(cols) if len(cols) == len(parts) and cols else None)
 
 
-def _density_and_sample(source, sc: Scan, origin, cell, dims, keep: float, seed: int = 0, chunk: int = CHUNK):
-    """Points per planning cell, and a uniform sample (rate ``keep``) of the finite points in file order."""
-    from .io.stream import iter_chunks
-
-    counts = np.zeros(int(np.prod(dims)), dtype=np.int64)
-    sample = []
-    for start, xyz, _ in iter_chunks(source, chunk):
-        xyz = xyz - sc.offset
-        finite = np.isfinite(xyz).all(axis=1)
-        xyz = xyz[finite]
-        c = np.clip(np.floor((xyz - origin) / cell), 0, dims - 1).astype(np.int64)
-        counts += np.bincount(np.ravel_multi_index(c.T, dims), minlength=len(counts))
-        if keep >= 1.0:
-            sample.append(xyz)
-        elif keep > 0:
-            ok_rows = np.flatnonzero(finite)
-            sample.append(xyz[tiles.row_sample(start + ok_rows, keep, seed)])
-    sample = np.concatenate(sample) if sample else np.zeros((0, 3))
-    return counts.reshape(tuple(dims)), sample
+def density(sample: np.ndarray, keep: float, origin, cell, dims) -> np.ndarray:
+    """Points per planning cell, estimated from a sample taken at rate ``keep`` (local coordinates)."""
+    c = np.clip(np.floor((sample - origin) / cell), 0, dims - 1).astype(np.int64)
+    counts = np.bincount(np.ravel_multi_index(c.T, dims), minlength=int(np.prod(dims)))
+    return np.round(counts / min(max(keep, 1e-12), 1.0)).astype(np.int64).reshape(tuple(dims))
 
 
 def _radius(sample: np.ndarray, n_finite: int, params) -> tuple[float, bool]:
@@ -244,22 +241,62 @@ def _radius(sample: np.ndarray, n_finite: int, params) -> tuple[float, bool]:
 # ---------------------------------------------------------------- tasks (run on the workers)
 
 
-def _task_geometry(source, sc, plan, t, radius, params, viewpoint, threads):
-    _threads(threads)
+def _tile_points(source, sc, plan, t, cache: str | None) -> tiles.TilePoints:
+    """Tile ``t`` read from the input, or from this machine's copy of it.
+
+    The first pass writes the tile's points (about 36 bytes per point) under
+    ``cache``; the later passes read them back instead of decoding the input
+    again (LAZ: ~3 s per million points).  A worker on another machine, where
+    the copy is not, reads the input.
+    """
+    from pathlib import Path
+
+    where = Path(cache) / f"tile-{t}" if cache else None
+    if where is not None and (where / "done").exists():
+        colors = np.load(where / "colors.npy") if (where / "colors.npy").exists() else None
+        return tiles.TilePoints(xyz=np.load(where / "xyz.npy"), ids=np.load(where / "ids.npy"),
+                                core=np.load(where / "core.npy"), colors=colors)
     tp = read_tile(source, sc, plan, t)
+    if where is not None:
+        try:
+            where.mkdir(parents=True, exist_ok=True)
+            for name in ("xyz", "ids", "core", "colors"):
+                if getattr(tp, name) is not None:
+                    np.save(where / f"{name}.npy", getattr(tp, name))
+            (where / "done").touch()
+        except OSError:  # a full or read-only disk: the next pass reads the input again
+            pass
+    return tp
+
+
+def _task_geometry(source, sc, plan, t, radius, params, viewpoint, threads, cache):
+    _threads(threads)
+    tp = _tile_points(source, sc, plan, t, cache)
     return tiles.pass_geometry(tp, plan.tiles[t], radius, params, viewpoint=viewpoint)
 
 
-def _task_score(source, sc, plan, t, radius, params, state, flips, scales, threads):
+def _task_score(source, sc, plan, t, radius, params, state, flips, scales, threads, cache):
     _threads(threads)
-    tp = read_tile(source, sc, plan, t)
+    tp = _tile_points(source, sc, plan, t, cache)
     return tiles.pass_score(tp, plan.tiles[t], radius, params, state, flips, scales)
 
 
-def _task_lines(source, sc, plan, t, radius, spacing, xi, dparams, lparams, state, draw_rate, threads):
+def _task_lines(source, sc, plan, t, radius, spacing, xi, dparams, lparams, state, draw_rate, threads, cache):
     _threads(threads)
-    tp = read_tile(source, sc, plan, t)
-    return tiles.pass_lines(tp, plan.tiles[t], radius, spacing, xi, dparams, lparams, state, draw_rate)
+    tp = _tile_points(source, sc, plan, t, cache)
+    out = tiles.pass_lines(tp, plan.tiles[t], radius, spacing, xi, dparams, lparams, state, draw_rate)
+    if cache:  # the last pass: this tile's copy is no longer needed
+        import shutil
+        from pathlib import Path
+
+        shutil.rmtree(Path(cache) / f"tile-{t}", ignore_errors=True)
+    return out
+
+
+def _remove(path):
+    import shutil
+
+    shutil.rmtree(path, ignore_errors=True)
 
 
 def _threads(n):
@@ -298,7 +335,7 @@ def default_memory() -> float:
 
 
 def plan_for(sc: Scan, counts, origin, cell, radius: float, lparams, tiles_arg, workers: int,
-             max_memory: float | None) -> tiles.TilePlan:
+             max_memory: float | None, exact_counts: bool = True) -> tiles.TilePlan:
     """Tiles for ``--tiles auto`` (by memory and :data:`MAX_TILE_POINTS`) or ``--tiles N``."""
     halo = tiles.halo_width(radius, lparams.refine_radius)
     if tiles_arg == "auto":
@@ -306,8 +343,8 @@ def plan_for(sc: Scan, counts, origin, cell, radius: float, lparams, tiles_arg, 
         cap = min(MAX_TILE_POINTS, max(int(np.ceil(sc.finite / (2 * max(workers, 1)))), MIN_TILE_POINTS))
         if max_memory is not None:
             cap = min(cap, tile_points_for(max_memory, sc.finite, workers))
-        return tiles.plan_tiles(counts, origin, cell, halo, max_points=cap)
-    return tiles.plan_tiles(counts, origin, cell, halo, n_tiles=int(tiles_arg))
+        return tiles.plan_tiles(counts, origin, cell, halo, max_points=cap, keep_empty=not exact_counts)
+    return tiles.plan_tiles(counts, origin, cell, halo, n_tiles=int(tiles_arg), keep_empty=not exact_counts)
 
 
 def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | None = None, workers: int | None = None,
@@ -350,18 +387,16 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
     sec = {}
     progress = on_progress or (lambda *a: None)
     source = open_source(path)
-    progress("scan", 0, 2)
-    sc = scan(source)
-    progress("scan", 1, 2)
+    progress("scan", 0, 1)
+    # the whole cloud up to EXACT_RADIUS_POINTS (the radius is then exactly the untiled one), else a
+    # sample that still leaves a few neighbours to count; it also gives the density for the plan
+    n = max(source.count, 1)
+    keep = 1.0 if n <= EXACT_RADIUS_POINTS else \
+        min(1.0, max(EXACT_RADIUS_POINTS, 2.5 * n / max(dparams.neighbors - 1, 1)) / n)
+    sc, sample = scan(source, keep=keep)
+    progress("scan", 1, 1)
     origin, cell, dims = tiles.planning_grid(sc.lo - sc.offset, sc.hi - sc.offset)
-    keep = 1.0 if sc.finite <= EXACT_RADIUS_POINTS else 0.0
-    if dparams.radius is None and keep < 1.0:
-        keep = max(EXACT_RADIUS_POINTS, 2.5 * sc.finite / max(dparams.neighbors - 1, 1)) / sc.finite
-        keep = min(keep, 1.0)
-    if dparams.radius is not None:
-        keep = 0.0
-    counts, sample = _density_and_sample(source, sc, origin, cell, dims, keep)
-    progress("scan", 2, 2)
+    counts = density(sample, keep, origin, cell, dims)
     exact_radius = True
     if dparams.radius is not None:
         radius = float(dparams.radius)
@@ -371,18 +406,22 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
     sec["scan"] = time.perf_counter() - t0
 
     own = executor is None
+    cache = None
     if executor is None:
         executor = InlineExecutor() if scheduler == "inline" else DaskExecutor(scheduler, workers)
     try:
         n_workers = getattr(executor, "workers", 1)
         # a local cluster shares this machine's cores; workers elsewhere keep numba's default (0)
         threads = max(1, (os.cpu_count() or 1) // n_workers) if scheduler is None or scheduler == "inline" else 0
-        plan = plan_for(sc, counts, origin, cell, radius, lparams, tiles_arg, n_workers, max_memory)
+        plan = plan_for(sc, counts, origin, cell, radius, lparams, tiles_arg, n_workers, max_memory,
+                        exact_counts=keep >= 1.0)
         T = len(plan.tiles)
         viewpoint = _viewpoint(source, sc)
 
         t = time.perf_counter()
-        f1 = [executor.submit(_task_geometry, source, sc, plan, i, radius, dparams, viewpoint, threads)
+        # LAS/LAZ tiles are kept on the worker's disk between passes (binary PLY and NPY are mapped)
+        cache = tempfile.mkdtemp(prefix="stoneline-tiles-") if source.format == "LAS" else None
+        f1 = [executor.submit(_task_geometry, source, sc, plan, i, radius, dparams, viewpoint, threads, cache)
               for i in range(T)]
         s1 = _collect(executor, [executor.submit(_second, f) for f in f1], "geometry", progress)
         states1 = [executor.submit(_first, f) for f in f1]
@@ -405,8 +444,8 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
         sec["geometry"] = time.perf_counter() - t
 
         t = time.perf_counter()
-        f2 = [executor.submit(_task_score, source, sc, plan, i, radius, dparams, states1[i], flips[i], scales, threads)
-              for i in range(T)]
+        f2 = [executor.submit(_task_score, source, sc, plan, i, radius, dparams, states1[i], flips[i], scales, threads,
+                              cache) for i in range(T)]
         del states1
         s2 = _collect(executor, [executor.submit(_second, f) for f in f2], "score", progress)
         states2 = [executor.submit(_first, f) for f in f2]
@@ -415,14 +454,14 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
         stats = {"count": hist["count"], "sum": hist["sum"], "sumsq": hist["sumsq"]}
         if dparams.percentile is not None:
             stats["percentile"] = tiles.histogram_percentile(hist, dparams.percentile)
-        is_length = s2[0]["is_length"] if s2 else True
+        is_length = next((s["is_length"] for s in s2 if s["is_length"] is not None), True)
         xi = threshold_of(dparams, radius, stats, is_length)
         sec["score"] = time.perf_counter() - t
 
         t = time.perf_counter()
         draw_rate = min(1.0, DRAW_POINTS / max(owned, 1))
         f3 = [executor.submit(_task_lines, source, sc, plan, i, radius, spacing, xi, dparams, lparams, states2[i],
-                              draw_rate, threads) for i in range(T)]
+                              draw_rate, threads, cache) for i in range(T)]
         del states2
         # the per-row results go into place as each tile finishes, so only one tile's are held at a time
         n = sc.count
@@ -448,6 +487,13 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
         del f3
         sec["lines"] = time.perf_counter() - t
     finally:
+        if cache:
+            if isinstance(executor, DaskExecutor):  # copies on other machines
+                try:
+                    executor.client.run(_remove, cache)
+                except Exception:  # noqa: BLE001 - a worker gone already: its disk is its own
+                    pass
+            _remove(cache)
         if own:
             executor.close()
 
@@ -477,7 +523,7 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
         "undefined_normals": sum(s["undefined"] for s in s1), "dropped_nonfinite": sc.count - sc.finite,
         "merged_duplicates": len(gone), "params": _asdict(dparams),
         "tiles": {"count": T, "workers": n_workers, "halo": plan.halo,
-                  "largest_tile": max(t_.count for t_ in plan.tiles), "points_read": sum(s["read"] for s in s1),
+                  "largest_tile": max(s["owned"] for s in s1), "points_read": sum(s["read"] for s in s1),
                   "radius_exact": exact_radius, "drawing_sample": draw_rate},
     }
     info.update(scales)

@@ -109,7 +109,7 @@ def planning_grid(lo: np.ndarray, hi: np.ndarray, cells: int = PLAN_CELLS):
 
 
 def plan_tiles(counts: np.ndarray, origin, cell: float, halo: float, *, n_tiles: int | None = None,
-               max_points: int | None = None) -> TilePlan:
+               max_points: int | None = None, keep_empty: bool = False) -> TilePlan:
     """Split the planning grid into boxes by repeated median cuts of the fullest box.
 
     Parameters
@@ -123,6 +123,9 @@ def plan_tiles(counts: np.ndarray, origin, cell: float, halo: float, *, n_tiles:
         Make this many tiles (fewer if the grid cannot be cut further).
     max_points : int, optional
         Cut until no tile owns more (``n_tiles`` or ``max_points`` is required).
+    keep_empty : bool, default=False
+        Keep boxes with a zero count (when the counts are estimated from a
+        sample, so that every cell still has an owner).
 
     Returns
     -------
@@ -182,7 +185,7 @@ def plan_tiles(counts: np.ndarray, origin, cell: float, halo: float, *, n_tiles:
             heapq.heappush(boxes, (-total(lo_, hi_), serial, lo_, hi_))
             serial += 1
     done.extend((a, b, -neg) for neg, _, a, b in boxes)
-    done = sorted((d for d in done if d[2] > 0), key=lambda d: (d[0], d[1]))
+    done = sorted((d for d in done if d[2] > 0 or keep_empty), key=lambda d: (d[0], d[1]))
     origin = np.asarray(origin, dtype=np.float64)
     owner = np.full(tuple(dims), -1, dtype=np.int32)
     tiles = []
@@ -272,6 +275,13 @@ def pass_geometry(tp: TilePoints, tile: Tile, radius: float, params, viewpoint=N
     from .pipeline import roughness_terms, unoriented_normals
 
     read = len(tp.ids)
+    if read == 0:  # a box planned from a sample can turn out empty
+        none = np.zeros(0, np.int64)
+        return ({"ids": none, "normals": np.zeros((0, 3)), "components": np.zeros(0, np.int32), "terms": {}},
+                {"owned": 0, "read": 0, "copies": (none, none), "terms": {}, "nn": (0.0, 0), "neighbors": 0,
+                 "truncated": 0, "undefined": 0, "seeds": {}, "components": 0,
+                 "band": {"ids": none, "core": np.zeros(0, bool), "comp": np.zeros(0, np.int32),
+                          "normals": np.zeros((0, 3), np.float32)}})
     tp, nbh, nn, _, copies = prepare(tp, radius, params)
     core = tp.core
     nrm, centroids = unoriented_normals(tp.xyz, nbh, params)
@@ -414,6 +424,10 @@ def pass_score(tp: TilePoints, tile: Tile, radius: float, params, state: dict, f
     from . import boundary
     from .pipeline import feature_score
 
+    if len(tp.ids) == 0:
+        return ({"ids": tp.ids, "normals": np.zeros((0, 3)), "score": np.zeros(0), "depth": None, "gap": np.zeros(0),
+                 "local": np.zeros(0, np.float32)},
+                {"hist": score_histogram(np.zeros(0)), "is_length": None, "score_units": None})
     tp, nbh, _, local, _ = prepare(tp, radius, params)
     if not np.array_equal(tp.ids, state["ids"]):
         raise InvalidInputError(f"tile {tile.index}: the input changed between passes")
@@ -486,6 +500,12 @@ def pass_lines(tp: TilePoints, tile: Tile, radius: float, spacing: float, xi: fl
         ``info``: counts of the line stages.
     """
     from .pipeline import final_labels, grow_lines, refined_points, sparse_points
+
+    if len(tp.ids) == 0:
+        return {"lines": [], "ids": tp.ids, "labels": np.zeros(0, np.uint8), "score": np.zeros(0, np.float32),
+                "normals": np.zeros((0, 3), np.float32), "info": {"refine_truncated": 0, "sparse": {}},
+                "draw": {"xyz": np.zeros((0, 3)), "local": np.zeros(0, np.float32), "labels": np.zeros(0, np.uint8),
+                         "normals": np.zeros((0, 3), np.float32), "colors": tp.colors}}
 
     # the rows of pass 2, in its order (a tile is read in file order: ids ascend)
     rows = np.minimum(np.searchsorted(tp.ids, state["ids"]), max(len(tp.ids) - 1, 0))
