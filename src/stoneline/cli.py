@@ -7,6 +7,7 @@ invalid input.  A failure prints one line and leaves no output file.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
@@ -113,6 +114,32 @@ def _summary(name: str, n: int, det, seconds: float) -> str:
             f"boundary {c[BOUNDARY]}{extra}, {seconds:.2f} s")
 
 
+def _ascii(text: str) -> str:
+    """``text`` for a PLY header or DXF comment, which hold ASCII only (non-ASCII escaped as \\uXXXX)."""
+    return str(text).encode("ascii", "backslashreplace").decode("ascii")
+
+
+@contextlib.contextmanager
+def _naming(path: Path):
+    """An input error raised by the method (a cloud too small, too degenerate) names the file."""
+    try:
+        yield
+    except InvalidInputError as exc:
+        if not str(exc).startswith(str(path)):
+            raise InvalidInputError(f"{path}: {exc}") from None
+        raise
+
+
+@contextlib.contextmanager
+def _no_glyph_warnings():
+    """A name in a script the font lacks is drawn as boxes, without a warning per glyph."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r"Glyph \d+ .* missing from font")
+        yield
+
+
 def _feature_columns(xyz, labels, normals, score) -> dict:
     """Vertex columns of the labelled-points PLY for global ``xyz`` and their results."""
     from .drawing.preview import label_colors
@@ -130,7 +157,7 @@ def _feature_columns(xyz, labels, normals, score) -> dict:
 def _feature_comments(det, input_path: Path) -> list:
     return [
         f"stoneline {__version__} detect",
-        f"input {input_path.name}",
+        f"input {_ascii(input_path.name)}",
         "labels 0 none 1 ridge 2 valley 3 boundary",
         f"radius {det.radius:.9g} threshold {det.threshold:.9g}",
         "params " + json.dumps(det.info["params"], separators=(",", ":")),
@@ -185,12 +212,14 @@ def run_detect(input_path: Path, output: Path, params, sample: int | None, pictu
     cloud = _load(input_path, sample)
     on_stage, bar = _stages(DETECT_STAGES, quiet)
     with bar:
-        det = detect_cloud(cloud, params, on_stage=on_stage)
+        with _naming(input_path):
+            det = detect_cloud(cloud, params, on_stage=on_stage)
     vertex, comments = _features(cloud, det, input_path)
     write_ply(output, vertex, comments=comments)
     if picture is not None:
         with atomic_output(picture) as tmp:
-            plot_labels(cloud.xyz, det.labels, tmp, title=input_path.name)
+            with _no_glyph_warnings():
+                plot_labels(cloud.xyz, det.labels, tmp, title=input_path.name)
     seconds = time.perf_counter() - t0
     if not quiet:
         print(_summary(output.name, len(cloud), det, seconds))
@@ -239,7 +268,8 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
         seconds = {"read": time.perf_counter() - t0}
         on_stage, bar = _stages(DETECT_STAGES + LINE_STAGES + ("drawing", "write"), quiet)
         with bar:
-            result = draw_cloud(cloud, dparams, lparams, on_stage=on_stage)
+            with _naming(input_path):
+                result = draw_cloud(cloud, dparams, lparams, on_stage=on_stage)
             det, lines = result.detection, result.lines
             on_stage("drawing")
             count = len(cloud)
@@ -264,10 +294,10 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
             on_progress("write", 0, 1)
     t = time.perf_counter()
     offset = np.asarray(cloud.offset, dtype=np.float64)
-    head = [f"stoneline {__version__} draw", f"input {input_path.name}",
+    head = [f"stoneline {__version__} draw", f"input {_ascii(input_path.name)}",
             "kind 1 ridge 2 valley 3 boundary"]
     used = result.detection.used if result.detection.used is not None else slice(None)
-    with staged_outputs(outdir, DRAW_FILES) as stage:
+    with staged_outputs(outdir, DRAW_FILES) as stage, _no_glyph_warnings():
         if tiling is None:
             vertex, comments = _features(cloud, det, input_path)
             write_ply(stage / "features.ply", vertex, comments=comments)

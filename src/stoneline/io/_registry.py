@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cloud import PointCloud
+from ..cloud import OFFSET_THRESHOLD, PointCloud
 from ..errors import InvalidInputError
 
 #: Registered readers: lowercase extension with its dot (``".ply"``) -> reader.
@@ -124,7 +124,10 @@ def read_cloud(path: str | os.PathLike) -> PointCloud:
         raise fail(path, f"cannot access ({exc.strerror or exc})") from None
     fmt = FORMAT_NAMES.get(ext, ext[1:].upper())
     try:
-        cloud = reader(path)
+        # a reader converts what the file holds: NaN, infinities, signalling
+        # NaNs (random bits in float32 fields) are kept, not reported on stderr
+        with np.errstate(all="ignore"):
+            cloud = reader(path)
     except InvalidInputError:
         raise
     except (KeyboardInterrupt, SystemExit, GeneratorExit):
@@ -186,8 +189,14 @@ def make_cloud(
         elif faces.min() < 0 or faces.max() >= n:
             bad = faces.max() if faces.max() >= n else faces.min()
             raise fail(path, f"a face references vertex {bad} but there are {n} vertices")
-    return PointCloud.from_global(
-        xyz,
+    offset = global_offset(xyz)
+    with np.errstate(over="ignore", invalid="ignore"):
+        local = xyz - offset
+        if viewpoint is not None:
+            viewpoint = np.asarray(viewpoint, dtype=np.float64) - offset
+    return PointCloud(
+        xyz=local,
+        offset=offset,
         normals=normals,
         colors=colors,
         fields=dict(fields or {}),
@@ -195,6 +204,26 @@ def make_cloud(
         viewpoint=viewpoint,
         source=str(path),
     )
+
+
+def global_offset(xyz: np.ndarray) -> np.ndarray:
+    """:func:`stoneline.cloud.choose_offset`, safe for any finite coordinates.
+
+    The same offset (zero for small coordinates, else the bounding-box
+    centre rounded to whole units), with the centre taken as
+    ``0.5 * lo + 0.5 * hi``: ``lo + hi`` overflows to infinity for
+    coordinates beyond ~9e307 (a corrupt file), which would leave an
+    infinite offset and all points at infinity.
+    """
+    xyz = np.asarray(xyz, dtype=np.float64)
+    finite = np.isfinite(xyz).all(axis=1)
+    if not finite.any():
+        return np.zeros(3)
+    pts = xyz[finite]
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    if max(np.abs(lo).max(), np.abs(hi).max()) <= OFFSET_THRESHOLD:
+        return np.zeros(3)
+    return np.round(0.5 * lo + 0.5 * hi)
 
 
 def native(a: np.ndarray) -> np.ndarray:

@@ -32,6 +32,10 @@ def read_e57(path: Path) -> PointCloud:
     """
     import pye57
 
+    with open(path, "rb") as fh:
+        magic = fh.read(8)
+    if magic != b"ASTM-E57":  # libE57 words this as an "inconsistent internal state"
+        raise fail(path, f"not an E57 file (no 'ASTM-E57' signature; it starts {magic!r})")
     try:
         e57 = pye57.E57(str(path), mode="r")
     except pye57.libe57.E57Exception as exc:

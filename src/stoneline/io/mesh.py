@@ -2,12 +2,64 @@
 
 from __future__ import annotations
 
+import io
+import logging
+import re
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from ..cloud import PointCloud
 from ._registry import fail, make_cloud, register_reader
+
+# trimesh logs parse problems (with tracebacks) at WARNING level; with logging
+# not configured, Python's last-resort handler would print them to stderr
+# beside stoneline's one-line error.  A NullHandler keeps them for
+# applications that configure logging and away from the terminal.
+logging.getLogger("trimesh").addHandler(logging.NullHandler())
+
+def _load(source, file_type: str | None = None):
+    """``trimesh.load`` without reordering, its numeric warnings kept off stderr."""
+    import trimesh
+
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)  # e.g. NaN texture coordinates
+        # maintain_order keeps every OBJ vertex, in file order (also unreferenced ones)
+        return trimesh.load(source, file_type=file_type, process=False, maintain_order=True)
+
+
+_OBJ_VERTEX = re.compile(rb"^[ \t]*v[ \t]", re.M)
+_OBJ_FACE = re.compile(rb"^[ \t]*f[ \t]+([^\r\n]*)", re.M)
+_TOKEN_START = re.compile(rb"(?:^|[ \t\n])([-+]?\d+)")
+
+
+def _check_obj_faces(path: Path) -> None:
+    """Refuse OBJ faces that reference vertices the file does not have.
+
+    trimesh sizes arrays by the largest index a face references (with
+    ``maintain_order`` an index mask and a float table of three times that):
+    one corrupt index (``f 2147483648 2 3``) asks for tens of gigabytes.
+    OBJ indices are 1-based, negative ones count back from the last vertex.
+    """
+    data = path.read_bytes()
+    faces = b"\n".join(_OBJ_FACE.findall(data))
+    if not faces:
+        return
+    n_vertices = len(_OBJ_VERTEX.findall(data))
+    tokens = _TOKEN_START.findall(faces)
+    if not tokens:
+        return  # faces without indices: trimesh words that
+    longest = max(tokens, key=len)
+    if len(longest) > 18:  # beyond int64: corrupt
+        bad = longest
+    else:
+        idx = np.array(tokens).astype(np.int64)
+        wrong = np.flatnonzero((idx == 0) | (np.abs(idx) > n_vertices))
+        bad = tokens[wrong[0]] if len(wrong) else None
+    if bad is not None:
+        raise fail(path, f"not a valid OBJ file (a face references vertex "
+                         f"{bad.decode('ascii')} but there are {n_vertices} vertices)")
 
 
 def _geometries(loaded) -> list:
@@ -48,16 +100,27 @@ def read_mesh(path: Path) -> PointCloud:
         head = fh.read(4096)
     if fmt in ("OBJ", "OFF") and b"\x00" in head:
         raise fail(path, f"not a valid {fmt} file (binary content in a text format)")
-    if fmt == "STL" and not head.lstrip().lower().startswith(b"solid"):
+    solid = head.lstrip().lower().startswith(b"solid")
+    if fmt == "STL" and (not solid or b"\x00" in head):
+        # binary (some writers start a binary STL's 80-byte header with "solid" too):
+        # the size must be that of its triangle count
         size = path.stat().st_size
         count = int.from_bytes(head[80:84], "little") if len(head) >= 84 else -1
         if size != 84 + 50 * count:
             what = f" of {count} triangles" if count >= 0 else ""
-            raise fail(path, f"not a valid STL file (no ASCII 'solid' header, and its "
+            why = "binary content after a 'solid' header" if solid else "no ASCII 'solid' header"
+            raise fail(path, f"not a valid STL file ({why}, and its "
                              f"{size} bytes do not make a binary STL{what})")
+    if fmt == "OBJ":
+        _check_obj_faces(path)
     try:
-        # maintain_order keeps every OBJ vertex, in file order (also unreferenced ones)
-        loaded = trimesh.load(str(path), process=False, maintain_order=True)
+        try:
+            loaded = _load(str(path))
+        except ImportError:
+            # trimesh guesses the encoding of non-UTF-8 text with charset_normalizer,
+            # an optional package: read such text (numbers are ASCII) ourselves
+            text = path.read_bytes().decode("utf-8", errors="replace").encode("utf-8")
+            loaded = _load(io.BytesIO(text), file_type=fmt.lower())
     except (ValueError, KeyError, IndexError, TypeError, ImportError) as exc:
         raise fail(path, f"not a valid {fmt} file ({type(exc).__name__}: {exc})") from None
     geoms = [g for g in _geometries(loaded) if hasattr(g, "vertices") and len(g.vertices)]

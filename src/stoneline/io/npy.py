@@ -2,12 +2,77 @@
 
 from __future__ import annotations
 
+import contextlib
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from ..cloud import PointCloud
 from ._registry import fail, make_cloud, native, register_reader, to_uint8_colors
+
+
+@contextlib.contextmanager
+def _quiet_header():
+    """Keep numpy's header-parsing warnings off stderr.
+
+    numpy re-parses a header it takes for a Python 2 one (say, a newline in its
+    padding) and warns, and its ``ast.literal_eval`` of the header dict warns
+    about odd escapes (SyntaxWarning from Python 3.12): the header is read (or
+    refused) all the same, nothing to tell the user.
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Reading `.npy` or `.npz` file required")
+        warnings.simplefilter("ignore", SyntaxWarning)
+        warnings.simplefilter("ignore", DeprecationWarning)
+        yield
+
+
+def read_npy_header(path: Path) -> tuple[tuple[int, ...], bool, np.dtype, int]:
+    """Parse and check the header of a ``.npy`` file.
+
+    Returns
+    -------
+    shape, fortran_order, dtype, data_offset
+
+    Raises
+    ------
+    InvalidInputError
+        No ``NUMPY`` magic, an unreadable header, a shape that is not a tuple
+        of non-negative integers, Python objects (pickles are refused), or
+        fewer data bytes than the shape needs (checked before anything is
+        allocated: a corrupt shape must not ask for terabytes).
+    """
+    from numpy.lib import format as npformat
+
+    with open(path, "rb") as fh:
+        if fh.read(6) != b"\x93NUMPY":
+            raise fail(path, "not a .npy file (no NUMPY magic)")
+        fh.seek(0)
+        try:
+            with _quiet_header():
+                version = npformat.read_magic(fh)
+                if version == (1, 0):
+                    shape, fortran, dtype = npformat.read_array_header_1_0(fh)
+                elif version in ((2, 0), (3, 0)):
+                    shape, fortran, dtype = npformat.read_array_header_2_0(fh)
+                else:
+                    raise ValueError(f"unsupported .npy version {version}")
+        except (ValueError, SyntaxError, TypeError, UnicodeDecodeError, EOFError) as exc:
+            raise fail(path, f"not a valid .npy file ({exc})") from None
+        offset = fh.tell()
+    if not isinstance(shape, tuple) or not all(
+            isinstance(d, int) and not isinstance(d, bool) and d >= 0 for d in shape):
+        raise fail(path, f"not a valid .npy file (bad shape {shape!r})")
+    if dtype.hasobject:
+        raise fail(path, "not a valid .npy file (it holds Python objects; "
+                         "pickled arrays are refused)")
+    size = path.stat().st_size
+    need = int(np.prod(shape, dtype=object)) * dtype.itemsize
+    if offset + need > size:
+        raise fail(path, f"truncated .npy file (shape {shape} needs {need} data bytes, "
+                         f"the file holds {max(size - offset, 0)})")
+    return shape, bool(fortran), dtype, offset
 
 
 @register_reader(".npy", name="NPY")
@@ -26,11 +91,10 @@ def read_npy(path: Path) -> PointCloud:
     -------
     cloud : PointCloud
     """
-    with open(path, "rb") as fh:
-        if fh.read(6) != b"\x93NUMPY":
-            raise fail(path, "not a .npy file (no NUMPY magic)")
+    read_npy_header(path)
     try:
-        arr = np.load(path, allow_pickle=False, mmap_mode=None)
+        with _quiet_header():
+            arr = np.load(path, allow_pickle=False, mmap_mode=None)
     except ValueError as exc:
         raise fail(path, f"not a valid .npy file ({exc})") from None
     if not isinstance(arr, np.ndarray):

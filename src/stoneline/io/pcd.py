@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -232,8 +233,12 @@ def _read_ascii(path: Path, body: bytes, dtype: np.dtype, names: list[str],
     ncol = int(sum(counts))
     lines = body.decode("ascii", errors="replace").splitlines()
     try:
-        table = np.loadtxt(lines, dtype=np.float64, ndmin=2, comments="#",
-                           max_rows=npts if npts > 0 else None)
+        with warnings.catch_warnings():
+            # blank lines are skipped (not counted in max_rows): no need to say so
+            warnings.filterwarnings("ignore", message="Input line", category=UserWarning)
+            warnings.filterwarnings("ignore", message="loadtxt: input contained no data")
+            table = np.loadtxt(lines, dtype=np.float64, ndmin=2, comments="#",
+                               max_rows=npts if npts > 0 else None)
     except ValueError as exc:
         raise fail(path, f"malformed ASCII PCD data ({exc})") from None
     if table.size == 0:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io as _io
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -154,12 +155,68 @@ def read_ply(path: Path) -> PointCloud:
     return make_cloud(path, xyz, normals=normals, colors=colors, fields=fields, faces=faces)
 
 
+def _check_element_sizes(path: Path) -> None:
+    """Refuse element counts the file is too short to hold, before plyfile allocates them.
+
+    plyfile allocates every element before it reads a row: for an element
+    with a list property an object array of ``count`` entries, filled with
+    None, which for a corrupt count (2**31 faces in a 1 KiB file) takes
+    minutes and gigabytes.  Each row takes at least the bytes of its scalars
+    and list counts (binary) or two characters per property (ASCII).  Other
+    elements, and a header this cannot parse, are left to plyfile, which
+    counts exactly and words the error.
+    """
+    with open(path, "rb") as fh:
+        head = fh.read(1 << 16)
+    end = head.find(b"end_header")
+    nl = head.find(b"\n", end)
+    if not head.startswith(b"ply") or end < 0 or nl < 0:
+        return
+    fmt = None
+    elements: list[list] = []  # [name, count, min row bytes (binary), properties, lists]
+    for line in head[:end].decode("ascii", errors="replace").splitlines()[1:]:
+        tok = line.split()
+        if not tok:
+            continue
+        if tok[0] == "format" and len(tok) >= 2:
+            fmt = tok[1]
+        elif tok[0] == "element" and len(tok) == 3 and tok[2].isdigit():
+            elements.append([tok[1], int(tok[2]), 0, 0, 0])
+        elif tok[0] == "property" and elements:
+            kind = tok[2] if len(tok) == 5 and tok[1] == "list" else tok[1]
+            if kind not in _PLY_DTYPES:
+                return
+            elements[-1][2] += np.dtype(_PLY_DTYPES[kind]).itemsize
+            elements[-1][3] += 1
+            elements[-1][4] += tok[1] == "list"
+        elif tok[0] not in ("comment", "obj_info"):
+            return
+    if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
+        return
+    remaining = path.stat().st_size - (nl + 1)
+    kind = "ASCII" if fmt == "ascii" else "binary"
+    for name, count, row_bytes, nprops, lists in elements:
+        least = 2 * nprops if fmt == "ascii" else row_bytes
+        if least and count * least > remaining + 1:  # (+1: a last line without newline)
+            if not lists:
+                return  # no list property: plyfile allocates lazily and counts exactly
+            room = max(remaining + 1, 0) // least
+            found = "found 0" if room == 0 else f"the rest of the file holds at most {room}"
+            raise fail(path, f"truncated {kind} PLY (expected {count} {_plural(name)}, {found})")
+        remaining -= count * least
+
+
 def _read_with_plyfile(path: Path) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
     """Vertex columns (scalar properties, in file order) and triangles, via plyfile."""
     from plyfile import PlyElementParseError, PlyHeaderParseError, PlyListProperty
 
+    _check_element_sizes(path)
     try:
-        ply = _read_plydata(path)
+        with warnings.catch_warnings():
+            # plyfile parses each ASCII row with np.loadtxt, which warns about an
+            # empty row before plyfile reports the problem (as an exception)
+            warnings.filterwarnings("ignore", message="loadtxt: input contained no data")
+            ply = _read_plydata(path)
     except PlyHeaderParseError as exc:
         raise fail(path, f"not a valid PLY file (bad header: {exc})") from None
     except UnicodeDecodeError:
@@ -269,20 +326,14 @@ def _read_ascii_fast(path: Path) -> tuple[dict[str, np.ndarray], np.ndarray | No
         return None  # blank lines: leave the counting to plyfile
     cut = int(newlines[nv - 1]) + 1
     try:
-        table = np.loadtxt(_io.StringIO(body[:cut].decode("ascii")), dtype=np.float64,
-                           ndmin=2, comments=None)
-        if table.shape != (nv, len(vprops)):
-            return None
-        faces = None
-        if face is not None and face[1] > 0:
-            ftab = np.loadtxt(_io.StringIO(body[cut:].decode("ascii")), dtype=np.int64,
-                              max_rows=face[1], ndmin=2, comments=None)
-            if len(ftab) != face[1] or ftab.shape[1] < 1:
-                return None
-            if not (ftab[:, 0] == ftab.shape[1] - 1).all():
-                return None
-            faces = _fan_triangulate(ftab[:, 1:])
-    except (ValueError, UnicodeDecodeError):
+        with warnings.catch_warnings():
+            # np.loadtxt warns about blank or empty input (not counted in max_rows):
+            # an odd layout, left to plyfile like any other
+            warnings.simplefilter("error", UserWarning)
+            table, faces = _ascii_tables(body, cut, nv, vprops, face)
+    except (ValueError, UnicodeDecodeError, UserWarning):
+        return None
+    if table is None:
         return None
     cols = {}
     for i, (name, dt) in enumerate(vprops):
@@ -291,6 +342,24 @@ def _read_ascii_fast(path: Path) -> tuple[dict[str, np.ndarray], np.ndarray | No
             col = col.astype(dt)
         cols[name] = col
     return cols, faces
+
+
+def _ascii_tables(body: bytes, cut: int, nv: int, vprops: list, face):
+    """The vertex table and triangles of :func:`_read_ascii_fast`; ``(None, None)`` if irregular."""
+    table = np.loadtxt(_io.StringIO(body[:cut].decode("ascii")), dtype=np.float64,
+                       ndmin=2, comments=None)
+    if table.shape != (nv, len(vprops)):
+        return None, None
+    faces = None
+    if face is not None and face[1] > 0:
+        ftab = np.loadtxt(_io.StringIO(body[cut:].decode("ascii")), dtype=np.int64,
+                          max_rows=face[1], ndmin=2, comments=None)
+        if len(ftab) != face[1] or ftab.shape[1] < 1:
+            return None, None
+        if not (ftab[:, 0] == ftab.shape[1] - 1).all():
+            return None, None
+        faces = _fan_triangulate(ftab[:, 1:])
+    return table, faces
 
 
 def _is_text_ply(path: Path) -> bool:

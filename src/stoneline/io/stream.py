@@ -75,6 +75,8 @@ from ._registry import (
     read_cloud,
     supported_extensions,
 )
+from .las import check_las_header, check_las_size
+from .npy import read_npy_header
 from .ply import _COLOR_NAMES as _PLY_COLOR_NAMES
 from .ply import _PLY_DTYPES
 
@@ -362,10 +364,11 @@ def _translate(path: Path, fmt: str, exc: BaseException) -> InvalidInputError:
 def _guard(path: Path, fmt: str, func, *args):
     """Call ``func(*args)``, turning any library error into an InvalidInputError."""
     try:
-        return func(*args)
+        with np.errstate(all="ignore"):  # as read_cloud: values are converted, not judged
+            return func(*args)
     except (InvalidInputError, KeyboardInterrupt, SystemExit, GeneratorExit):
         raise
-    except Exception as exc:
+    except BaseException as exc:  # lazrs/pyo3 panics are BaseException subclasses
         raise _translate(path, fmt, exc) from exc
 
 
@@ -374,12 +377,13 @@ def _guarded_iter(path: Path, fmt: str, gen: Iterator[Chunk]) -> Iterator[Chunk]
     try:
         while True:
             try:
-                item = next(gen)
+                with np.errstate(all="ignore"):
+                    item = next(gen)
             except StopIteration:
                 return
             except (InvalidInputError, KeyboardInterrupt, SystemExit, GeneratorExit):
                 raise
-            except Exception as exc:
+            except BaseException as exc:  # as in _guard
                 raise _translate(path, fmt, exc) from exc
             yield item
     finally:
@@ -437,6 +441,7 @@ def _memory_chunks(source: PointSource, chunk_size: int, start: int,
 def _open_las(path: Path) -> tuple[PointSource | None, str]:
     import laspy
 
+    check_las_header(path)
     try:
         reader = laspy.open(str(path))
     except laspy.errors.LaspyException as exc:
@@ -446,30 +451,14 @@ def _open_las(path: Path) -> tuple[PointSource | None, str]:
         count = int(hdr.point_count)
         if count == 0:
             raise fail(path, "LAS file holds zero points")
-        size = path.stat().st_size
-        start = int(hdr.offset_to_point_data)
-        if hdr.are_points_compressed:
-            # LAZ: an int64 at the start of the point data locates the chunk
-            # table, written last; past the end of the file means truncation.
-            with open(path, "rb") as fh:
-                fh.seek(start)
-                raw = fh.read(8)
-            table = int(np.frombuffer(raw, "<i8")[0]) if len(raw) == 8 else size
-            if table != -1 and table + 8 > size:
-                raise fail(path, f"truncated LAZ file (header says {count} points; its "
-                                 f"chunk table at byte {table} is past the end of the "
-                                 f"{size}-byte file)")
-        else:
-            need = start + count * int(hdr.point_format.size)
-            if need > size:
-                have = max(size - start, 0) // int(hdr.point_format.size)
-                raise fail(path, f"truncated LAS file (header says {count} points, "
-                                 f"the file holds {have})")
+        check_las_size(path, hdr)
         dims = set(hdr.point_format.dimension_names)
         has_colors = {"red", "green", "blue"} <= dims
         shift = False
         if has_colors:
-            reader.seek(0)
+            # no seek: a fresh reader is at point 0, and lazrs only notices a LAZ
+            # point count overstated within the last chunk when it decompresses
+            # from a chunk's start without seeking
             probe = reader.read_points(min(count, COLOR_PROBE_POINTS))
             shift = len(probe) > 0 and any(
                 int(np.asarray(probe[c]).max()) > 255 for c in ("red", "green", "blue"))
@@ -490,7 +479,8 @@ def _las_chunks(source: PointSource, chunk_size: int, start: int,
     scales = np.asarray(lay.scales, dtype=np.float64)
     offsets = np.asarray(lay.offsets, dtype=np.float64)
     with laspy.open(str(source.path)) as reader:
-        reader.seek(start)
+        if start:  # (reading from 0 without a seek keeps lazrs strict, see _open_las)
+            reader.seek(start)
         pos = start
         while pos < stop:
             m = min(chunk_size, stop - pos)
@@ -664,31 +654,7 @@ def _mapped_chunks(source: PointSource, chunk_size: int, start: int,
 
 
 def _open_npy(path: Path) -> tuple[PointSource | None, str]:
-    from numpy.lib import format as npformat
-
-    with open(path, "rb") as fh:
-        if fh.read(6) != b"\x93NUMPY":
-            raise fail(path, "not a .npy file (no NUMPY magic)")
-        fh.seek(0)
-        try:
-            version = npformat.read_magic(fh)
-            if version == (1, 0):
-                shape, fortran, dtype = npformat.read_array_header_1_0(fh)
-            elif version in ((2, 0), (3, 0)):
-                shape, fortran, dtype = npformat.read_array_header_2_0(fh)
-            else:
-                raise ValueError(f"unsupported .npy version {version}")
-        except ValueError as exc:
-            raise fail(path, f"not a valid .npy file ({exc})") from None
-        offset = fh.tell()
-    if dtype.hasobject:
-        raise fail(path, "not a valid .npy file (it holds Python objects; "
-                         "pickled arrays are refused)")
-    size = path.stat().st_size
-    need = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
-    if offset + need > size:
-        raise fail(path, f"truncated .npy file (shape {shape} needs {need} data bytes, "
-                         f"the file holds {max(size - offset, 0)})")
+    shape, fortran, dtype, offset = read_npy_header(path)
     if dtype.names:
         count = int(np.prod(shape, dtype=np.int64))
         names = list(dtype.names)
