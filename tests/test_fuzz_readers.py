@@ -36,6 +36,7 @@ before reading it, so that a native crash leaves the input that caused it.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import io
 import logging
@@ -233,21 +234,23 @@ SEEDS = {
     "off": (".off", lambda d: _mesh("off")),
 }
 
-_WORKDIR = Path(tempfile.mkdtemp(prefix="stoneline-fuzz-"))
+_WORKDIR: list[Path] = []
 _SEED_BYTES: dict[str, bytes] = {}
 _COUNTER = [0]
 
 
+def workdir() -> Path:
+    """A scratch directory for this process, made on first use, removed at exit."""
+    if not _WORKDIR:
+        _WORKDIR.append(Path(tempfile.mkdtemp(prefix="stoneline-fuzz-")))
+        atexit.register(shutil.rmtree, _WORKDIR[0], ignore_errors=True)
+    return _WORKDIR[0]
+
+
 def seed_bytes(name: str) -> bytes:
     if name not in _SEED_BYTES:
-        _SEED_BYTES[name] = SEEDS[name][1](_WORKDIR)
+        _SEED_BYTES[name] = SEEDS[name][1](workdir())
     return _SEED_BYTES[name]
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _cleanup_workdir():
-    yield
-    shutil.rmtree(_WORKDIR, ignore_errors=True)
 
 
 # ---------------------------------------------------------------- oracle
@@ -383,7 +386,7 @@ def check_file(data: bytes, ext: str) -> None:
     """Write ``data`` with extension ``ext`` and run the oracle on it."""
     _COUNTER[0] += 1
     # a fresh name every time: nothing can be cached by path, size and mtime
-    path = _WORKDIR / f"case{_COUNTER[0]}{ext}"
+    path = workdir() / f"case{_COUNTER[0]}{ext}"
     path.write_bytes(data)
     if KEEP_LAST:  # a native crash (abort, segfault) takes the process: keep its input
         Path(KEEP_LAST).with_suffix(ext).write_bytes(data)
@@ -529,7 +532,7 @@ def random_after_magic(draw, name: str):
 def test_seed_is_valid(name):
     """Every seed file reads as it should: the mutations start from valid bytes."""
     ext = SEEDS[name][0]
-    path = _WORKDIR / f"seed_{name}{ext}"
+    path = workdir() / f"seed_{name}{ext}"
     path.write_bytes(seed_bytes(name))
     cloud = read_cloud(path)
     _check_cloud(cloud)
