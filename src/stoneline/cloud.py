@@ -31,6 +31,8 @@ def choose_offset(xyz: np.ndarray) -> np.ndarray:
     offset : (3,) float64 ndarray
         Zero when the coordinates are small; otherwise the bounding-box centre
         rounded to whole units, so that it prints and round-trips exactly.
+        The centre is ``0.5 * lo + 0.5 * hi`` (the same value): ``lo + hi``
+        would overflow to infinity beyond ~9e307 (a corrupt file).
     """
     xyz = np.asarray(xyz, dtype=np.float64)
     finite = np.isfinite(xyz).all(axis=1)
@@ -40,7 +42,7 @@ def choose_offset(xyz: np.ndarray) -> np.ndarray:
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     if max(np.abs(lo).max(), np.abs(hi).max()) <= OFFSET_THRESHOLD:
         return np.zeros(3)
-    return np.round(0.5 * (lo + hi))
+    return np.round(0.5 * lo + 0.5 * hi)
 
 
 @dataclass

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cloud import OFFSET_THRESHOLD, PointCloud
+from ..cloud import PointCloud, choose_offset
 from ..errors import InvalidInputError
 
 #: Registered readers: lowercase extension with its dot (``".ply"``) -> reader.
@@ -85,6 +85,24 @@ def _check_path(path: Path) -> None:
         raise fail(path, "empty file")
 
 
+def checked_input(path: str | os.PathLike) -> tuple[Path, str, str]:
+    """The path, its lower-case extension and format name, once the extension is known and the file readable.
+
+    Raises the one-line :class:`InvalidInputError` of :func:`read_cloud`
+    for an unknown or missing extension, or a file that cannot be accessed.
+    """
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext not in READERS:
+        what = f"unknown extension {ext!r}" if ext else "no file extension"
+        raise fail(path, f"{what}; supported: {supported_extensions()}")
+    try:
+        _check_path(path)
+    except OSError as exc:
+        raise fail(path, f"cannot access ({exc.strerror or exc})") from None
+    return path, ext, FORMAT_NAMES.get(ext, ext[1:].upper())
+
+
 def read_cloud(path: str | os.PathLike) -> PointCloud:
     """Read a point cloud (or the vertices of a mesh) from a file.
 
@@ -112,17 +130,8 @@ def read_cloud(path: str | os.PathLike) -> PointCloud:
         truncated content, no points.  The message is one line starting
         with the path.
     """
-    path = Path(path)
-    ext = path.suffix.lower()
-    reader = READERS.get(ext)
-    if reader is None:
-        what = f"unknown extension {ext!r}" if ext else "no file extension"
-        raise fail(path, f"{what}; supported: {supported_extensions()}")
-    try:
-        _check_path(path)
-    except OSError as exc:
-        raise fail(path, f"cannot access ({exc.strerror or exc})") from None
-    fmt = FORMAT_NAMES.get(ext, ext[1:].upper())
+    path, ext, fmt = checked_input(path)
+    reader = READERS[ext]
     try:
         # a reader converts what the file holds: NaN, infinities, signalling
         # NaNs (random bits in float32 fields) are kept, not reported on stderr
@@ -189,7 +198,7 @@ def make_cloud(
         elif faces.min() < 0 or faces.max() >= n:
             bad = faces.max() if faces.max() >= n else faces.min()
             raise fail(path, f"a face references vertex {bad} but there are {n} vertices")
-    offset = global_offset(xyz)
+    offset = choose_offset(xyz)
     with np.errstate(over="ignore", invalid="ignore"):
         local = xyz - offset
         if viewpoint is not None:
@@ -204,26 +213,6 @@ def make_cloud(
         viewpoint=viewpoint,
         source=str(path),
     )
-
-
-def global_offset(xyz: np.ndarray) -> np.ndarray:
-    """:func:`stoneline.cloud.choose_offset`, safe for any finite coordinates.
-
-    The same offset (zero for small coordinates, else the bounding-box
-    centre rounded to whole units), with the centre taken as
-    ``0.5 * lo + 0.5 * hi``: ``lo + hi`` overflows to infinity for
-    coordinates beyond ~9e307 (a corrupt file), which would leave an
-    infinite offset and all points at infinity.
-    """
-    xyz = np.asarray(xyz, dtype=np.float64)
-    finite = np.isfinite(xyz).all(axis=1)
-    if not finite.any():
-        return np.zeros(3)
-    pts = xyz[finite]
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    if max(np.abs(lo).max(), np.abs(hi).max()) <= OFFSET_THRESHOLD:
-        return np.zeros(3)
-    return np.round(0.5 * lo + 0.5 * hi)
 
 
 def native(a: np.ndarray) -> np.ndarray:

@@ -65,16 +65,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InvalidInputError, InvalidParameterError
-from ._registry import (
-    FORMAT_NAMES,
-    READERS,
-    _check_path,
-    fail,
-    native,
-    one_line,
-    read_cloud,
-    supported_extensions,
-)
+from ._registry import checked_input, fail, native, one_line, read_cloud
 from .las import check_las_header, check_las_size
 from .npy import read_npy_header
 from .ply import _COLOR_NAMES as _PLY_COLOR_NAMES
@@ -208,16 +199,7 @@ def open_source(path: str | os.PathLike, *, allow_memory: bool = True) -> PointS
         zero points, or a non-streamable file with ``allow_memory=False``.
         The message is one line starting with the path.
     """
-    path = Path(path)
-    ext = path.suffix.lower()
-    if ext not in READERS:
-        what = f"unknown extension {ext!r}" if ext else "no file extension"
-        raise fail(path, f"{what}; supported: {supported_extensions()}")
-    try:
-        _check_path(path)
-    except OSError as exc:
-        raise fail(path, f"cannot access ({exc.strerror or exc})") from None
-    fmt = FORMAT_NAMES.get(ext, ext[1:].upper())
+    path, ext, fmt = checked_input(path)
     opener = {".las": _open_las, ".laz": _open_las, ".ply": _open_ply, ".npy": _open_npy}.get(ext)
     if opener is None:
         source = None
