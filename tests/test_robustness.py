@@ -144,15 +144,15 @@ def detect(capsys, path, out, *extra, quiet=True):
     return code, got.out, got.err
 
 
-def refused(capsys, tmp_path, path, *words, command="detect"):
+def refused(capsys, tmp_path, path, *words, command="detect", options=()):
     """Run ``command`` on ``path``; assert exit 3, one stderr line naming it, no output."""
     capsys.readouterr()
     if command == "detect":
         out = tmp_path / "out.ply"
-        code = main(["detect", str(path), "-o", str(out), "-q"])
+        code = main(["detect", str(path), "-o", str(out), "-q", *options])
     else:
         out = tmp_path / "drawing"
-        code = main(["draw", str(path), "-o", str(out), "-q"])
+        code = main(["draw", str(path), "-o", str(out), "-q", *options])
     got = capsys.readouterr()
     lines = got.err.splitlines()
     assert code == 3, (code, got.err)
@@ -580,15 +580,22 @@ def test_two_clusters_far_apart(capsys, tmp_path):
     np.testing.assert_allclose(got, xyz, rtol=0, atol=1e-9)
 
 
-@pytest.mark.filterwarnings("ignore::pytest.PytestUnhandledThreadExceptionWarning")
-@pytest.mark.xfail(strict=True, reason=(
-    "pipeline: a coordinate of 1e300 overflows the radius estimate and the KD-tree "
-    "(scipy prints thread tracebacks, numpy RuntimeWarnings; exit 0 with nonsense): "
-    "detect_cloud should refuse a cloud whose extent overflows, one line naming the file"))
-def test_absurd_coordinate_in_a_cloud_is_refused(capsys, tmp_path):
+@pytest.mark.parametrize("where", [7, 0])
+def test_absurd_coordinate_in_a_cloud_is_refused(capsys, tmp_path, where):
     xyz = groove()
-    xyz[7] = [1.0e300, 0.0, 0.0]  # a corrupt record: finite, but no geometry survives it
-    refused(capsys, tmp_path, ply(tmp_path / "corrupt.ply", xyz), "1e+300")
+    xyz[where] = [1.0e300, 0.0, 0.0]  # a corrupt record: finite, but no geometry survives it
+    path = ply(tmp_path / "corrupt.ply", xyz)
+    refused(capsys, tmp_path, path, "1e+300", "span")
+    refused(capsys, tmp_path, path, "1e+300", command="draw", options=("--tiles", "2", "--scheduler", "inline"))
+
+
+def test_a_far_outlier_within_the_extent_limit_is_kept(capsys, tmp_path):
+    xyz = groove()
+    xyz[7] = [1.0e9, 0.0, 0.0]  # far, but a length float64 can still work with
+    labels, _, got, _ = succeeded(capsys, ply(tmp_path / "far.ply", xyz), tmp_path / "out.ply")
+    clean, *_ = succeeded(capsys, ply(tmp_path / "clean.ply", np.delete(xyz, 7, axis=0)), tmp_path / "c.ply")
+    assert same_labels(np.delete(labels, 7), clean) >= 0.99
+    assert got[7, 0] == 1.0e9
 
 
 # ----------------------------------------------------------- LAS, E57, OBJ

@@ -284,7 +284,8 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
             raise InvalidParameterError("--sample cannot be combined with --tiles (it samples the whole mesh in memory)")
         on_progress, bar = _tile_progress(quiet)
         with bar:
-            tr = draw_tiled(input_path, dparams, lparams, on_progress=on_progress, **tiling)
+            with _naming(input_path):
+                tr = draw_tiled(input_path, dparams, lparams, on_progress=on_progress, **tiling)
             on_progress("drawing", 0, 1)
             det, lines, result, cloud, count = tr.detection, tr.lines, tr.drawing, tr.draw_cloud, tr.count
             seconds = {"read": 0.0}

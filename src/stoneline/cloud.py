@@ -16,6 +16,10 @@ from .errors import InvalidInputError
 
 #: Coordinates whose magnitude exceeds this (in the file's units) get an offset.
 OFFSET_THRESHOLD = 1.0e4
+#: Largest extent (in the file's units) a cloud may span.  Real scans span at
+#: most ~1e10 (a country in millimetres); past 1e15 float64 keeps no
+#: millimetre, and squared distances overflow from ~1e154: a corrupt record.
+MAX_EXTENT = 1.0e15
 
 
 def choose_offset(xyz: np.ndarray) -> np.ndarray:
@@ -43,6 +47,24 @@ def choose_offset(xyz: np.ndarray) -> np.ndarray:
     if max(np.abs(lo).max(), np.abs(hi).max()) <= OFFSET_THRESHOLD:
         return np.zeros(3)
     return np.round(0.5 * lo + 0.5 * hi)
+
+
+def check_extent(lo: np.ndarray, hi: np.ndarray) -> None:
+    """Refuse a cloud whose bounding box ``lo``..``hi`` (finite points) spans more than :data:`MAX_EXTENT`.
+
+    Raises
+    ------
+    InvalidInputError
+        Naming the coordinate farthest out, e.g. ``a coordinate of 1e+300``.
+    """
+    lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        span = float(np.max(hi - lo))
+    if span <= MAX_EXTENT:
+        return
+    worst = max(np.r_[lo, hi], key=abs)
+    raise InvalidInputError(f"the points span {span:.3g} units (a coordinate of {worst:.6g}), more than "
+                            f"{MAX_EXTENT:.0e}: a corrupt record, or coordinates that are not lengths")
 
 
 @dataclass

@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from . import boundary, detect, neighbors, normals
-from .cloud import PointCloud
+from .cloud import PointCloud, check_extent
 from .errors import InvalidInputError, InvalidParameterError
 
 WEIGHTINGS = ("robust", "paper", "none")
@@ -327,6 +327,7 @@ def detect_points(
     n = len(points)
     if n < 4:
         raise InvalidInputError(f"cloud has {n} points; at least 4 are needed")
+    check_extent(*neighbors.bounds(points))
     t = stage("neighbors")
     given = points
     order = neighbors.spatial_order(points)

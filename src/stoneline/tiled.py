@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import detect, neighbors, tiles
-from .cloud import PointCloud, choose_offset
+from .cloud import PointCloud, check_extent, choose_offset
 from .errors import InvalidInputError, InvalidParameterError
 
 #: Points read per chunk while scanning and reading tiles.
@@ -186,6 +186,7 @@ def scan(source, chunk: int = CHUNK, keep: float = 0.0, seed: int = 0) -> tuple[
             sample.append(xyz[rows[tiles.row_sample(start + rows, keep, seed)]])
     if finite == 0:
         raise InvalidInputError(f"{source.path}: no point has finite coordinates")
+    check_extent(lo, hi)
     offset = choose_offset(np.vstack([lo, hi]))
     sample = np.concatenate(sample) - offset if sample else np.zeros((0, 3))
     return Scan(count=source.count, finite=finite, lo=lo, hi=hi, chunks=tuple(boxes), offset=offset), sample
