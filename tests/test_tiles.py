@@ -11,7 +11,7 @@ from stoneline.curves import Polyline
 from stoneline.evaluate import curve_scores
 from stoneline.io import read_cloud, sample_surface
 from stoneline.pipeline import DetectParams, LineParams, draw_cloud
-from stoneline.tiled import draw_tiled
+from stoneline.tiled import TileParams, draw_tiled
 
 
 def box_mesh(size=(1.0, 0.8, 0.6)) -> PointCloud:
@@ -107,7 +107,7 @@ def test_histogram_percentile_matches_numpy(rng):
 def test_tiled_equals_untiled_on_a_box(box_file):
     dp, lp = DetectParams(), LineParams()
     un = draw_cloud(read_cloud(box_file), dp, lp)
-    tr = draw_tiled(box_file, dp, lp, tiles_arg=8, scheduler="inline")
+    tr = draw_tiled(box_file, dp, lp, TileParams(tiles=8, scheduler="inline"))
     assert tr.detection.info["tiles"]["count"] == 8
     assert tr.detection.radius == un.detection.radius
     agree = np.mean(tr.detection.labels == un.detection.labels)
@@ -122,7 +122,7 @@ def test_tiled_equals_untiled_on_a_box(box_file):
 def test_percentile_rule_tiled(box_file):
     dp = DetectParams(percentile=85.0)
     un = draw_cloud(read_cloud(box_file), dp, LineParams())
-    tr = draw_tiled(box_file, dp, LineParams(), tiles_arg=5, scheduler="inline")
+    tr = draw_tiled(box_file, dp, LineParams(), TileParams(tiles=5, scheduler="inline"))
     assert tr.detection.threshold == pytest.approx(un.detection.threshold, rel=1e-3)
     assert np.mean(tr.detection.labels == un.detection.labels) >= 0.99
 
@@ -130,7 +130,7 @@ def test_percentile_rule_tiled(box_file):
 def test_groove_across_three_tiles_is_one_line(tmp_path, rng):
     path = tmp_path / "groove.npy"
     np.save(path, groove_panel(rng))
-    tr = draw_tiled(path, DetectParams(), LineParams(), tiles_arg=3, scheduler="inline")
+    tr = draw_tiled(path, DetectParams(), LineParams(), TileParams(tiles=3, scheduler="inline"))
     assert tr.detection.info["tiles"]["count"] == 3
     valleys = [pl for pl in tr.lines.polylines if pl.kind == detect.VALLEY]
     assert tr.lines.info["pieces_stitched"] > len(tr.lines.polylines)
@@ -147,7 +147,7 @@ def test_duplicates_and_nan_rows_are_handled_like_untiled(tmp_path, rng):
     path = tmp_path / "dup.npy"
     np.save(path, xyz)
     un = draw_cloud(read_cloud(path))
-    tr = draw_tiled(path, DetectParams(), LineParams(), tiles_arg=4, scheduler="inline")
+    tr = draw_tiled(path, DetectParams(), LineParams(), TileParams(tiles=4, scheduler="inline"))
     assert tr.detection.info["merged_duplicates"] == un.detection.info["merged_duplicates"] == 300
     assert tr.detection.info["dropped_nonfinite"] == 1
     assert np.mean(tr.detection.labels == un.detection.labels) >= 0.99
@@ -159,7 +159,7 @@ def test_plan_from_a_sample_keeps_every_cell_owned(box_file, monkeypatch):
     import stoneline.tiled as tiled
 
     monkeypatch.setattr(tiled, "EXACT_RADIUS_POINTS", 20_000)
-    tr = draw_tiled(box_file, DetectParams(), LineParams(), tiles_arg=12, scheduler="inline")
+    tr = draw_tiled(box_file, DetectParams(), LineParams(), TileParams(tiles=12, scheduler="inline"))
     info = tr.detection.info
     assert not info["tiles"]["radius_exact"]
     assert np.all(np.isfinite(tr.detection.score))  # every row owned and scored
@@ -169,7 +169,7 @@ def test_plan_from_a_sample_keeps_every_cell_owned(box_file, monkeypatch):
 
 def test_use_normals_refused_with_tiles(box_file):
     with pytest.raises(Exception, match="--use-normals"):
-        draw_tiled(box_file, DetectParams(use_normals=True), LineParams(), tiles_arg=2, scheduler="inline")
+        draw_tiled(box_file, DetectParams(use_normals=True), LineParams(), TileParams(tiles=2, scheduler="inline"))
 
 
 def test_dask_local_cluster_two_workers(tmp_path):
@@ -183,7 +183,7 @@ def test_dask_local_cluster_two_workers(tmp_path):
     ex = DaskExecutor(n_workers=2)
     try:
         assert ex.workers == 2
-        tr = draw_tiled(path, DetectParams(), LineParams(), tiles_arg=6, executor=ex)
+        tr = draw_tiled(path, DetectParams(), LineParams(), TileParams(tiles=6), executor=ex)
     finally:
         ex.close()
     assert np.mean(tr.detection.labels == un.detection.labels) >= 0.99

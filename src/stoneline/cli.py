@@ -1,7 +1,7 @@
 """Command line: parse, call the pipeline, print, exit code.  Nothing else.
 
 Exit codes: 0 ok, 1 internal error, 2 bad usage or parameter, 3 unreadable or
-invalid input.  A failure prints one line and leaves no output file.
+invalid input, 4 not enough memory (the message says what to change).  A failure prints one line and leaves no output file.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .errors import InvalidInputError, InvalidParameterError, StonelineError
+from .errors import InvalidInputError, InvalidParameterError, ResourceError, StonelineError
 
-EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INPUT = 0, 1, 2, 3
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INPUT, EXIT_MEMORY = 0, 1, 2, 3, 4
 
 
 class _Parser(argparse.ArgumentParser):
@@ -78,6 +78,16 @@ def _detect_params(args):
     return replace(params, **overrides)
 
 
+def _same_file(a: Path, b: Path) -> bool:
+    """Whether paths ``a`` and ``b`` name the same file (links and ``..`` resolved)."""
+    if a.absolute().resolve() == b.absolute().resolve():
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist
+        return False
+
+
 def _check_output(out: Path, inputs: list[Path], suffix: str | None = None) -> None:
     """Refuse an output path that is unusable or would overwrite an input."""
     if suffix and out.suffix.lower() != suffix:
@@ -87,18 +97,21 @@ def _check_output(out: Path, inputs: list[Path], suffix: str | None = None) -> N
     if not out.absolute().parent.is_dir():
         raise InvalidParameterError(f"-o/--output: directory {str(out.parent)!r} does not exist")
     for src in inputs:
-        same = out.resolve() == src.resolve() or (out.exists() and src.exists() and os.path.samefile(src, out))
-        if same:
+        if _same_file(out, src):
             raise InvalidParameterError(f"-o/--output {str(out)!r} is the input file; refusing to overwrite it")
 
 
-def _load(path: Path, sample: int | None):
-    from .io import read_cloud, sample_surface
+def _load(path: Path, sample: int | None, max_memory: float | None = None, hint: str = "run it with --tiles auto"):
+    """Read ``path`` (sampled to ``sample`` points on a mesh), once the run is known to fit ``max_memory``."""
+    from .io import count_points, read_cloud, sample_surface
+    from .tiled import check_untiled
 
+    if sample is not None and sample < 4:
+        raise InvalidParameterError(f"--sample must be >= 4, got {sample}")
+    n, exact = count_points(path)
+    check_untiled(path, n + (sample or 0), exact, max_memory, hint)
     cloud = read_cloud(path)
     if sample is not None:
-        if sample < 4:
-            raise InvalidParameterError(f"--sample must be >= 4, got {sample}")
         cloud = sample_surface(cloud, sample, seed=0)
     return cloud
 
@@ -202,14 +215,19 @@ def _stages(names, quiet: bool, stream=None):
 
 
 def run_detect(input_path: Path, output: Path, params, sample: int | None, picture: Path | None = None,
-               quiet: bool = False) -> dict:
-    """Read, detect, write the labelled PLY (and optionally a PNG); return the info."""
+               quiet: bool = False, max_memory: float | None = None) -> dict:
+    """Read, detect, write the labelled PLY (and optionally a PNG); return the info.
+
+    A cloud that would need more than ``max_memory`` bytes (default: 80 % of
+    the free memory) is refused before it is read.
+    """
     from .drawing.preview import plot_labels
     from .io import atomic_output, write_ply
     from .pipeline import DETECT_STAGES, detect_cloud
 
     t0 = time.perf_counter()
-    cloud = _load(input_path, sample)
+    cloud = _load(input_path, sample, max_memory,
+                  hint="run 'stoneline draw --tiles auto' on it (it writes these labels as features.ply)")
     on_stage, bar = _stages(DETECT_STAGES, quiet)
     with bar:
         with _naming(input_path):
@@ -246,13 +264,15 @@ def _versions() -> dict:
 
 
 def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | None, quiet: bool = False,
-             gparams=None, tiling: dict | None = None) -> dict:
+             gparams=None, tparams=None) -> dict:
     """Read, run the whole method, write the 3D line files, the drawing and the report; return the report.
 
     The files of :data:`DRAW_FILES` are written together (staged, then
     moved into ``outdir``): a failure leaves ``outdir`` as it was.
-    ``tiling`` (keywords of :func:`stoneline.tiled.draw_tiled`: ``tiles_arg``,
-    ``scheduler``, ``workers``, ``max_memory``) runs the method over tiles.
+    ``tparams`` (:class:`~stoneline.tiled.TileParams`) with ``tiles`` set
+    runs the method over tiles (:func:`stoneline.tiled.draw_tiled`);
+    untiled, a cloud larger than its ``max_memory`` is refused before it
+    is read.
     """
     from .drawing.html import write_viewer
     from .drawing.layout import scale_text
@@ -261,10 +281,13 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
     from .io import staged_outputs, write_lines_dxf3d, write_lines_obj, write_lines_ply, write_ply
     from .pipeline import DETECT_STAGES, LINE_STAGES, DrawingParams, draw_cloud, make_sheet
 
+    from .tiled import TileParams
+
     gparams = gparams or DrawingParams()
+    tparams = tparams or TileParams()
     t0 = time.perf_counter()
-    if tiling is None:
-        cloud = _load(input_path, sample)
+    if tparams.tiles is None:
+        cloud = _load(input_path, sample, tparams.max_memory)
         seconds = {"read": time.perf_counter() - t0}
         on_stage, bar = _stages(DETECT_STAGES + LINE_STAGES + ("drawing", "write"), quiet)
         with bar:
@@ -285,7 +308,7 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
         on_progress, bar = _tile_progress(quiet)
         with bar:
             with _naming(input_path):
-                tr = draw_tiled(input_path, dparams, lparams, on_progress=on_progress, **tiling)
+                tr = draw_tiled(input_path, dparams, lparams, tparams, on_progress=on_progress)
             on_progress("drawing", 0, 1)
             det, lines, result, cloud, count = tr.detection, tr.lines, tr.drawing, tr.draw_cloud, tr.count
             seconds = {"read": 0.0}
@@ -299,7 +322,7 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
             "kind 1 ridge 2 valley 3 boundary"]
     used = result.detection.used if result.detection.used is not None else slice(None)
     with staged_outputs(outdir, DRAW_FILES) as stage, _no_glyph_warnings():
-        if tiling is None:
+        if tparams.tiles is None:
             vertex, comments = _features(cloud, det, input_path)
             write_ply(stage / "features.ply", vertex, comments=comments)
         else:
@@ -323,7 +346,7 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
         seconds["total"] = time.perf_counter() - t0
         report = _draw_report(input_path, count, offset, det, lines, seconds)
         report["drawing"] = drawing_info
-        if tiling is not None:
+        if tparams.tiles is not None:
             report["tiles"] = det.info["tiles"]
         (stage / "report.json").write_text(json.dumps(report, indent=2) + "\n")
     if drawing_info["units_guessed"] and not quiet:
@@ -332,7 +355,7 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
     if not quiet:
         c = report["counts"]["points"]
         n_lines = lines.info["lines"]
-        tiled = "" if tiling is None else f" in {det.info['tiles']['count']} tiles"
+        tiled = "" if tparams.tiles is None else f" in {det.info['tiles']['count']} tiles"
         print(f"{input_path.name}: {count} points{tiled}, ridge {c['ridge']}, valley {c['valley']}, "
               f"boundary {c['boundary']} -> lines: {n_lines['ridge']} ridge, {n_lines['valley']} valley, "
               f"{n_lines['boundary']} boundary; drawing at {scale_text(sheet.scale)} on "
@@ -427,8 +450,9 @@ def _draw_report(input_path: Path, count: int, offset, det, lines, seconds: dict
 
 def cmd_detect(args) -> int:
     params = _detect_params(args)
+    memory = None if args.max_memory is None else parse_memory(args.max_memory)
     _check_output(args.output, [args.input], ".ply")
-    run_detect(args.input, args.output, params, args.sample, quiet=args.quiet)
+    run_detect(args.input, args.output, params, args.sample, quiet=args.quiet, max_memory=memory)
     return EXIT_OK
 
 
@@ -508,7 +532,7 @@ def _check_outdir(out: Path, inputs: list[Path]) -> None:
         if target.exists() and not target.is_file():
             raise InvalidParameterError(f"-o/--output: {str(target)!r} exists and is not a file")
         for src in inputs:
-            if target.exists() and src.exists() and os.path.samefile(src, target):
+            if _same_file(target, src):
                 raise InvalidParameterError(f"-o/--output: {str(target)!r} is the input file; refusing to overwrite it")
 
 
@@ -516,9 +540,10 @@ def cmd_draw(args) -> int:
     dparams = _detect_params(args)
     lparams = _line_params(args)
     gparams = _drawing_params(args)
-    tiling = _tiling(args)
+    tparams = _tile_params(args)
     _check_outdir(args.output, [args.input])
-    run_draw(args.input, args.output, dparams, lparams, args.sample, quiet=args.quiet, gparams=gparams, tiling=tiling)
+    run_draw(args.input, args.output, dparams, lparams, args.sample, quiet=args.quiet, gparams=gparams,
+             tparams=tparams)
     return EXIT_OK
 
 
@@ -535,31 +560,18 @@ def parse_memory(text: str) -> float:
     return v
 
 
-def _tiling(args) -> dict | None:
-    """The tiled-run keywords from --tiles, --scheduler, --workers, --max-memory (None: untiled)."""
+def _tile_params(args):
+    """The :class:`~stoneline.tiled.TileParams` of --tiles, --scheduler, --workers, --max-memory."""
+    from .tiled import TileParams
+
     tiles = getattr(args, "tiles", None)
-    others = [o for o, v in (("--scheduler", args.scheduler), ("--workers", args.workers),
-                             ("--max-memory", args.max_memory)) if v is not None]
-    if tiles is None:
-        if others:
-            raise InvalidParameterError(f"{others[0]} needs --tiles auto|N")
-        return None
-    if tiles != "auto":
+    if tiles is not None and tiles != "auto":
         try:
             tiles = int(tiles)
         except ValueError:
             raise InvalidParameterError(f"--tiles must be 'auto' or a whole number >= 1, got {args.tiles!r}") from None
-        if tiles < 1:
-            raise InvalidParameterError(f"--tiles must be 'auto' or a whole number >= 1, got {args.tiles!r}")
-    if args.workers is not None and args.workers < 1:
-        raise InvalidParameterError(f"--workers must be >= 1, got {args.workers}")
-    if args.scheduler is not None and args.workers is not None:
-        raise InvalidParameterError("--workers sizes the local cluster; an existing --scheduler has its own workers")
-    sched = args.scheduler
-    if sched is not None and sched != "inline" and "://" not in sched:
-        raise InvalidParameterError(f"--scheduler must be an address like tcp://HOST:PORT (or 'inline'), got {sched!r}")
-    return {"tiles_arg": tiles, "scheduler": sched, "workers": args.workers,
-            "max_memory": None if args.max_memory is None else parse_memory(args.max_memory)}
+    return TileParams(tiles=tiles, scheduler=getattr(args, "scheduler", None), workers=getattr(args, "workers", None),
+                      max_memory=None if args.max_memory is None else parse_memory(args.max_memory))
 
 
 def _add_tile_options(p: argparse.ArgumentParser) -> None:
@@ -569,7 +581,13 @@ def _add_tile_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run the tiles on this dask scheduler "
                    "(default: a local cluster; 'inline' = one after the other in this process)")
     g.add_argument("--workers", type=int, help="workers of the local cluster (default: cores, at most 4)")
-    g.add_argument("--max-memory", metavar="SIZE", help="memory the tiles may use together, e.g. 6G")
+    _add_memory_option(g)
+
+
+def _add_memory_option(g) -> None:
+    g.add_argument("--max-memory", metavar="SIZE", help="memory the run may use, e.g. 6G (default: 80%% of the "
+                                                        "free memory); a cloud that needs more is refused before "
+                                                        "it is read, tiles are fitted to it")
 
 
 def _ply_has_edges(path: Path) -> bool:
@@ -616,11 +634,13 @@ def cmd_benchmark(args) -> int:
     base = _detect_params(args)
     if args.sample is not None and args.sample < 4:
         raise InvalidParameterError(f"--sample must be >= 4, got {args.sample}")
-    _check_benchmark_outdir(args.output)
+    _check_benchmark_outdir(args.output, files)
     if args.report is not None:
         rep = args.report
         if rep.is_dir() or not rep.absolute().parent.is_dir() or rep.absolute() == args.output.absolute():
             raise InvalidParameterError(f"--report {str(rep)!r}: expected a file in an existing directory")
+        if any(_same_file(rep, f) for f in files):
+            raise InvalidParameterError(f"--report {str(rep)!r} is an input file; refusing to overwrite it")
     for key, values in sweeps:  # fail now, not after the long runs
         for v in values:
             bm.sweep_params(replace(base, method="wcp"), key, v)
@@ -688,11 +708,16 @@ def cmd_benchmark(args) -> int:
 BENCHMARK_FILES = ("benchmark.md", "results.csv", "results.json")
 
 
-def _check_benchmark_outdir(out: Path) -> None:
+def _check_benchmark_outdir(out: Path, inputs: list[Path]) -> None:
     if out.exists() and not out.is_dir():
         raise InvalidParameterError(f"-o/--output {str(out)!r} exists and is not a directory")
     if not out.absolute().parent.is_dir():
         raise InvalidParameterError(f"-o/--output: directory {str(out.parent)!r} does not exist")
+    for src in inputs:
+        if any(_same_file(out / name, src) for name in BENCHMARK_FILES) or \
+                (src.name.endswith("_methods.png") and src.absolute().parent == out.absolute()):
+            raise InvalidParameterError(f"-o/--output: {str(src)!r} is an input file inside it; refusing to "
+                                        "overwrite it")
 
 
 def _benchmark_header(args, files, methods, base) -> str:
@@ -710,6 +735,8 @@ def _benchmark_header(args, files, methods, base) -> str:
 
 
 def cmd_evaluate(args) -> int:
+    if args.tol is not None and not (np.isfinite(args.tol) and args.tol > 0):
+        raise InvalidParameterError(f"--tol must be > 0, got {args.tol!r}")
     if _ply_has_edges(args.features):
         return _evaluate_lines(args)
     from .evaluate import crease_scores
@@ -732,9 +759,7 @@ def cmd_evaluate(args) -> int:
 
 def _line_tolerance(args) -> float:
     """--tol, or 3 mean point spacings from the report.json ``draw`` wrote beside the lines."""
-    if args.tol is not None:
-        if not (np.isfinite(args.tol) and args.tol > 0):
-            raise InvalidParameterError(f"--tol must be > 0, got {args.tol!r}")
+    if args.tol is not None:  # checked by cmd_evaluate
         return float(args.tol)
     report = args.features.parent / "report.json"
     try:
@@ -837,6 +862,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("-o", "--output", type=Path, required=True, help="output PLY")
     d.add_argument("-q", "--quiet", action="store_true")
     _add_detect_options(d)
+    _add_memory_option(d.add_argument_group("large clouds"))
     d.set_defaults(func=cmd_detect)
 
     w = sub.add_parser("draw", help="the whole method: feature points and 3D feature lines",
@@ -911,12 +937,16 @@ def main(argv: list[str] | None = None) -> int:
     except InvalidInputError as e:
         print(f"stoneline: error: {e}", file=sys.stderr)
         return EXIT_INPUT
+    except ResourceError as e:
+        print(f"stoneline: error: {e}", file=sys.stderr)
+        return EXIT_MEMORY
     except StonelineError as e:
         print(f"stoneline: error: {e}", file=sys.stderr)
         return EXIT_INTERNAL
     except MemoryError:
-        print("stoneline: error: out of memory", file=sys.stderr)
-        return EXIT_INTERNAL
+        print("stoneline: error: out of memory; give a smaller --max-memory to be told before, or use --tiles auto",
+              file=sys.stderr)
+        return EXIT_MEMORY
     except KeyboardInterrupt:
         print("stoneline: interrupted", file=sys.stderr)
         return 130
@@ -928,5 +958,13 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INTERNAL
 
 
+def _interrupted(signum, frame):
+    raise KeyboardInterrupt
+
+
 def _entry() -> None:  # console script
+    import signal
+
+    # a terminated run cleans up like an interrupted one: no staged or temporary file is left
+    signal.signal(signal.SIGTERM, _interrupted)
     sys.exit(main())

@@ -23,7 +23,7 @@ import numpy as np
 
 from . import detect, neighbors, tiles
 from .cloud import PointCloud, check_extent, choose_offset
-from .errors import InvalidInputError, InvalidParameterError
+from .errors import InvalidInputError, InvalidParameterError, ResourceError
 
 #: Points read per chunk while scanning and reading tiles.
 CHUNK = 1_000_000
@@ -38,12 +38,94 @@ TILE_BYTES_PER_POINT = 1300
 RESULT_BYTES_PER_POINT = 120
 #: Memory of each process of a run (driver, scheduler, each nanny and worker) before any data.
 PROCESS_BYTES = 300 * 2**20
+#: Peak memory of an untiled run, bytes per point (``draw`` measures 770-775 B/pt at 1M-3M points,
+#: ``detect`` 630; docs/performance.md).
+UNTILED_BYTES_PER_POINT = 850
 #: Up to this many points the radius is estimated on the whole cloud, exactly as untiled.
 EXACT_RADIUS_POINTS = 4_000_000
 #: Most points the drawing's depth buffers get (a uniform sample beyond).
 DRAW_POINTS = 3_000_000
 #: Cut ends from two tiles closer than this many growth radii are one line.
 STITCH_TOL = 0.5
+
+
+@dataclass(frozen=True)
+class TileParams:
+    """How a run is split and where it runs (``--tiles``, ``--scheduler``, ``--workers``, ``--max-memory``).
+
+    Parameters
+    ----------
+    tiles : "auto", int or None, default=None
+        None: one piece, in this process.  ``"auto"``: tiles of at most
+        :data:`MAX_TILE_POINTS` points, fitted to ``max_memory``.  N >= 1:
+        N tiles (refused when one would not fit ``max_memory``).
+    scheduler : str or None, default=None
+        With tiles: None = a new dask LocalCluster, ``"inline"`` = one tile
+        after the other in this process, ``"tcp://HOST:PORT"`` = an existing
+        dask scheduler.
+    workers : int or None, default=None
+        Workers of the LocalCluster (default: the cores, at most 4).
+    max_memory : float or None, default=None
+        Bytes the run may use; None = 80 % of the memory available now.  An
+        untiled run that would need more is refused before reading the points.
+    """
+
+    tiles: str | int | None = None
+    scheduler: str | None = None
+    workers: int | None = None
+    max_memory: float | None = None
+
+    def __post_init__(self):
+        t = self.tiles
+        if t is not None and t != "auto" and not (isinstance(t, (int, np.integer)) and not isinstance(t, bool)
+                                                   and t >= 1):
+            raise InvalidParameterError(f"--tiles must be 'auto' or a whole number >= 1, got {t!r}")
+        if t is None:
+            given = [o for o, v in (("--scheduler", self.scheduler), ("--workers", self.workers)) if v is not None]
+            if given:
+                raise InvalidParameterError(f"{given[0]} needs --tiles auto|N")
+        w = self.workers
+        if w is not None and not (isinstance(w, (int, np.integer)) and not isinstance(w, bool) and w >= 1):
+            raise InvalidParameterError(f"--workers must be a whole number >= 1, got {w!r}")
+        if self.scheduler is not None and w is not None:
+            raise InvalidParameterError("--workers sizes the local cluster; an existing --scheduler has its own workers")
+        sched = self.scheduler
+        if sched is not None and sched != "inline" and (not isinstance(sched, str) or "://" not in sched):
+            raise InvalidParameterError(f"--scheduler must be an address like tcp://HOST:PORT (or 'inline'), "
+                                        f"got {sched!r}")
+        m = self.max_memory
+        if m is not None and not (isinstance(m, (int, float, np.integer, np.floating)) and np.isfinite(m) and m > 0):
+            raise InvalidParameterError(f"--max-memory must be a size > 0, got {m!r}")
+
+
+def untiled_memory(n: int) -> float:
+    """Bytes an untiled run on ``n`` points needs at its peak (:data:`UNTILED_BYTES_PER_POINT`)."""
+    return PROCESS_BYTES + UNTILED_BYTES_PER_POINT * float(n)
+
+
+def check_untiled(path, n: int, exact: bool, max_memory: float | None = None,
+                  hint: str = "run it with --tiles auto") -> None:
+    """Refuse, before reading, an untiled run on ``n`` points of ``path`` that would not fit in memory.
+
+    ``max_memory`` is the budget in bytes (None: :func:`default_memory`);
+    ``exact`` says whether ``n`` is the file's count or an estimate.
+
+    Raises
+    ------
+    ResourceError
+        One line naming the file, the need, the budget and ``hint``.
+    """
+    budget = default_memory() if max_memory is None else float(max_memory)
+    need = untiled_memory(n)
+    if need <= budget:
+        return
+    whose = "--max-memory allows" if max_memory is not None else "are available (80 % of free memory)"
+    raise ResourceError(f"{path}: {'' if exact else 'about '}{n:,} points need about {_gib(need)} in one piece, "
+                        f"more than the {_gib(budget)} that {whose}; {hint}")
+
+
+def _gib(nbytes: float) -> str:
+    return f"{nbytes / 2**30:.3g} GiB"
 
 
 @dataclass
@@ -311,20 +393,20 @@ def _threads(n):
 # ---------------------------------------------------------------- the driver
 
 
-def tile_points_for(max_memory: float, n: int, workers: int) -> int:
+def tile_points_for(max_memory: float, n: int, workers: int, budget: str = "--max-memory") -> int:
     """Most points a tile may own so that a run on ``n`` points with ``workers`` fits in ``max_memory`` bytes.
 
     Every worker works on one tile at a time; the halo is taken as 30 % more
     points read.  See :data:`TILE_BYTES_PER_POINT`, :data:`RESULT_BYTES_PER_POINT`,
-    :data:`PROCESS_BYTES`.
+    :data:`PROCESS_BYTES`.  ``budget`` names ``max_memory`` in the error.
     """
     workers = max(int(workers), 1)
     free = max_memory - PROCESS_BYTES * (2 * workers + 2) - RESULT_BYTES_PER_POINT * n
     cap = int(free / workers / (TILE_BYTES_PER_POINT * 1.3))
     if cap < 20_000:
         need = PROCESS_BYTES * (2 * workers + 2) + RESULT_BYTES_PER_POINT * n + 20_000 * workers * TILE_BYTES_PER_POINT * 1.3
-        raise InvalidParameterError(f"--max-memory {max_memory / 2**30:.3g} GiB is too little for {n:,} points on "
-                                    f"{workers} workers: it needs about {need / 2**30:.2g} GiB (or fewer --workers)")
+        raise ResourceError(f"{budget} {_gib(max_memory)} is too little for {n:,} points on "
+                            f"{workers} workers: it needs about {_gib(need)} (or fewer --workers)")
     return cap
 
 
@@ -336,20 +418,31 @@ def default_memory() -> float:
 
 
 def plan_for(sc: Scan, counts, origin, cell, radius: float, lparams, tiles_arg, workers: int,
-             max_memory: float | None, exact_counts: bool = True) -> tiles.TilePlan:
-    """Tiles for ``--tiles auto`` (by memory and :data:`MAX_TILE_POINTS`) or ``--tiles N``."""
+             max_memory: float | None, exact_counts: bool = True, budget: str = "--max-memory") -> tiles.TilePlan:
+    """Tiles for ``--tiles auto`` (by memory and :data:`MAX_TILE_POINTS`) or ``--tiles N``.
+
+    Raises :class:`ResourceError` when ``max_memory`` cannot hold the run:
+    too little for any tile, or ``--tiles N`` making a tile larger than fits.
+    """
     halo = tiles.halo_width(radius, lparams.refine_radius)
+    fits = None if max_memory is None else tile_points_for(max_memory, sc.finite, workers, budget)
     if tiles_arg == "auto":
         # at least two tiles per worker, so that every worker has work, unless tiles get small
         cap = min(MAX_TILE_POINTS, max(int(np.ceil(sc.finite / (2 * max(workers, 1)))), MIN_TILE_POINTS))
-        if max_memory is not None:
-            cap = min(cap, tile_points_for(max_memory, sc.finite, workers))
+        if fits is not None:
+            cap = min(cap, fits)
         return tiles.plan_tiles(counts, origin, cell, halo, max_points=cap, keep_empty=not exact_counts)
-    return tiles.plan_tiles(counts, origin, cell, halo, n_tiles=int(tiles_arg), keep_empty=not exact_counts)
+    plan = tiles.plan_tiles(counts, origin, cell, halo, n_tiles=int(tiles_arg), keep_empty=not exact_counts)
+    largest = max(t.count for t in plan.tiles)
+    if fits is not None and largest > fits:
+        raise ResourceError(f"--tiles {tiles_arg} makes a tile of {largest:,} points, but {budget} "
+                            f"{_gib(max_memory)} holds tiles of {fits:,} on {workers} workers: "
+                            "use --tiles auto or more tiles")
+    return plan
 
 
-def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | None = None, workers: int | None = None,
-               max_memory: float | None = None, on_progress=None, executor=None) -> TiledResult:
+def draw_tiled(path, dparams, lparams, tparams: TileParams = TileParams(tiles="auto"), *, on_progress=None,
+               executor=None) -> TiledResult:
     """The whole method (detection and lines) over tiles of the file at ``path``.
 
     Parameters
@@ -358,14 +451,9 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
         LAS/LAZ, binary PLY and NPY are streamed; other formats are read
         once by each task (see :mod:`stoneline.io.stream`).
     dparams, lparams : DetectParams, LineParams
-    tiles_arg : "auto" or int
-    scheduler : str, optional
-        ``tcp://HOST:PORT`` of an existing dask scheduler; None = a new
-        LocalCluster; ``"inline"`` = in this process.
-    workers : int, optional
-        Workers of the LocalCluster (default: the cores, at most 4).
-    max_memory : float, optional
-        Bytes the tiles may use together (``--tiles auto`` sizes them to it).
+    tparams : TileParams
+        The tiles (``None`` is taken as ``"auto"``), the scheduler, the
+        workers and the memory budget the tiles are fitted to.
     on_progress : callable, optional
         ``on_progress(stage, done, total)`` as tiles finish.
     executor : optional
@@ -382,8 +470,12 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
 
     if dparams.use_normals:
         raise InvalidParameterError("--use-normals is not available with --tiles")
-    if max_memory is None:
-        max_memory = default_memory()
+    tiles_arg = "auto" if tparams.tiles is None else tparams.tiles
+    scheduler, workers = tparams.scheduler, tparams.workers
+    if tparams.max_memory is None:
+        max_memory, budget = default_memory(), "the memory available (80 % of free),"
+    else:
+        max_memory, budget = tparams.max_memory, "--max-memory"
     t0 = time.perf_counter()
     sec = {}
     progress = on_progress or (lambda *a: None)
@@ -415,7 +507,7 @@ def draw_tiled(path, dparams, lparams, *, tiles_arg="auto", scheduler: str | Non
         # a local cluster shares this machine's cores; workers elsewhere keep numba's default (0)
         threads = max(1, (os.cpu_count() or 1) // n_workers) if scheduler is None or scheduler == "inline" else 0
         plan = plan_for(sc, counts, origin, cell, radius, lparams, tiles_arg, n_workers, max_memory,
-                        exact_counts=keep >= 1.0)
+                        exact_counts=keep >= 1.0, budget=budget)
         T = len(plan.tiles)
         viewpoint = _viewpoint(source, sc)
 

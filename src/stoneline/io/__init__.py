@@ -23,6 +23,9 @@ READERS, register_reader
 open_source(path, allow_memory=True) -> PointSource
     A point file opened for chunked reading (LAS/LAZ, binary PLY, NPY
     streamed; other formats read whole).
+count_points(path) -> (count, exact)
+    The point count from the header alone (an estimate from the size for
+    formats without one), to check a run fits before reading.
 iter_chunks(source, chunk_size=1_000_000, start=0, stop=None), read_rows(source, start, stop)
     Global float64 coordinates (and uint8 colours) chunk by chunk, or one range.
 """
@@ -34,13 +37,14 @@ from . import e57, las, mesh, npy, pcd, ply, text  # noqa: F401
 from ._registry import READERS, read_cloud, register_reader
 from .lines import read_lines_ply, write_lines_dxf3d, write_lines_obj, write_lines_ply
 from .sampling import sample_surface
-from .stream import PointSource, iter_chunks, open_source, read_rows
+from .stream import PointSource, count_points, iter_chunks, open_source, read_rows
 from .writers import atomic_output, staged_outputs, write_ply, write_ply_chunks
 
 __all__ = [
     "READERS",
     "PointSource",
     "atomic_output",
+    "count_points",
     "iter_chunks",
     "open_source",
     "staged_outputs",

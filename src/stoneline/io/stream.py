@@ -215,6 +215,39 @@ def open_source(path: str | os.PathLike, *, allow_memory: bool = True) -> PointS
                        _MemoryLayout(path, cloud))
 
 
+#: Bytes per point assumed for a file whose header holds no point count
+#: (text, meshes, E57, PCD, ASCII PLY): about one short text record.
+ESTIMATE_BYTES_PER_POINT = 12
+
+
+def count_points(path: str | os.PathLike) -> tuple[int, bool]:
+    """How many points ``path`` holds, from its header alone (no point is read).
+
+    Returns
+    -------
+    count : int
+        LAS/LAZ, binary PLY and NPY: the header's count.  Other formats:
+        an estimate, the file size over :data:`ESTIMATE_BYTES_PER_POINT`.
+    exact : bool
+        Whether ``count`` is the header's.  A header this cannot parse gives
+        the estimate too: the reader then explains what is wrong with it.
+
+    Raises
+    ------
+    InvalidInputError
+        An unknown extension, or a file that is missing or unreadable.
+    """
+    path, ext, fmt = checked_input(path)
+    opener = {".las": _open_las, ".laz": _open_las, ".ply": _open_ply, ".npy": _open_npy}.get(ext)
+    try:
+        source = None if opener is None else _guard(path, fmt, opener, path)[0]
+    except InvalidInputError:
+        source = None
+    if source is not None:
+        return source.count, True
+    return max(1, path.stat().st_size // ESTIMATE_BYTES_PER_POINT), False
+
+
 def iter_chunks(
     source: PointSource | str | os.PathLike,
     chunk_size: int = 1_000_000,
