@@ -550,8 +550,8 @@ class LineParams:
         def is_int(v):
             return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
 
-        if not (is_int(self.refine_iterations) and 0 <= self.refine_iterations <= MAX_ITERATIONS):
-            raise bad("refine-iterations", f"an integer in [0, {MAX_ITERATIONS}]", self.refine_iterations)
+        if not (is_int(self.refine_iterations) and 1 <= self.refine_iterations <= MAX_ITERATIONS):
+            raise bad("refine-iterations", f"an integer in [1, {MAX_ITERATIONS}]", self.refine_iterations)
         if not (is_int(self.smooth) and 0 <= self.smooth <= 1000):
             raise bad("smooth", "an integer in [0, 1000]", self.smooth)
         for name in ("refine_radius", "voxel", "growth_n", "tau", "grow_angle", "absorb", "link_gap", "link_angle",
@@ -608,13 +608,11 @@ def refined_points(points, labels, radius: float, params: LineParams, info: dict
     """Refinement (Eqs. 13-14) of the ridge, valley (and boundary) points."""
     from . import refine
 
-    refined = points
-    if params.refine_iterations > 0:
-        kinds = (detect.RIDGE, detect.VALLEY) + ((detect.BOUNDARY,) if params.refine_boundary else ())
-        stats: dict = {}
-        refined = refine.refine_labels(points, labels, params.refine_radius * radius, params.refine_iterations,
-                                       kinds=kinds, stats=stats)
-        info["refine_truncated"] = info.get("refine_truncated", 0) + stats.get("truncated", 0)
+    kinds = (detect.RIDGE, detect.VALLEY) + ((detect.BOUNDARY,) if params.refine_boundary else ())
+    stats: dict = {}
+    refined = refine.refine_labels(points, labels, params.refine_radius * radius, params.refine_iterations,
+                                   kinds=kinds, stats=stats)
+    info["refine_truncated"] = info.get("refine_truncated", 0) + stats.get("truncated", 0)
     info["refine_radius"] = params.refine_radius * radius
     return refined
 
