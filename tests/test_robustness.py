@@ -484,7 +484,7 @@ TOO_SMALL = {
     "one point": (np.zeros((1, 3)), "1 points; at least 4 are needed"),
     "three points": (np.eye(3), "3 points; at least 4 are needed"),
     "all identical": (np.ones((200, 3)), "all points are identical"),
-    "all NaN": (np.full((50, 3), np.nan), "0 points"),
+    "all NaN": (np.full((50, 3), np.nan), "no point has finite coordinates (all 50 are NaN"),
 }
 
 

@@ -453,6 +453,8 @@ def detect_cloud(cloud: PointCloud, params: DetectParams = DetectParams(), *, on
     xyz = cloud.xyz
     finite = np.flatnonzero(np.isfinite(xyz).all(axis=1))
     n_bad = len(xyz) - len(finite)
+    if n_bad and not len(finite):
+        raise InvalidInputError(f"no point has finite coordinates (all {n_bad} are NaN or infinite)")
     normals = cloud.normals
     sel = finite if n_bad else slice(None)
     det = detect_points(xyz[sel], params, input_normals=None if normals is None else normals[sel],
