@@ -106,11 +106,13 @@ def test_the_default_budget_is_the_free_memory(scan, tmp_path, capsys, monkeypat
     assert main(["detect", str(scan), "-o", str(tmp_path / "o.ply"), "-q"]) == 0
 
 
-def test_an_estimated_count_says_about(tmp_path, capsys):
+def test_an_estimated_count_says_about_and_advises_a_format_that_streams(tmp_path, capsys):
     text = tmp_path / "panel.xyz"
     np.savetxt(text, panel(3000), fmt="%.6f")
-    code, _, err = run(capsys, ["detect", str(text), "-o", str(tmp_path / "o.ply"), "--max-memory", "100M"])
-    assert code == 4 and "about " in one_line(err) and "panel.xyz" in err
+    code, _, err = run(capsys, ["draw", str(text), "-o", str(tmp_path / "o"), "--max-memory", "100M"])
+    line = one_line(err)
+    assert code == 4 and "about " in line and "panel.xyz" in line
+    assert "convert it to LAS/LAZ, binary PLY or NPY" in line and "--tiles auto" in line, line
 
 
 def test_a_mesh_sample_counts_towards_the_need(scan, tmp_path, capsys):
@@ -121,7 +123,7 @@ def test_a_mesh_sample_counts_towards_the_need(scan, tmp_path, capsys):
     budget = PROCESS_BYTES + UNTILED_BYTES_PER_POINT * 100_000
     code, _, err = run(capsys, ["detect", str(mesh), "-o", str(tmp_path / "o.ply"), "--sample", "200000",
                                 "--max-memory", str(budget)])
-    assert code == 4 and "200,008 points" in one_line(err)
+    assert code == 4 and "200,008 points" in one_line(err) and "sample fewer points" in err
 
 
 def test_memory_running_out_gives_exit_4_and_no_output(scan, tmp_path, capsys, monkeypatch):

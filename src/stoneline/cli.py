@@ -1,7 +1,8 @@
 """Command line: parse, call the pipeline, print, exit code.  Nothing else.
 
 Exit codes: 0 ok, 1 internal error, 2 bad usage or parameter, 3 unreadable or
-invalid input, 4 not enough memory (the message says what to change).  A failure prints one line and leaves no output file.
+invalid input, 4 not enough memory (the message says what to change).  A
+failure prints one line and leaves no output file.
 """
 
 from __future__ import annotations
@@ -101,14 +102,27 @@ def _check_output(out: Path, inputs: list[Path], suffix: str | None = None) -> N
             raise InvalidParameterError(f"-o/--output {str(out)!r} is the input file; refusing to overwrite it")
 
 
-def _load(path: Path, sample: int | None, max_memory: float | None = None, hint: str = "run it with --tiles auto"):
-    """Read ``path`` (sampled to ``sample`` points on a mesh), once the run is known to fit ``max_memory``."""
+def _load(path: Path, sample: int | None, max_memory: float | None = None, command: str = "draw"):
+    """Read ``path`` (sampled to ``sample`` points on a mesh), once the run is known to fit ``max_memory``.
+
+    A run that would not fit is refused before the points are read, with the
+    advice that fits the file: fewer ``--sample`` points, tiles (for the
+    formats that stream), or a conversion to one that streams first.
+    """
     from .io import count_points, read_cloud, sample_surface
     from .tiled import check_untiled
 
     if sample is not None and sample < 4:
         raise InvalidParameterError(f"--sample must be >= 4, got {sample}")
     n, exact = count_points(path)
+    tiles = "run it with --tiles auto" if command == "draw" else \
+        "run 'stoneline draw --tiles auto' on it (its features.ply holds these labels)"
+    if sample is not None:
+        hint = "sample fewer points (--sample)"
+    elif exact:
+        hint = tiles
+    else:
+        hint = f"this format is read whole: convert it to LAS/LAZ, binary PLY or NPY, which stream, and {tiles}"
     check_untiled(path, n + (sample or 0), exact, max_memory, hint)
     cloud = read_cloud(path)
     if sample is not None:
@@ -226,8 +240,7 @@ def run_detect(input_path: Path, output: Path, params, sample: int | None, pictu
     from .pipeline import DETECT_STAGES, detect_cloud
 
     t0 = time.perf_counter()
-    cloud = _load(input_path, sample, max_memory,
-                  hint="run 'stoneline draw --tiles auto' on it (it writes these labels as features.ply)")
+    cloud = _load(input_path, sample, max_memory, command="detect")
     on_stage, bar = _stages(DETECT_STAGES, quiet)
     with bar:
         with _naming(input_path):
@@ -280,7 +293,6 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
     from .drawing.render import write_dxf, write_pdf, write_png, write_svg
     from .io import staged_outputs, write_lines_dxf3d, write_lines_obj, write_lines_ply, write_ply
     from .pipeline import DETECT_STAGES, LINE_STAGES, DrawingParams, draw_cloud, make_sheet
-
     from .tiled import TileParams
 
     gparams = gparams or DrawingParams()
@@ -581,13 +593,13 @@ def _add_tile_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run the tiles on this dask scheduler "
                    "(default: a local cluster; 'inline' = one after the other in this process)")
     g.add_argument("--workers", type=int, help="workers of the local cluster (default: cores, at most 4)")
-    _add_memory_option(g)
+    _add_memory_option(g, tiles=True)
 
 
-def _add_memory_option(g) -> None:
+def _add_memory_option(g, tiles: bool = False) -> None:
     g.add_argument("--max-memory", metavar="SIZE", help="memory the run may use, e.g. 6G (default: 80%% of the "
                                                         "free memory); a cloud that needs more is refused before "
-                                                        "it is read, tiles are fitted to it")
+                                                        "it is read" + ("; --tiles are fitted to it" if tiles else ""))
 
 
 def _ply_has_edges(path: Path) -> bool:
