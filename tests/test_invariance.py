@@ -13,8 +13,7 @@ Two synthetic shapes with analytic creases: a box with a pocket in its top
 and an open panel with a V-groove (ridges, a valley, a boundary).  The
 transforms that are exact in floating point leave the lines all but
 unchanged (``LINES_EXACT``); a rotation moves them a little (``LINES``, the
-issue's target): the sparse points are voxel means on an axis-aligned grid,
-and the automatic radius starts from the axis-aligned bounding box.
+issue's target): the sparse points are voxel means on an axis-aligned grid.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ import pytest
 from conftest import plane, sphere
 
 from stoneline.errors import InvalidInputError, InvalidParameterError
-from stoneline.neighbors import estimate_radius, mean_spacing, radius_neighbors
+from stoneline.neighbors import estimate_radius, mean_spacing, position_sample, radius_neighbors
 
 
 @pytest.mark.parametrize("k", [8, 16, 24])
@@ -16,6 +16,27 @@ def test_radius_reaches_expected_count(rng, k):
     r = estimate_radius(pts, k)
     nbh = radius_neighbors(pts, r, 4 * k)
     assert abs(nbh.counts.mean() - k) / k < 0.06
+
+
+def test_radius_depends_on_the_set_of_points_only(rng):
+    pts = sphere(rng, 30000)
+    r = estimate_radius(pts, 16)
+    perm = rng.permutation(len(pts))
+    assert estimate_radius(pts[perm], 16) == r  # the sample is chosen by position, not by row
+    turn = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    # another bounding box to start from: converged within 0.2 % of the count, r within ~0.1 %
+    assert estimate_radius(pts @ turn.T, 16) == pytest.approx(r, rel=3e-3)
+    assert estimate_radius(pts + [1e3, -2e3, 5e2], 16) == pytest.approx(r, rel=1e-9)
+
+
+def test_position_sample_is_order_free_and_sized(rng):
+    pts = rng.uniform(size=(100_000, 3))
+    rows = position_sample(pts, 4000)
+    assert abs(len(rows) - 4000) < 4 * np.sqrt(4000) and np.all(np.diff(rows) > 0)
+    perm = rng.permutation(len(pts))
+    assert np.array_equal(np.sort(perm[position_sample(pts[perm], 4000)]), rows)
+    assert not np.array_equal(position_sample(pts, 4000, seed=1), rows)
+    assert len(position_sample(pts[:100], 4000)) == 100  # fewer points than asked: all
 
 
 def test_neighbor_arrays_are_sorted_padded_and_self_first(rng):

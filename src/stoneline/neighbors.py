@@ -63,27 +63,33 @@ def estimate_radius(
     *,
     tree: cKDTree | None = None,
     sample_size: int = 4000,
-    rel_tol: float = 0.03,
-    max_iter: int = 25,
+    rel_tol: float = 0.002,
+    max_iter: int = 40,
     seed: int = 0,
 ) -> float:
     """Radius whose mean neighbour count (self included) is ``expected_neighbors``.
 
     Starts from the bounding box: its surface area stands in for the object's
-    area, giving r0 = sqrt(k A / (pi n)).  Neighbours are counted on a random
-    sample of points and r is rescaled by sqrt(target / mean) (counts grow like
-    r^2 on a surface) until the mean is within ``rel_tol``.
+    area, giving r0 = sqrt(k A / (pi n)).  Neighbours are counted on a sample
+    of points and r is rescaled by sqrt(target / mean) (counts grow like r^2
+    on a surface), within a bracket, until the mean is within ``rel_tol``;
+    that is tight enough (r within ~0.1 %) that the start does not matter,
+    so a rotated cloud gets the same radius.  The sample is chosen by a hash
+    of each point's position (:func:`position_sample`), not by its row: the
+    same points in any order give the same radius.
 
     Parameters
     ----------
     points : (n, 3) float ndarray
     expected_neighbors : int, default=16
     tree : cKDTree, optional
-        A tree over ``points`` to reuse.
+        A tree over ``points`` (in any order) to reuse.
     sample_size : int, default=4000
-    rel_tol : float, default=0.03
-    max_iter : int, default=25
+        About this many points are counted (all of them in smaller clouds).
+    rel_tol : float, default=0.002
+    max_iter : int, default=40
     seed : int, default=0
+        Chooses another sample.
 
     Returns
     -------
@@ -98,16 +104,15 @@ def estimate_radius(
         raise InvalidInputError(
             f"cloud has {n} points, fewer than the expected neighbour count {expected_neighbors}"
         )
-    if tree is None:
-        tree = build_tree(points)
-    rng = np.random.default_rng(seed)
-    sample = points[rng.choice(n, size=min(n, sample_size), replace=False)]
     lo, hi = bounds(points)
     ext = hi - lo
     ext = np.where(ext > 0, ext, ext.max() * 1e-3)
     area = 2.0 * (ext[0] * ext[1] + ext[1] * ext[2] + ext[0] * ext[2])
     if not np.isfinite(area) or area <= 0:
         raise InvalidInputError("all points are identical: no extent to measure")
+    if tree is None:
+        tree = build_tree(points)
+    sample = points[position_sample(points, sample_size, seed)] if n > sample_size else points
     r = float(np.sqrt(expected_neighbors * area / (np.pi * n)))
     lo, hi = 0.0, np.inf  # bracket, so oscillation on odd clouds still converges
     for _ in range(max_iter):
@@ -124,6 +129,44 @@ def estimate_radius(
             new = 0.5 * (lo + hi) if np.isfinite(hi) else 2.0 * r
         r = float(new)
     return r
+
+
+#: Cells per axis of the grid :func:`position_sample` hashes.
+_SAMPLE_GRID = 2**20
+
+
+def position_sample(points: np.ndarray, size: int, seed: int = 0) -> np.ndarray:
+    """Rows of about ``size`` points chosen by a hash of their position, not of their row.
+
+    Each point's cell on a grid of 2^20 cells per axis over the bounding box
+    is hashed (splitmix64); the points whose hash falls below ``size / n``
+    are the sample.  The same points in any order give the same sample (in
+    row order), and a translation almost always does too.
+
+    Returns
+    -------
+    rows : (m,) int64 ndarray, increasing; m ~ ``size`` (binomial).
+    """
+    p = np.ascontiguousarray(points, dtype=np.float64)
+    lo, hi = bounds(p)
+    span = float((hi - lo).max())
+    scale = (_SAMPLE_GRID - 1) / span if span > 0 else 0.0
+    limit = min(1.0, size / max(len(p), 1)) * 2.0**53
+    return np.flatnonzero(_hash_below(p, lo, scale, np.uint64(seed), limit))
+
+
+@nb.njit(cache=True, parallel=True)
+def _hash_below(p, lo, scale, seed, limit):  # pragma: no cover - numba
+    out = np.empty(len(p), dtype=np.bool_)
+    for i in nb.prange(len(p)):
+        h = seed * np.uint64(0x9E3779B97F4A7C15)
+        for a in range(3):
+            h ^= np.uint64(min(max((p[i, a] - lo[a]) * scale, 0.0), 1048575.0)) + np.uint64(0x632BE59BD9B4E019)
+            h = (h ^ (h >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+            h = (h ^ (h >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+            h = h ^ (h >> np.uint64(31))
+        out[i] = float(h >> np.uint64(11)) < limit
+    return out
 
 
 def radius_neighbors(

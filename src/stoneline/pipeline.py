@@ -329,12 +329,11 @@ def detect_points(
         raise InvalidInputError(f"cloud has {n} points; at least 4 are needed")
     check_extent(*neighbors.bounds(points))
     t = stage("neighbors")
-    given = points
     order = neighbors.spatial_order(points)
     points = np.ascontiguousarray(points[order], dtype=np.float64)
     tree = neighbors.build_tree(points)
-    # the radius's sample is drawn from the points as given, so it does not depend on the sort
-    radius = params.radius or neighbors.estimate_radius(given, params.neighbors, tree=tree)
+    # the radius depends on the set of points only (its sample is chosen by position), not on their order
+    radius = params.radius or neighbors.estimate_radius(points, params.neighbors, tree=tree)
     nbh, nn, local = neighbour_pass(points, radius, params, tree=tree)
     n_dup = int(np.count_nonzero(nbh.dist[:, 1] == 0)) if nbh.dist.shape[1] > 1 else 0
     source = order  # row of the input behind each row worked on
@@ -345,7 +344,7 @@ def detect_points(
         kept = np.flatnonzero(rep == np.arange(n))
         points, source = np.ascontiguousarray(points[kept]), order[kept]
         tree = neighbors.build_tree(points)
-        radius = params.radius or neighbors.estimate_radius(given[np.sort(source)], params.neighbors, tree=tree)
+        radius = params.radius or neighbors.estimate_radius(points, params.neighbors, tree=tree)
         nbh, nn, local = neighbour_pass(points, radius, params, tree=tree)
     del tree
     if input_normals is not None:
