@@ -58,7 +58,7 @@ from hypothesis import strategies as st  # noqa: E402
 
 from stoneline.cloud import PointCloud  # noqa: E402
 from stoneline.errors import InvalidInputError  # noqa: E402
-from stoneline.io import iter_chunks, open_source, read_cloud  # noqa: E402
+from stoneline.io import count_points, iter_chunks, open_source, read_cloud  # noqa: E402
 
 _LONG = os.environ.get("STONELINE_FUZZ_EXAMPLES")
 MAX_EXAMPLES = int(_LONG) if _LONG else 120
@@ -361,6 +361,20 @@ def _stream(path: Path, cloud: PointCloud | None) -> None:
             np.testing.assert_array_equal(xyz - cloud.offset, cloud.xyz)
 
 
+def _count(path: Path, cloud: PointCloud | None) -> None:
+    """count_points (the memory check before reading): the reader's own refusal of an empty file, else a
+    count (the reader's, when it says it is exact)."""
+    try:
+        n, exact = count_points(path)
+    except InvalidInputError as exc:
+        _check_error(exc, path)
+        assert cloud is None, f"read_cloud reads it but count_points fails: {exc}"
+        return
+    assert isinstance(n, int) and n >= 1
+    if exact and cloud is not None and path.suffix in SAME_VERDICT:
+        assert n == len(cloud), (n, len(cloud))
+
+
 class _StrayLogRecords(logging.Handler):
     """Collects WARNING+ records no handler below the root would take.
 
@@ -399,6 +413,7 @@ def check_file(data: bytes, ext: str) -> None:
                 # beside the one-line error (or a successful read): a bug too
                 warnings.simplefilter("always")
                 cloud = _read(path)
+                _count(path, cloud)
                 if ext in STREAMABLE:
                     _stream(path, cloud)
         finally:

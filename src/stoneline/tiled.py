@@ -38,8 +38,8 @@ TILE_BYTES_PER_POINT = 1300
 RESULT_BYTES_PER_POINT = 120
 #: Memory of each process of a run (driver, scheduler, each nanny and worker) before any data.
 PROCESS_BYTES = 300 * 2**20
-#: Peak memory of an untiled run, bytes per point (``draw`` measures 770-775 B/pt at 1M-3M points,
-#: ``detect`` 630; docs/performance.md).
+#: Peak memory of an untiled run, bytes per point (``draw`` measures 770-775 B/pt at 1M-3M points
+#: and 683 at 20M, ``detect`` 630-683; docs/performance.md, docs/robustness.md).
 UNTILED_BYTES_PER_POINT = 850
 #: Up to this many points the radius is estimated on the whole cloud, exactly as untiled.
 EXACT_RADIUS_POINTS = 4_000_000
