@@ -210,9 +210,10 @@ def test_scale_by_1000_keeps_the_drawing_sheet(scaled):
     assert da["scale"] == db["scale"] and da["paper"] == db["paper"]
     # 2 mean spacings of the object (metres), on paper (mm at 1:scale)
     tol = TOL_SPACINGS * rep_a["parameters"]["resolved"]["mean_spacing"] * 1000.0 / da["scale"]
-    # not stroke for stroke: an inner depth-jump chain of the outline (grown on grid cells, where ties
-    # break on 1e-10 rounding) can come or go, and the views move by up to ~0.6 mm with it
+    # the outline is grown in cell units, so it is the same stroke for stroke; the hidden pieces are
+    # not quite (where a line turns hidden depends on depth tests at 1e-13 relative rounding)
     assert sorted(la) == sorted(lb)
+    assert [len(p.points) for p in la["OUTLINE"]] == [len(p.points) for p in lb["OUTLINE"]]
     drawn = [layer for layer in la if la[layer] or lb[layer]]
     assert {"OUTLINE", "RIDGE", "ANNOTATION"} <= set(drawn)
     for layer in drawn:

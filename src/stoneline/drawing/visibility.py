@@ -511,9 +511,11 @@ def outline_contours(buf: DepthBuffer, jump: float, *, splat: float = 0.0, close
         from ..curves import grow_curves, link_ends, Polyline
 
         ii, jj = np.nonzero(edge)
-        pts = np.c_[buf.h0 + (jj + 0.5) * buf.cell, buf.v0 + (ii + 0.5) * buf.cell, np.zeros(len(ii))]
-        chains, closed = grow_curves(pts, 2.5 * buf.cell, absorb=0.6)
+        # grown in cell units, where distances are exact: the chains do not depend on the units
+        pts = np.c_[jj + 0.5, ii + 0.5, np.zeros(len(ii))]
+        chains, closed = grow_curves(pts, 2.5, absorb=0.6)
         lines = [Polyline(pts[c], 1, bool(z_) and len(c) >= 3) for c, z_ in zip(chains, closed)]
-        lines = link_ends(lines, 4 * buf.cell, 35.0, tangent_span=2.5 * buf.cell)
-        inner = [pl.points[:, :2] for pl in lines if pl.length() >= min_cells * buf.cell]
+        lines = link_ends(lines, 4.0, 35.0, tangent_span=2.5)
+        origin = np.array([buf.h0, buf.v0])
+        inner = [origin + pl.points[:, :2] * buf.cell for pl in lines if pl.length() >= min_cells]
     return outer, inner
