@@ -190,6 +190,35 @@ def check_las_size(path: Path, header) -> None:
                              f"the file holds {have})")
 
 
+def open_las(path: Path):
+    """A laspy reader of ``path`` once its header has passed every check; close it (``with``).
+
+    Checked: the signature and VLR counts (:func:`check_las_header`), that
+    laspy can parse the header, that the file can hold the points
+    (:func:`check_las_size`) and that there is at least one.
+
+    Raises
+    ------
+    InvalidInputError
+        One line naming the file.
+    """
+    import laspy
+
+    check_las_header(path)
+    try:
+        reader = laspy.open(str(path))
+    except laspy.errors.LaspyException as exc:
+        raise fail(path, f"not a valid LAS/LAZ file ({exc})") from None
+    try:
+        check_las_size(path, reader.header)
+        if int(reader.header.point_count) == 0:
+            raise fail(path, "LAS file holds zero points")
+    except BaseException:
+        reader.close()
+        raise
+    return reader
+
+
 @register_reader(".las", ".laz", name="LAS")
 def read_las(path: Path) -> PointCloud:
     """Read a LAS or LAZ file.
@@ -206,17 +235,7 @@ def read_las(path: Path) -> PointCloud:
         8 bits when any exceeds 255); ``intensity``, ``classification``,
         ``return_number`` -> ``fields`` when present.
     """
-    import laspy
-
-    check_las_header(path)
-    try:
-        reader = laspy.open(str(path))
-    except laspy.errors.LaspyException as exc:
-        raise fail(path, f"not a valid LAS/LAZ file ({exc})") from None
-    with reader:
-        check_las_size(path, reader.header)
-        if int(reader.header.point_count) == 0:
-            raise fail(path, "LAS file holds zero points")
+    with open_las(path) as reader:
         try:
             las = reader.read()
         except Exception as exc:  # noqa: BLE001 - laspy and lazrs errors

@@ -66,7 +66,7 @@ import numpy as np
 
 from ..errors import InvalidInputError, InvalidParameterError
 from ._registry import checked_input, fail, native, one_line, read_cloud
-from .las import check_las_header, check_las_size
+from .las import open_las
 from .npy import read_npy_header
 from .ply import _COLOR_NAMES as _PLY_COLOR_NAMES
 from .ply import _PLY_DTYPES
@@ -200,7 +200,7 @@ def open_source(path: str | os.PathLike, *, allow_memory: bool = True) -> PointS
         The message is one line starting with the path.
     """
     path, ext, fmt = checked_input(path)
-    opener = {".las": _open_las, ".laz": _open_las, ".ply": _open_ply, ".npy": _open_npy}.get(ext)
+    opener = _OPENERS.get(ext)
     if opener is None:
         source = None
         reason = f"{fmt} file"
@@ -238,9 +238,9 @@ def count_points(path: str | os.PathLike) -> tuple[int, bool]:
         An unknown extension, or a file that is missing or unreadable.
     """
     path, ext, fmt = checked_input(path)
-    opener = {".las": _open_las, ".laz": _open_las, ".ply": _open_ply, ".npy": _open_npy}.get(ext)
-    try:
-        source = None if opener is None else _guard(path, fmt, opener, path)[0]
+    opener = _OPENERS.get(ext)
+    try:  # the header alone: no colour probe
+        source = None if opener is None else _guard(path, fmt, opener, path, False)[0]
     except InvalidInputError:
         source = None
     if source is not None:
@@ -453,24 +453,14 @@ def _memory_chunks(source: PointSource, chunk_size: int, start: int,
 # ------------------------------------------------------------------ LAS
 
 
-def _open_las(path: Path) -> tuple[PointSource | None, str]:
-    import laspy
-
-    check_las_header(path)
-    try:
-        reader = laspy.open(str(path))
-    except laspy.errors.LaspyException as exc:
-        raise fail(path, f"not a valid LAS/LAZ file ({exc})") from None
-    with reader:
+def _open_las(path: Path, probe: bool = True) -> tuple[PointSource | None, str]:
+    with open_las(path) as reader:
         hdr = reader.header
         count = int(hdr.point_count)
-        if count == 0:
-            raise fail(path, "LAS file holds zero points")
-        check_las_size(path, hdr)
         dims = set(hdr.point_format.dimension_names)
         has_colors = {"red", "green", "blue"} <= dims
         shift = False
-        if has_colors:
+        if has_colors and probe:
             # no seek: a fresh reader is at point 0, and lazrs only notices a LAZ
             # point count overstated within the last chunk when it decompresses
             # from a chunk's start without seeking
@@ -576,7 +566,7 @@ def _parse_ply_header(path: Path):
     return fmt, elements, data_offset
 
 
-def _open_ply(path: Path) -> tuple[PointSource | None, str]:
+def _open_ply(path: Path, probe: bool = True) -> tuple[PointSource | None, str]:
     fmt, elements, data_offset = _parse_ply_header(path)
     if fmt == "ascii":
         return None, "ASCII PLY"
@@ -609,7 +599,8 @@ def _open_ply(path: Path) -> tuple[PointSource | None, str]:
         raise fail(path, f"truncated binary PLY (expected {count} vertices, found {have})")
     color_names = next((t for t in _PLY_COLOR_NAMES if all(c in names for c in t)), None)
     layout = _MappedLayout(dtype, offset, ("x", "y", "z"), color_names)
-    layout = _with_color_mode(path, count, layout)
+    if probe:
+        layout = _with_color_mode(path, count, layout)
     return PointSource(path, count, "PLY", color_names is not None, layout), ""
 
 
@@ -668,7 +659,7 @@ def _mapped_chunks(source: PointSource, chunk_size: int, start: int,
 # ------------------------------------------------------------------ NPY
 
 
-def _open_npy(path: Path) -> tuple[PointSource | None, str]:
+def _open_npy(path: Path, probe: bool = True) -> tuple[PointSource | None, str]:
     shape, fortran, dtype, offset = read_npy_header(path)
     if dtype.names:
         count = int(np.prod(shape, dtype=np.int64))
@@ -690,7 +681,8 @@ def _open_npy(path: Path) -> tuple[PointSource | None, str]:
                 color_names = tuple(lower[c] for c in triple)
                 break
         layout = _MappedLayout(dtype, offset, xyz_names, color_names)
-        layout = _with_color_mode(path, count, layout)
+        if probe:
+            layout = _with_color_mode(path, count, layout)
         return PointSource(path, count, "NPY", color_names is not None, layout), ""
     if dtype.kind not in "biuf":
         raise fail(path, f".npy array has non-numeric dtype {dtype}")
@@ -701,3 +693,8 @@ def _open_npy(path: Path) -> tuple[PointSource | None, str]:
         raise fail(path, "NPY file holds zero points")
     layout = _MappedLayout(dtype, offset, ncols=int(shape[1]), fortran=bool(fortran))
     return PointSource(path, count, "NPY", False, layout), ""
+
+
+#: The streaming opener of each extension: ``opener(path, probe=True) -> (source or None, why not)``.
+#: ``probe=False`` reads the header only and leaves the colour conversion undecided (for counting).
+_OPENERS = {".las": _open_las, ".laz": _open_las, ".ply": _open_ply, ".npy": _open_npy}
