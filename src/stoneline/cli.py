@@ -292,7 +292,7 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
     from .drawing.preview import plot_lines
     from .drawing.render import write_dxf, write_pdf, write_png, write_svg
     from .io import staged_outputs, write_lines_dxf3d, write_lines_obj, write_lines_ply, write_ply
-    from .pipeline import DETECT_STAGES, LINE_STAGES, DrawingParams, draw_cloud, make_sheet
+    from .pipeline import DETECT_STAGES, LINE_STAGES, DrawingParams, draw_cloud
     from .tiled import TileParams
 
     gparams = gparams or DrawingParams()

@@ -26,6 +26,11 @@ LINE_STAGES = ("refine", "sparse", "grow", "join")
 BOUNDARY_REACH = 1.5
 
 
+def is_whole(value) -> bool:
+    """Whether ``value`` is an integer (Python or numpy), and not a bool."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
 @dataclass(frozen=True)
 class DetectParams:
     """Parameters of feature-point detection (DESIGN §2 steps 1-7).
@@ -87,7 +92,7 @@ class DetectParams:
         def bad(option: str, expected: str, value) -> InvalidParameterError:
             return InvalidParameterError(f"--{option} must be {expected}, got {value!r}")
 
-        if not isinstance(self.neighbors, (int, np.integer)) or self.neighbors < 3:
+        if not is_whole(self.neighbors) or self.neighbors < 3:
             raise bad("neighbors", "an integer >= 3", self.neighbors)
         if self.radius is not None and not (np.isfinite(self.radius) and self.radius > 0):
             raise bad("radius", "a positive number", self.radius)
@@ -548,12 +553,9 @@ class LineParams:
 
         from .refine import MAX_ITERATIONS
 
-        def is_int(v):
-            return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
-
-        if not (is_int(self.refine_iterations) and 1 <= self.refine_iterations <= MAX_ITERATIONS):
+        if not (is_whole(self.refine_iterations) and 1 <= self.refine_iterations <= MAX_ITERATIONS):
             raise bad("refine-iterations", f"an integer in [1, {MAX_ITERATIONS}]", self.refine_iterations)
-        if not (is_int(self.smooth) and 0 <= self.smooth <= 1000):
+        if not (is_whole(self.smooth) and 0 <= self.smooth <= 1000):
             raise bad("smooth", "an integer in [0, 1000]", self.smooth)
         for name in ("refine_radius", "voxel", "growth_n", "tau", "grow_angle", "absorb", "link_gap", "link_angle",
                      "junction", "min_length", "simplify"):

@@ -76,16 +76,17 @@ class TileParams:
     max_memory: float | None = None
 
     def __post_init__(self):
+        from .pipeline import is_whole
+
         t = self.tiles
-        if t is not None and t != "auto" and not (isinstance(t, (int, np.integer)) and not isinstance(t, bool)
-                                                   and t >= 1):
+        if t is not None and t != "auto" and not (is_whole(t) and t >= 1):
             raise InvalidParameterError(f"--tiles must be 'auto' or a whole number >= 1, got {t!r}")
         if t is None:
             given = [o for o, v in (("--scheduler", self.scheduler), ("--workers", self.workers)) if v is not None]
             if given:
                 raise InvalidParameterError(f"{given[0]} needs --tiles auto|N")
         w = self.workers
-        if w is not None and not (isinstance(w, (int, np.integer)) and not isinstance(w, bool) and w >= 1):
+        if w is not None and not (is_whole(w) and w >= 1):
             raise InvalidParameterError(f"--workers must be a whole number >= 1, got {w!r}")
         if self.scheduler is not None and w is not None:
             raise InvalidParameterError("--workers sizes the local cluster; an existing --scheduler has its own workers")
@@ -401,10 +402,11 @@ def tile_points_for(max_memory: float, n: int, workers: int, budget: str = "--ma
     :data:`PROCESS_BYTES`.  ``budget`` names ``max_memory`` in the error.
     """
     workers = max(int(workers), 1)
-    free = max_memory - PROCESS_BYTES * (2 * workers + 2) - RESULT_BYTES_PER_POINT * n
-    cap = int(free / workers / (TILE_BYTES_PER_POINT * 1.3))
+    per_tile_point = TILE_BYTES_PER_POINT * 1.3
+    fixed = PROCESS_BYTES * (2 * workers + 2) + RESULT_BYTES_PER_POINT * n
+    cap = int((max_memory - fixed) / workers / per_tile_point)
     if cap < 20_000:
-        need = PROCESS_BYTES * (2 * workers + 2) + RESULT_BYTES_PER_POINT * n + 20_000 * workers * TILE_BYTES_PER_POINT * 1.3
+        need = fixed + 20_000 * workers * per_tile_point
         raise ResourceError(f"{budget} {_gib(max_memory)} is too little for {n:,} points on "
                             f"{workers} workers: it needs about {_gib(need)} (or fewer --workers)")
     return cap

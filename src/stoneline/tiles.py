@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import detect, neighbors, normals
+from . import neighbors, normals
 from .curves import Polyline
 from .errors import InvalidInputError, InvalidParameterError
 
