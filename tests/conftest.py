@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -82,3 +84,13 @@ def v_groove(rng, n=40000, width=0.2, depth=0.15):
     xy = rng.uniform(-1, 1, (n, 2))
     z = -depth * np.maximum(0.0, 1.0 - np.abs(xy[:, 0]) / width)
     return np.c_[xy, z]
+
+
+def xyz_ply(path: Path, xyz) -> Path:
+    """``xyz`` ((n, 3)) written as a binary PLY of double ``x y z`` at ``path`` (its folders made)."""
+    from stoneline.io import write_ply
+
+    xyz = np.asarray(xyz, dtype=np.float64)
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    write_ply(path, {"x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]})
+    return Path(path)

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import v_groove
+from conftest import xyz_ply as ply
 
 from stoneline.cli import BENCHMARK_FILES, DRAW_FILES, main
 from stoneline.io import count_points, write_ply
@@ -33,21 +35,9 @@ from stoneline.tiled import PROCESS_BYTES, UNTILED_BYTES_PER_POINT, tile_points_
 GIB = 2**30
 
 
-def panel(n, seed=0):
-    """A square panel with a V-groove: a ridge-valley-ridge triple and a border."""
-    rng = np.random.default_rng(seed)
-    xy = rng.uniform(-1.0, 1.0, (n, 2))
-    return np.c_[xy, -0.15 * np.maximum(0.0, 1.0 - np.abs(xy[:, 0]) / 0.2)]
-
-
-def ply(path: Path, xyz) -> Path:
-    write_ply(path, {"x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]})
-    return path
-
-
 @pytest.fixture(scope="module")
 def scan(tmp_path_factory):
-    return ply(tmp_path_factory.mktemp("out") / "panel.ply", panel(4000))
+    return ply(tmp_path_factory.mktemp("out") / "panel.ply", v_groove(np.random.default_rng(0), 4000))
 
 
 def run(capsys, argv):
@@ -67,7 +57,7 @@ def one_line(err: str) -> str:
 
 
 def test_count_points_reads_headers_only(tmp_path):
-    xyz = panel(777)
+    xyz = v_groove(np.random.default_rng(0), 777)
     assert count_points(ply(tmp_path / "a.ply", xyz)) == (777, True)
     np.save(tmp_path / "a.npy", xyz)
     assert count_points(tmp_path / "a.npy") == (777, True)
@@ -108,7 +98,7 @@ def test_the_default_budget_is_the_free_memory(scan, tmp_path, capsys, monkeypat
 
 def test_an_estimated_count_says_about_and_advises_a_format_that_streams(tmp_path, capsys):
     text = tmp_path / "panel.xyz"
-    np.savetxt(text, panel(3000), fmt="%.6f")
+    np.savetxt(text, v_groove(np.random.default_rng(0), 3000), fmt="%.6f")
     code, _, err = run(capsys, ["draw", str(text), "-o", str(tmp_path / "o"), "--max-memory", "100M"])
     line = one_line(err)
     assert code == 4 and "about " in line and "panel.xyz" in line
@@ -154,7 +144,7 @@ def _budget_for_tiles(n: int, tile: int) -> int:
 
 def test_tiles_are_fitted_to_max_memory(tmp_path, capsys):
     n = 60_000
-    src = ply(tmp_path / "big.ply", panel(n, seed=3))
+    src = ply(tmp_path / "big.ply", v_groove(np.random.default_rng(3), n))
     budget = _budget_for_tiles(n, 25_000)
     cap = tile_points_for(budget, n, 1)
     assert 25_000 <= cap < 25_010
@@ -183,7 +173,7 @@ def test_an_output_that_is_an_input_is_refused_by_every_command(scan, tmp_path, 
     own = work / "features.ply"  # a former draw's output, drawn again into the same directory
     own.write_bytes(scan.read_bytes())
     csv = work / "results.csv"  # a text cloud named like a benchmark output
-    np.savetxt(csv, panel(500), delimiter=",", fmt="%.5f")
+    np.savetxt(csv, v_groove(np.random.default_rng(0), 500), delimiter=",", fmt="%.5f")
     before = {p.name: p.read_bytes() for p in work.iterdir()}
     cases = [
         (["detect", str(own), "-o", str(own)], "is the input file"),
@@ -225,7 +215,7 @@ sys.addaudithook(_Opens.hook)  # hooks stay for the interpreter's life: it recor
 def test_inputs_are_only_opened_for_reading(tmp_path, ext):
     import laspy
 
-    xyz = panel(3000)
+    xyz = v_groove(np.random.default_rng(0), 3000)
     src = tmp_path / f"in{ext}"
     if ext == ".ply":
         ply(src, xyz)
@@ -270,7 +260,7 @@ def test_benchmark_reuses_its_directory(scan, tmp_path):
 
 
 def _labelled(tmp_path: Path) -> Path:
-    xyz = panel(3000)
+    xyz = v_groove(np.random.default_rng(0), 3000)
     label = np.where(np.abs(np.abs(xyz[:, 0]) - 0.2) < 0.02, 1, 0) + np.where(np.abs(xyz[:, 0]) < 0.02, 2, 0)
     path = tmp_path / "truth.ply"
     write_ply(path, {"x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2], "label": label.astype(np.uint8)})
@@ -295,7 +285,7 @@ def test_an_interrupted_draw_leaves_the_directory_as_it_was(scan, tmp_path, caps
 
 def test_a_terminated_draw_leaves_no_file(tmp_path):
     """SIGTERM during the writes: the staged files are removed, nothing lands, the exit says so."""
-    src = ply(tmp_path / "big.ply", panel(150_000, seed=5))
+    src = ply(tmp_path / "big.ply", v_groove(np.random.default_rng(5), 150_000))
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen([sys.executable, "-m", "stoneline", "draw", str(src), "-o", str(out), "--units", "m"],

@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import xyz_ply
 
 from stoneline.cli import main
 from stoneline.errors import InvalidParameterError
-from stoneline.io import write_ply
 from stoneline.pipeline import DetectParams, DrawingParams, LineParams
 from stoneline.tiled import TileParams
 
@@ -55,9 +55,8 @@ TILES = [
 @pytest.fixture(scope="module")
 def scan(tmp_path_factory):
     rng = np.random.default_rng(0)
-    path = tmp_path_factory.mktemp("params") / "scan.ply"
-    write_ply(path, {"x": rng.uniform(size=500), "y": rng.uniform(size=500), "z": rng.uniform(size=500)})
-    return path
+    return xyz_ply(tmp_path_factory.mktemp("params") / "scan.ply",
+                   np.c_[rng.uniform(size=500), rng.uniform(size=500), rng.uniform(size=500)])
 
 
 def refused(capsys, tmp_path, argv, option):

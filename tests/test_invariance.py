@@ -29,13 +29,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import pocket_box, v_groove
+from conftest import xyz_ply as ply
 from scipy.spatial.transform import Rotation
 
 from stoneline.cli import DRAW_FILES, main
 from stoneline.cloud import PointCloud
 from stoneline.curves import Polyline
 from stoneline.evaluate import curve_scores
-from stoneline.io import read_cloud, read_lines_ply, write_ply
+from stoneline.io import read_cloud, read_lines_ply
 from stoneline.pipeline import DetectParams, draw_cloud
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -60,13 +61,6 @@ def shape(name: str) -> np.ndarray:
     """The points of a named test shape (seeded): ~17k on the pocket box, 12k on the groove."""
     rng = np.random.default_rng(3)
     return pocket_box(rng, 12000) if name == "pocket_box" else v_groove(rng, 12000)
-
-
-def ply(path: Path, xyz) -> Path:
-    xyz = np.asarray(xyz, dtype=np.float64)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_ply(path, {"x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]})
-    return path
 
 
 def same_labels(a, b) -> float:

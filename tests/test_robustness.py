@@ -28,10 +28,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import v_groove
+from conftest import xyz_ply as ply
 
 from stoneline.cli import main
 from stoneline.cloud import PointCloud
-from stoneline.io import read_cloud, sample_surface, write_ply
+from stoneline.io import read_cloud, sample_surface
 
 ROOT = Path(__file__).resolve().parent.parent
 EXTENSIONS = (".ply", ".pcd", ".xyz", ".txt", ".csv", ".pts", ".npy", ".las", ".laz", ".e57",
@@ -44,10 +46,7 @@ NONE, RIDGE, VALLEY, BOUNDARY = 0, 1, 2, 3
 
 def groove(n=3000, seed=0):
     """Open square [-1, 1]^2 with a V-groove along y: ridges, a valley, a border."""
-    rng = np.random.default_rng(seed)
-    xy = rng.uniform(-1.0, 1.0, (n, 2))
-    z = -0.15 * np.maximum(0.0, 1.0 - np.abs(xy[:, 0]) / 0.2)
-    return np.c_[xy, z]
+    return v_groove(np.random.default_rng(seed), n)
 
 
 def box(n=2000, seed=0, extents=(1.0, 0.8, 0.6)):
@@ -69,12 +68,6 @@ def plane(n=2500, seed=0):
 
 
 # ---------------------------------------------------------------- writers
-
-
-def ply(path: Path, xyz) -> Path:
-    xyz = np.asarray(xyz, dtype=np.float64)
-    write_ply(path, {"x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]})
-    return path
 
 
 def ascii_ply(path: Path, xyz, declared=None) -> Path:
