@@ -21,9 +21,10 @@ import numpy as np
 
 from stoneline.evaluate import crease_scores, truth_from_colors, truth_labels_from_mesh
 from stoneline.io import read_cloud, sample_surface
-from stoneline.neighbors import build_tree, estimate_radius, radius_neighbors
-from stoneline.normals import pca_normals
-from stoneline.pipeline import PRESETS, DetectParams, detect_points
+from stoneline.method.neighbors import build_tree, estimate_radius, radius_neighbors
+from stoneline.method.normals import pca_normals
+from stoneline.method.params import PRESETS, DetectParams
+from stoneline.method.pipeline import detect_points
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_DATA = HERE.parent.parent / "shared" / "data"

@@ -31,13 +31,13 @@ from pathlib import Path
 
 import numpy as np
 
-from stoneline.cloud import PointCloud
-from stoneline.curves import Polyline
-from stoneline.detect import RIDGE
 from stoneline.evaluate import curve_scores, filter_curves, truth_curves_from_mesh, truth_from_colors
 from stoneline.io import read_cloud, sample_surface
-from stoneline.neighbors import mean_spacing
-from stoneline.pipeline import DetectParams, LineParams, detect_points, lines_from_detection
+from stoneline.method.curves import Polyline
+from stoneline.method.neighbors import mean_spacing
+from stoneline.method.params import DetectParams, LineParams
+from stoneline.method.pipeline import detect_points, lines_from_detection
+from stoneline.method.score.wcp import RIDGE
 
 DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
 

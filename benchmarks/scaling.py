@@ -49,7 +49,8 @@ def child_time(path: str, repeat: int) -> dict:
     from scipy.spatial import cKDTree
 
     from stoneline.cli import run_draw
-    from stoneline.pipeline import DetectParams, LineParams, detect_points
+    from stoneline.method.params import DetectParams, LineParams
+    from stoneline.method.pipeline import detect_points
 
     pts = np.load(path)
     with tempfile.TemporaryDirectory() as tmp:
@@ -75,7 +76,7 @@ def child_time(path: str, repeat: int) -> dict:
 
 def child_memory(path: str) -> dict:
     from stoneline.cli import run_draw
-    from stoneline.pipeline import DetectParams, LineParams
+    from stoneline.method.params import DetectParams, LineParams
 
     pts = np.load(path, mmap_mode="r")
     n = len(pts)

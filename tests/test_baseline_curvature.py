@@ -9,8 +9,9 @@ import pytest
 from conftest import cube, plane, sphere
 from scipy.spatial import ConvexHull, Voronoi
 
-from stoneline import baselines, neighbors, normals
-from stoneline.baselines import curvature
+from stoneline.method import neighbors, normals
+from stoneline.method import score as baselines
+from stoneline.method.score import curvature
 
 
 def _inputs(points):

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from conftest import cube, plane, sphere
 
-from stoneline import neighbors, normals
-from stoneline.baselines import get, pfr_lsv
 from stoneline.errors import InvalidParameterError
+from stoneline.method import neighbors, normals
+from stoneline.method.score import get, pfr_lsv
 
 
 def _build(pts, radius=None):

@@ -7,9 +7,10 @@ import pytest
 from conftest import cube, plane, pocket_box
 from scipy.stats import rankdata
 
-from stoneline import baselines, neighbors, normals
-from stoneline.baselines import ssi
 from stoneline.errors import InvalidParameterError
+from stoneline.method import neighbors, normals
+from stoneline.method import score as baselines
+from stoneline.method.score import ssi
 
 
 def _prepare(pts):

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from conftest import cube, plane, pocket_box
 
-from stoneline import baselines, neighbors
-from stoneline.baselines import std
 from stoneline.errors import InvalidParameterError
-from stoneline.normals import orient_normals, pca_normals
+from stoneline.method import neighbors
+from stoneline.method import score as baselines
+from stoneline.method.normals import orient_normals, pca_normals
+from stoneline.method.score import std
 
 
 def _prepare(points):

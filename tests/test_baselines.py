@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 from conftest import cube, plane
 
-from stoneline.baselines import METHODS, get
-from stoneline.detect import NONE, RIDGE, VALLEY
 from stoneline.errors import InvalidParameterError
-from stoneline.pipeline import DetectParams, detect_points
+from stoneline.method.params import DetectParams
+from stoneline.method.pipeline import detect_points
+from stoneline.method.score import METHODS, get
+from stoneline.method.score.wcp import NONE, RIDGE, VALLEY
 
 
 @pytest.mark.parametrize("method", METHODS)

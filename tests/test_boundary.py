@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from conftest import open_square, sphere
 
-from stoneline.boundary import boundary_mask, max_angle_gap
 from stoneline.errors import InvalidParameterError
-from stoneline.neighbors import estimate_radius, radius_neighbors
-from stoneline.normals import orient_normals, pca_normals
+from stoneline.method.boundary import boundary_mask, max_angle_gap
+from stoneline.method.neighbors import estimate_radius, radius_neighbors
+from stoneline.method.normals import orient_normals, pca_normals
 
 
 def _reference_gap(points, normals, idx, counts):

@@ -14,9 +14,10 @@ import pytest
 from conftest import xyz_ply
 
 from stoneline.cli import main
+from stoneline.drawing.params import DrawingParams
 from stoneline.errors import InvalidParameterError
-from stoneline.pipeline import DetectParams, DrawingParams, LineParams
-from stoneline.tiled import TileParams
+from stoneline.method.params import DetectParams, LineParams
+from stoneline.tiling.params import TileParams
 
 DETECT = [
     ("--neighbors", "2"), ("--neighbors", "abc"), ("--neighbors", "1.5"),

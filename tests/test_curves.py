@@ -1,10 +1,16 @@
 import numpy as np
 import pytest
 
-from stoneline.curves import (Polyline, grow_curves, join_to_boundary, link_ends, smooth_polyline,
-                              voxel_downsample)
-from stoneline.detect import BOUNDARY, RIDGE, VALLEY
 from stoneline.errors import InvalidParameterError
+from stoneline.method.curves import (
+    Polyline,
+    grow_curves,
+    join_to_boundary,
+    link_ends,
+    smooth_polyline,
+    voxel_downsample,
+)
+from stoneline.method.score.wcp import BOUNDARY, RIDGE, VALLEY
 
 
 def _line(a, b, n):
@@ -98,7 +104,7 @@ def test_smoothing_keeps_the_ends_and_straightens_a_zigzag():
 
 
 def test_simplify_keeps_the_shape_with_fewer_vertices(rng):
-    from stoneline.curves import simplify_polyline
+    from stoneline.method.curves import simplify_polyline
 
     line = _line((0, 0, 0), (10, 0, 0), 1001)
     line[:, 1] += rng.uniform(-0.001, 0.001, 1001)
@@ -117,7 +123,7 @@ def test_simplify_keeps_the_shape_with_fewer_vertices(rng):
 
 
 def test_a_thin_loop_simplified_below_three_vertices_is_open():
-    from stoneline.curves import simplified
+    from stoneline.method.curves import simplified
 
     loop = Polyline(np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [1, 1e-9, 0]], float), BOUNDARY, closed=True)
     s = simplified(loop, 0.01)
@@ -132,7 +138,7 @@ def test_grow_curves_checks_its_seed_order():
 
 
 def test_simplify_2d_points_is_deterministic_and_matches_3d(rng):
-    from stoneline.curves import simplify_polyline
+    from stoneline.method.curves import simplify_polyline
 
     t = np.linspace(0, np.pi, 200)
     p2 = np.c_[np.cos(t), np.sin(t)] + rng.normal(0, 1e-4, (200, 2))

@@ -6,9 +6,18 @@ import numpy as np
 import pytest
 from conftest import cube, open_square, plane, pocket_box, sphere
 
-from stoneline.detect import BOUNDARY, NONE, RIDGE, VALLEY, labels_above, percentile_threshold, sigma_threshold
 from stoneline.errors import InvalidParameterError
-from stoneline.pipeline import PRESETS, DetectParams, detect_points
+from stoneline.method.params import PRESETS, DetectParams
+from stoneline.method.pipeline import detect_points
+from stoneline.method.score.wcp import (
+    BOUNDARY,
+    NONE,
+    RIDGE,
+    VALLEY,
+    labels_above,
+    percentile_threshold,
+    sigma_threshold,
+)
 
 
 def test_plane_has_no_features_and_constant_normals(rng):
@@ -123,7 +132,7 @@ def test_paper_preset_runs_and_flags_its_share(rng):
 
 @pytest.mark.parametrize("make", [cube, pocket_box, open_square])
 def test_grid_and_kdtree_neighbourhoods_give_the_same_detection(rng, monkeypatch, make):
-    import stoneline.neighbors as nbr
+    import stoneline.method.neighbors as nbr
 
     pts = make(rng, 12000)
     grid = detect_points(pts, DetectParams())

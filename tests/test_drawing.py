@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 from conftest import cube, sphere
 
-from stoneline.curves import Polyline
-from stoneline.detect import RIDGE
 from stoneline.drawing.layout import compose_sheet, guess_units, parse_scale, scale_bar, scale_text
 from stoneline.drawing.render import write_svg
 from stoneline.drawing.views import VIEW_NAMES, object_frame, parse_axis, parse_views
 from stoneline.drawing.visibility import depth_buffer, split_visible
 from stoneline.errors import InvalidParameterError
-from stoneline.neighbors import mean_spacing
+from stoneline.method.curves import Polyline
+from stoneline.method.neighbors import mean_spacing
+from stoneline.method.score.wcp import RIDGE
 
 SVG = "{http://www.w3.org/2000/svg}"
 FRONT = dict(up=np.array([0.0, 0.0, 1.0]), front=np.array([0.0, -1.0, 0.0]))

@@ -8,15 +8,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from stoneline.curves import Polyline
 from stoneline.errors import InvalidParameterError
-from stoneline.evaluate import (
-    _chain_edges,
-    curve_scores,
-    filter_curves,
-    mesh_sharp_edges,
-    truth_curves_from_mesh,
-)
+from stoneline.evaluate import _chain_edges, curve_scores, filter_curves, mesh_sharp_edges, truth_curves_from_mesh
+from stoneline.method.curves import Polyline
 
 pytestmark = pytest.mark.filterwarnings("error")
 

@@ -34,10 +34,11 @@ from scipy.spatial.transform import Rotation
 
 from stoneline.cli import DRAW_FILES, main
 from stoneline.cloud import PointCloud
-from stoneline.curves import Polyline
 from stoneline.evaluate import curve_scores
 from stoneline.io import read_cloud, read_lines_ply
-from stoneline.pipeline import DetectParams, draw_cloud
+from stoneline.method.curves import Polyline
+from stoneline.method.params import DetectParams
+from stoneline.method.pipeline import draw_cloud
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Share of points whose label must not change (the issue's target).

@@ -7,7 +7,7 @@ import pytest
 from conftest import plane, sphere
 
 from stoneline.errors import InvalidInputError, InvalidParameterError
-from stoneline.neighbors import estimate_radius, mean_spacing, position_sample, radius_neighbors
+from stoneline.method.neighbors import estimate_radius, mean_spacing, position_sample, radius_neighbors
 
 
 @pytest.mark.parametrize("k", [8, 16, 24])
@@ -127,7 +127,7 @@ def test_grid_search_small_cloud_and_wide_rows():
 
 
 def test_grid_falls_back_on_huge_extent_and_crowds(monkeypatch):
-    import stoneline.neighbors as nbr
+    import stoneline.method.neighbors as nbr
 
     rng = np.random.default_rng(5)
     # two patches 1e7 radii apart: more than _GRID_MAX_AXIS cells per axis
@@ -166,7 +166,7 @@ def test_method_is_checked(rng):
 
 
 def test_nearest_distinct_skips_duplicates_and_padding():
-    from stoneline.neighbors import nearest_distinct
+    from stoneline.method.neighbors import nearest_distinct
 
     d = np.array([[0.0, 0.0, 2.0], [1.0, 3.0, np.inf], [0.0, np.inf, np.inf], [0.0, 0.0, 0.0]], dtype=np.float32)
     assert np.array_equal(nearest_distinct(d), [2.0, 1.0, np.nan, np.nan], equal_nan=True)
@@ -175,7 +175,7 @@ def test_nearest_distinct_skips_duplicates_and_padding():
 
 
 def test_spatial_order_is_a_stable_morton_permutation(rng):
-    from stoneline.neighbors import spatial_order
+    from stoneline.method.neighbors import spatial_order
 
     p = rng.uniform(0, 1, (5000, 3))
     o = spatial_order(p)

@@ -8,8 +8,8 @@ from conftest import cube, plane, pocket_box, sphere
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order
 
-from stoneline.neighbors import estimate_radius, radius_neighbors
-from stoneline.normals import centroid_cov, orient_normals, pca_normals
+from stoneline.method.neighbors import estimate_radius, radius_neighbors
+from stoneline.method.normals import centroid_cov, orient_normals, pca_normals
 
 
 def _reference_pca(points, idx, counts):
@@ -145,8 +145,8 @@ def test_orientation_without_graph_columns(rng):
 
 
 def test_orient_returns_components_of_separate_parts(rng):
-    from stoneline.neighbors import radius_neighbors
-    from stoneline.normals import orient_normals, pca_normals
+    from stoneline.method.neighbors import radius_neighbors
+    from stoneline.method.normals import orient_normals, pca_normals
 
     a = np.c_[rng.uniform(0, 1, (2000, 2)), np.zeros(2000)]
     pts = np.vstack([a, a + [5.0, 0, 0]])

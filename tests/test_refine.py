@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from stoneline.detect import RIDGE, VALLEY
 from stoneline.errors import InvalidParameterError
-from stoneline.refine import refine_labels, refine_points
+from stoneline.method.refine import refine_labels, refine_points
+from stoneline.method.score.wcp import RIDGE, VALLEY
 
 
 def _band(rng, n=3000, width=0.05, y0=0.0):

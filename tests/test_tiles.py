@@ -1,17 +1,20 @@
-"""Tiles: the plan, cutting and stitching lines, and tiled == untiled (stoneline.tiles, stoneline.tiled)."""
+"""Tiles: the plan, cutting and stitching lines, and tiled == untiled (stoneline.tiling.tiles, stoneline.tiling.driver)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from stoneline import detect, tiles
 from stoneline.cloud import PointCloud
-from stoneline.curves import Polyline
 from stoneline.evaluate import curve_scores
 from stoneline.io import read_cloud, sample_surface
-from stoneline.pipeline import DetectParams, LineParams, draw_cloud
-from stoneline.tiled import TileParams, draw_tiled
+from stoneline.method.curves import Polyline
+from stoneline.method.params import DetectParams, LineParams
+from stoneline.method.pipeline import draw_cloud
+from stoneline.method.score import wcp as detect
+from stoneline.tiling import tiles
+from stoneline.tiling.driver import draw_tiled
+from stoneline.tiling.params import TileParams
 
 
 def box_mesh(size=(1.0, 0.8, 0.6)) -> PointCloud:
@@ -156,7 +159,7 @@ def test_duplicates_and_nan_rows_are_handled_like_untiled(tmp_path, rng):
 
 def test_plan_from_a_sample_keeps_every_cell_owned(box_file, monkeypatch):
     """With the radius and the density from a sample, no point is left without a tile."""
-    import stoneline.tiled as tiled
+    import stoneline.tiling.driver as tiled
 
     monkeypatch.setattr(tiled, "EXACT_RADIUS_POINTS", 20_000)
     tr = draw_tiled(box_file, DetectParams(), LineParams(), TileParams(tiles=12, scheduler="inline"))
@@ -174,7 +177,7 @@ def test_use_normals_refused_with_tiles(box_file):
 
 def test_dask_local_cluster_two_workers(tmp_path):
     """The same code path on a real LocalCluster with 2 worker processes."""
-    from stoneline.tiled import DaskExecutor
+    from stoneline.tiling.driver import DaskExecutor
 
     cloud = sample_surface(box_mesh((1.0, 0.9, 0.7)), 200_000, seed=11)
     path = tmp_path / "box200k.npy"
@@ -220,7 +223,7 @@ def test_row_sample_is_uniform_and_independent_of_the_data_stream():
 
 def test_radius_from_a_sample_matches_the_exact_radius(box_file):
     from stoneline.io.stream import open_source
-    from stoneline.tiled import _radius, scan
+    from stoneline.tiling.driver import _radius, scan
 
     src = open_source(box_file)
     sc, full = scan(src, keep=1.0)

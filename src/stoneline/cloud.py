@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InvalidInputError
+from stoneline.errors import InvalidInputError
 
 #: Coordinates whose magnitude exceeds this (in the file's units) get an offset.
 OFFSET_THRESHOLD = 1.0e4

@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InvalidParameterError
-from .preview import LABEL_COLORS
+from stoneline.drawing.preview import LABEL_COLORS
+from stoneline.errors import InvalidParameterError
 
 __all__ = ["write_viewer"]
 
@@ -169,8 +169,8 @@ def write_viewer(path, points, polylines, *, colors=None, title: str = "", max_p
     float64 and only then stored as float32, so georeferenced clouds keep
     their precision; the centre is in the header.
     """
-    from ..io.lines import _check_polylines
-    from ..io.writers import atomic_output
+    from stoneline.io.lines import _check_polylines
+    from stoneline.io.writers import atomic_output
 
     pts = _check_points(points)
     n = len(pts)

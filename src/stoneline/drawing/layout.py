@@ -17,12 +17,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..curves import Polyline, simplify_polyline, smooth_polyline
-from ..detect import BOUNDARY, RIDGE, VALLEY
-from ..errors import InvalidParameterError
-from .sheet import DEFAULT_WEIGHTS, Label, Sheet, Stroke, ViewBox
-from .views import Frame
-from .visibility import depth_buffer, outline_contours, split_visible_lines
+from stoneline.drawing.sheet import DEFAULT_WEIGHTS, Label, Sheet, Stroke, ViewBox
+from stoneline.drawing.views import Frame
+from stoneline.drawing.visibility import depth_buffer, outline_contours, split_visible_lines
+from stoneline.errors import InvalidParameterError
+from stoneline.method.curves import Polyline, simplify_polyline, smooth_polyline
+from stoneline.method.score.wcp import BOUNDARY, RIDGE, VALLEY
 
 #: Millimetres per input unit.
 UNITS_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}

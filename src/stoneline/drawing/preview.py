@@ -119,9 +119,9 @@ def plot_lines(points: np.ndarray, polylines, path, *, title: str = "", max_poin
     from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
 
-    from ..curves import Polyline
-    from ..errors import InvalidParameterError
-    from ..io.writers import atomic_output
+    from stoneline.errors import InvalidParameterError
+    from stoneline.io.writers import atomic_output
+    from stoneline.method.curves import Polyline
 
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3:

@@ -29,9 +29,9 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
-from ..errors import InvalidParameterError
-from ..io.writers import atomic_output
-from .sheet import DASHES, LAYER_ACI, LAYER_COLORS, LAYERS, Label, Sheet, Stroke
+from stoneline.drawing.sheet import DASHES, LAYER_ACI, LAYER_COLORS, LAYERS, Label, Sheet, Stroke
+from stoneline.errors import InvalidParameterError
+from stoneline.io.writers import atomic_output
 
 __all__ = ["write_dxf", "write_pdf", "write_png", "write_svg"]
 
@@ -507,7 +507,7 @@ def write_dxf(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
     import ezdxf
     from ezdxf.enums import TextEntityAlignment
 
-    from ..io.lines import _EZDXF_LOCK, _save_dxf  # shared: the fixed-metadata switch is process-global
+    from stoneline.io.lines import _EZDXF_LOCK, _save_dxf  # shared: the fixed-metadata switch is process-global
 
     func = "write_dxf"
     strokes, meta = _check_sheet(func, sheet)

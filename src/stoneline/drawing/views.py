@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ..errors import InvalidParameterError
+from stoneline.errors import InvalidParameterError
 
 VIEW_NAMES = ("front", "back", "left", "right", "top", "bottom")
 AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ..errors import InvalidParameterError
+from stoneline.errors import InvalidParameterError
 
 #: Most cells along one side of a depth buffer (memory: 4 bytes per cell).
 MAX_SIDE = 4096
@@ -508,7 +508,7 @@ def outline_contours(buf: DepthBuffer, jump: float, *, splat: float = 0.0, close
     edge = _depth_steps(buf.depth, cov, float(jump))
     inner = []
     if edge.any():
-        from ..curves import grow_curves, link_ends, Polyline
+        from stoneline.method.curves import Polyline, grow_curves, link_ends
 
         ii, jj = np.nonzero(edge)
         # grown in cell units, where distances are exact: the chains do not depend on the units

@@ -33,12 +33,12 @@ iter_chunks(source, chunk_size=1_000_000, start=0, stop=None), read_rows(source,
 from __future__ import annotations
 
 # Importing the format modules registers their readers.
-from . import e57, las, mesh, npy, pcd, ply, text  # noqa: F401
-from ._registry import READERS, read_cloud, register_reader
-from .lines import read_lines_ply, write_lines_dxf3d, write_lines_obj, write_lines_ply
-from .sampling import sample_surface
-from .stream import PointSource, count_points, iter_chunks, open_source, read_rows
-from .writers import atomic_output, staged_outputs, write_ply, write_ply_chunks
+from stoneline.io import e57, las, mesh, npy, pcd, ply, text  # noqa: F401
+from stoneline.io._registry import READERS, read_cloud, register_reader
+from stoneline.io.lines import read_lines_ply, write_lines_dxf3d, write_lines_obj, write_lines_ply
+from stoneline.io.sampling import sample_surface
+from stoneline.io.stream import PointSource, count_points, iter_chunks, open_source, read_rows
+from stoneline.io.writers import atomic_output, staged_outputs, write_ply, write_ply_chunks
 
 __all__ = [
     "READERS",

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cloud import PointCloud, choose_offset
-from ..errors import InvalidInputError
+from stoneline.cloud import PointCloud, choose_offset
+from stoneline.errors import InvalidInputError
 
 #: Registered readers: lowercase extension with its dot (``".ply"``) -> reader.
 READERS: dict[str, Callable[[Path], PointCloud]] = {}

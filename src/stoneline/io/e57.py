@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cloud import PointCloud
-from ._registry import fail, make_cloud, register_reader
+from stoneline.cloud import PointCloud
+from stoneline.io._registry import fail, make_cloud, register_reader
 
 _RGB = ("colorRed", "colorGreen", "colorBlue")
 

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cloud import PointCloud
-from ..errors import InvalidInputError
-from ._registry import fail, make_cloud, register_reader
+from stoneline.cloud import PointCloud
+from stoneline.errors import InvalidInputError
+from stoneline.io._registry import fail, make_cloud, register_reader
 
 #: Extra dimensions copied to ``fields`` when the point format has them.
 LAS_FIELDS = ("intensity", "classification", "return_number")

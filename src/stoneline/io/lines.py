@@ -1,6 +1,6 @@
 """Writing feature lines (PLY edges, Wavefront OBJ, 3D DXF) and reading PLY lines.
 
-Every writer takes the same arguments: a list of :class:`~stoneline.curves.Polyline`
+Every writer takes the same arguments: a list of :class:`~stoneline.method.curves.Polyline`
 in local coordinates, the ``offset`` that turns them into global ones
 (``global = points + offset``, e.g. :attr:`PointCloud.offset`) and header
 comment lines.  Files are written atomically (:func:`atomic_output`).
@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..curves import Polyline
-from ..errors import InvalidParameterError
-from ._registry import _check_path, fail
-from .writers import atomic_output, write_ply
+from stoneline.errors import InvalidParameterError
+from stoneline.io._registry import _check_path, fail
+from stoneline.io.writers import atomic_output, write_ply
+from stoneline.method.curves import Polyline
 
 __all__ = ["read_lines_ply", "write_lines_dxf3d", "write_lines_obj", "write_lines_ply"]
 

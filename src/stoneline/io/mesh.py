@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cloud import PointCloud
-from ._registry import fail, make_cloud, register_reader
+from stoneline.cloud import PointCloud
+from stoneline.io._registry import fail, make_cloud, register_reader
 
 # trimesh logs parse problems (with tracebacks) at WARNING level; with logging
 # not configured, Python's last-resort handler would print them to stderr

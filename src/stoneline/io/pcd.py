@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cloud import PointCloud
-from ._registry import fail, make_cloud, native, register_reader, to_uint8_colors
+from stoneline.cloud import PointCloud
+from stoneline.io._registry import fail, make_cloud, native, register_reader, to_uint8_colors
 
 #: The header must end (``DATA`` line) within this many bytes.
 _MAX_HEADER = 1 << 16

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cloud import PointCloud
-from ._registry import fail, make_cloud, native, register_reader, to_uint8_colors
+from stoneline.cloud import PointCloud
+from stoneline.io._registry import fail, make_cloud, native, register_reader, to_uint8_colors
 
 _XYZ = ("x", "y", "z")
 _NORMAL_NAMES = (("nx", "ny", "nz"), ("normal_x", "normal_y", "normal_z"))

@@ -6,8 +6,8 @@ import numbers
 
 import numpy as np
 
-from ..cloud import PointCloud
-from ..errors import InvalidInputError, InvalidParameterError
+from stoneline.cloud import PointCloud
+from stoneline.errors import InvalidInputError, InvalidParameterError
 
 
 def sample_surface(cloud: PointCloud, n: int, seed: int = 0) -> PointCloud:

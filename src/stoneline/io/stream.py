@@ -64,12 +64,12 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InvalidInputError, InvalidParameterError
-from ._registry import checked_input, fail, native, one_line, read_cloud
-from .las import open_las
-from .npy import read_npy_header
-from .ply import _COLOR_NAMES as _PLY_COLOR_NAMES
-from .ply import _PLY_DTYPES
+from stoneline.errors import InvalidInputError, InvalidParameterError
+from stoneline.io._registry import checked_input, fail, native, one_line, read_cloud
+from stoneline.io.las import open_las
+from stoneline.io.npy import read_npy_header
+from stoneline.io.ply import _COLOR_NAMES as _PLY_COLOR_NAMES
+from stoneline.io.ply import _PLY_DTYPES
 
 #: Points read when a source is opened to decide how colours are converted.
 COLOR_PROBE_POINTS = 1_000_000
@@ -135,7 +135,7 @@ class _MemoryLayout:
 @functools.lru_cache(maxsize=1)
 def _read_whole(path: str, mtime_ns: int, size: int):
     """The cloud of a non-streamable file, read once per process (keyed by path, time and size)."""
-    from ._registry import read_cloud
+    from stoneline.io._registry import read_cloud
 
     return read_cloud(path)
 

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cloud import PointCloud
-from ._registry import fail, make_cloud, register_reader, to_uint8_colors
+from stoneline.cloud import PointCloud
+from stoneline.io._registry import fail, make_cloud, register_reader, to_uint8_colors
 
 #: Lines looked at to find the header / point-count line and the delimiter.
 _PEEK_LINES = 3

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InvalidParameterError
+from stoneline.errors import InvalidParameterError
 
 #: numpy dtypes PLY can store as they are (the PLY type follows the dtype).
 _PLY_KINDS = {

@@ -14,126 +14,18 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from . import boundary, detect, neighbors, normals
-from .cloud import PointCloud, check_extent
-from .errors import InvalidInputError, InvalidParameterError
+from stoneline.cloud import PointCloud, check_extent
+from stoneline.errors import InvalidInputError, InvalidParameterError
+from stoneline.method import boundary, neighbors, normals
+from stoneline.method.params import DetectParams, LineParams
+from stoneline.method.score import wcp as detect
 
-WEIGHTINGS = ("robust", "paper", "none")
 #: Stage names, in order, as passed to ``on_stage`` callbacks.
 DETECT_STAGES = ("neighbors", "normals", "score", "boundary")
 LINE_STAGES = ("refine", "sparse", "grow", "join")
 #: The angle criterion looks this many radii far (DESIGN §2.7).
 BOUNDARY_REACH = 1.5
 
-
-def is_whole(value) -> bool:
-    """Whether ``value`` is an integer (Python or numpy), and not a bool."""
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-
-
-@dataclass(frozen=True)
-class DetectParams:
-    """Parameters of feature-point detection (DESIGN §2 steps 1-7).
-
-    Parameters
-    ----------
-    neighbors : int, default=16
-        Expected neighbour count the automatic radius aims at (the paper's best).
-    radius : float or None, default=None
-        Neighbourhood radius r in the input's units; None = automatic.
-    max_neighbors : int or None, default=None
-        Width of the neighbour arrays; None = 2 x ``neighbors``.
-    weights : {"robust", "paper", "none"}, default="robust"
-        How the centroid is weighted (see docs/accuracy.md for the measurements):
-        "robust": each neighbour j weighted by the roughness weight of Eq. (6)
-        (sign as its text demands) of its own roughness, W_j = exp(-R_j/mu_r);
-        "paper": W_j = 1/(W_r,j W_n,j) of Eqs. (6)-(11) (DESIGN §2.5);
-        "none": the plain centroid of Eq. (3).
-    mu_r, mu_theta : float or None, default=None
-        Scale factors of the weights in the input's units; None = unit-free:
-        mu_r = the cloud's mean roughness (mean R for "robust", mean r for
-        "paper"), mu_theta from the paper's balance rule r/mu_r = theta/mu_theta.
-    percentile : float or None, default=None
-        Threshold xi = this percentile of |s| (the paper: 80).  None = the
-        automatic rule xi = mean(|s|) + ``sigma`` std(|s|).
-    sigma : float, default=1.5
-        Multiplier of the automatic threshold rule.
-    min_depth : float, default=0.03
-        Floor of the threshold as a fraction of r: xi >= min_depth * r, so a
-        smooth or flat cloud gets no feature points from a relative rule
-        (|s|/r ~ 0.42 sin(psi/2) at a crease of turning angle psi: 0.03 ~ 8 deg).
-    boundary_angle : float, default=90.0
-        Angle criterion epsilon in degrees (DESIGN §2.7).
-    use_normals : bool, default=False
-        Trust the normals the file carries instead of estimating them.
-    toward : tuple of 3 floats, default=(0, 0, 1)
-        Orientation seed direction when the file records no viewpoint.
-    method : {"wcp", "curvature", "ssi", "pfr-lsv", "std"}, default="wcp"
-        The feature score: "wcp" is the paper's weighted centroid projection;
-        the others are its comparison methods (:mod:`stoneline.baselines`),
-        with the same radius, threshold rule and boundary test.
-    """
-
-    neighbors: int = 16
-    radius: float | None = None
-    max_neighbors: int | None = None
-    weights: str = "robust"
-    mu_r: float | None = None
-    mu_theta: float | None = None
-    percentile: float | None = None
-    sigma: float = 1.5
-    min_depth: float = 0.03
-    boundary_angle: float = 90.0
-    use_normals: bool = False
-    toward: tuple = (0.0, 0.0, 1.0)
-    method: str = "wcp"
-
-    def __post_init__(self) -> None:
-        def bad(option: str, expected: str, value) -> InvalidParameterError:
-            return InvalidParameterError(f"--{option} must be {expected}, got {value!r}")
-
-        if not is_whole(self.neighbors) or self.neighbors < 3:
-            raise bad("neighbors", "an integer >= 3", self.neighbors)
-        if self.radius is not None and not (np.isfinite(self.radius) and self.radius > 0):
-            raise bad("radius", "a positive number", self.radius)
-        if self.max_neighbors is not None and self.max_neighbors < 3:
-            raise bad("max-neighbors", "an integer >= 3", self.max_neighbors)
-        if self.weights not in WEIGHTINGS:
-            raise bad("weights", "one of " + ", ".join(WEIGHTINGS), self.weights)
-        from .baselines import METHODS
-
-        if self.method not in METHODS:
-            raise bad("method", "one of " + ", ".join(METHODS), self.method)
-        for name in ("mu_r", "mu_theta"):
-            v = getattr(self, name)
-            if v is not None and not (np.isfinite(v) and v > 0):
-                raise bad(name.replace("_", "-"), "a positive number", v)
-        if self.percentile is not None and not 0.0 < self.percentile < 100.0:
-            raise bad("percentile", "in (0, 100)", self.percentile)
-        if not (np.isfinite(self.sigma) and self.sigma >= 0):
-            raise bad("sigma", "a number >= 0", self.sigma)
-        if not (np.isfinite(self.min_depth) and self.min_depth >= 0):
-            raise bad("min-depth", "a number >= 0", self.min_depth)
-        if not 0.0 < self.boundary_angle <= 180.0:
-            raise bad("boundary-angle", "in (0, 180] degrees", self.boundary_angle)
-        t = np.asarray(self.toward, dtype=float)
-        if t.shape != (3,) or not np.isfinite(t).all() or not np.linalg.norm(t) > 0:
-            raise bad("toward", "a non-zero direction x,y,z", self.toward)
-
-    @property
-    def width(self) -> int:
-        """Width of the neighbour arrays."""
-        return self.max_neighbors or 2 * self.neighbors
-
-
-#: The paper's exact configuration (Methods and "Parameter sensitivity
-#: analysis"): 16 neighbours, the 80th percentile, the weighted centroid of
-#: Eqs. (6)-(12), mu_r = 1e-3 in the data's units.  The boundary angle stays
-#: 90 deg: the paper's 20 deg flags every point (DESIGN §2.7).
-PRESETS = {
-    "default": DetectParams(),
-    "paper": DetectParams(neighbors=16, percentile=80.0, weights="paper", mu_r=1e-3, min_depth=0.0),
-}
 
 
 @dataclass
@@ -180,7 +72,7 @@ def _baseline_score(points, nrm, nbh, radius, params: DetectParams, info: dict):
     threshold floor ``min_depth * r`` is applied to: every method then
     leaves a flat surface unlabelled, as the main method does.
     """
-    from . import baselines
+    from stoneline.method import score as baselines
 
     mod = baselines.get(params.method)
     score = np.asarray(mod.score(points, nrm, nbh.idx, nbh.counts, radius), dtype=np.float64)
@@ -196,7 +88,7 @@ def _baseline_score(points, nrm, nbh, radius, params: DetectParams, info: dict):
 def neighbour_pass(points: np.ndarray, radius: float, params: DetectParams, *, tree=None):
     """The one neighbour pass of detection: Omega(p) within r, and out to BOUNDARY_REACH r.
 
-    Returns the :class:`~stoneline.neighbors.Neighborhoods`, each point's
+    Returns the :class:`~stoneline.method.neighbors.Neighborhoods`, each point's
     distance to its nearest distinct neighbour (NaN if none) and to its 4th
     neighbour (the drawing's splat radius; NaN if none).
     """
@@ -300,7 +192,7 @@ def detect_points(
 ) -> Detection:
     """Label the feature points of a cloud (DESIGN §2 steps 1-7).
 
-    The stages run on the points in :func:`~stoneline.neighbors.spatial_order`; the results are
+    The stages run on the points in :func:`~stoneline.method.neighbors.spatial_order`; the results are
     returned in the order given.  Exact duplicates (found by the neighbour
     pass, so a cloud without any pays nothing) are merged: the method runs
     on the first copy of each, and every copy gets its result (``used``
@@ -483,106 +375,6 @@ def detect_cloud(cloud: PointCloud, params: DetectParams = DetectParams(), *, on
 # ---------------------------------------------------------------- feature lines
 
 
-@dataclass(frozen=True)
-class LineParams:
-    """Parameters of the feature-line stages (DESIGN §2 steps 8-11).
-
-    Lengths are relative, so a drawing does not change with the units.
-
-    Parameters
-    ----------
-    refine_iterations : int, default=4
-        η of the refinement (the paper: 3 to 5).
-    refine_radius : float, default=2.0
-        r'_1 as a multiple of the detection radius r; halved every iteration.
-    voxel : float, default=1.0
-        Voxel edge of the sparse points as a multiple of the cloud's mean
-        point spacing.
-    growth_n : float, default=3.0
-        R = n · d̄ (Eq. 17), d̄ the mean nearest-neighbour distance of the
-        cloud.  (Measured on the sparse points of a class instead, d̄ grows
-        where the class is only scattered false positives, and R with it:
-        they then join into long stray lines.)
-    tau : float, default=15.0
-        Seed angle τ in degrees (the paper: 10 to 20).
-    grow_angle : float, default=90.0
-        Largest angle between a growth step and the end's principal line, in
-        degrees; 90 = unbounded, as in the paper.
-    absorb : float, default=0.5
-        Unused sparse points within this multiple of R of a finished line
-        are taken as part of it (0 = off, as in the paper).
-    link_gap : float, default=5.0
-        Ends of the same kind within this multiple of R that continue each
-        other are joined; a line whose ends meet is closed (0 = off).
-    link_angle : float, default=30.0
-        Largest angle, in degrees, between an end's tangent and the gap.
-    junction : float, default=1.0
-        Ridge and valley ends are joined to the nearest boundary-line point
-        within this multiple of R (the paper's junctions; 0 = off).
-    smooth : int, default=2
-        Laplacian smoothing iterations per line, end points kept (0 = off).
-    min_length : float, default=4.0
-        Lines shorter than this multiple of R are dropped (0 = keep all).
-    refine_boundary : bool, default=True
-        Refine the boundary points too, like the creases (the paper refines
-        only ridges and valleys; its unrefined boundary band grows ragged,
-        broken lines).
-    simplify : float, default=0.1
-        Vertices within this multiple of the mean spacing of the simplified
-        line are dropped (Ramer-Douglas-Peucker; 0 = keep every vertex).
-    """
-
-    refine_iterations: int = 4
-    refine_radius: float = 2.0
-    voxel: float = 1.0
-    growth_n: float = 3.0
-    tau: float = 15.0
-    grow_angle: float = 90.0
-    absorb: float = 0.5
-    link_gap: float = 5.0
-    link_angle: float = 30.0
-    junction: float = 1.0
-    smooth: int = 2
-    min_length: float = 4.0
-    refine_boundary: bool = True
-    simplify: float = 0.1
-
-    def __post_init__(self):
-        def bad(opt, expected, got):
-            return InvalidParameterError(f"--{opt} must be {expected}, got {got!r}")
-
-        from .refine import MAX_ITERATIONS
-
-        if not (is_whole(self.refine_iterations) and 1 <= self.refine_iterations <= MAX_ITERATIONS):
-            raise bad("refine-iterations", f"an integer in [1, {MAX_ITERATIONS}]", self.refine_iterations)
-        if not (is_whole(self.smooth) and 0 <= self.smooth <= 1000):
-            raise bad("smooth", "an integer in [0, 1000]", self.smooth)
-        for name in ("refine_radius", "voxel", "growth_n", "tau", "grow_angle", "absorb", "link_gap", "link_angle",
-                     "junction", "min_length", "simplify"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-                raise bad(name.replace("_", "-"), "a number", v)
-        if self.absorb > 1:
-            raise bad("absorb", "in [0, 1] (a multiple of R)", self.absorb)
-        for opt, v in (("refine-radius", self.refine_radius), ("voxel", self.voxel), ("growth-n", self.growth_n)):
-            if not (np.isfinite(v) and v > 0):
-                raise bad(opt, "a number > 0", v)
-        for opt, v in (("absorb", self.absorb), ("link-gap", self.link_gap), ("junction", self.junction),
-                       ("min-length", self.min_length), ("simplify", self.simplify)):
-            if not (np.isfinite(v) and v >= 0):
-                raise bad(opt, "a number >= 0", v)
-        for opt, v in (("tau", self.tau), ("grow-angle", self.grow_angle), ("link-angle", self.link_angle)):
-            if not (np.isfinite(v) and 0 < v <= 90):
-                raise bad(opt, "in (0, 90] degrees", v)
-
-
-#: Line stages as the paper describes them: no absorption, linking,
-#: smoothing or pruning; junctions kept (the paper's own addition).
-LINE_PRESETS = {
-    "default": LineParams(),
-    "paper": LineParams(absorb=0.0, link_gap=0.0, smooth=0, min_length=0.0, refine_boundary=False, simplify=0.0),
-}
-
 
 @dataclass
 class Lines:
@@ -609,7 +401,7 @@ class Lines:
 
 def refined_points(points, labels, radius: float, params: LineParams, info: dict) -> np.ndarray:
     """Refinement (Eqs. 13-14) of the ridge, valley (and boundary) points."""
-    from . import refine
+    from stoneline.method import refine
 
     kinds = (detect.RIDGE, detect.VALLEY) + ((detect.BOUNDARY,) if params.refine_boundary else ())
     stats: dict = {}
@@ -622,7 +414,7 @@ def refined_points(points, labels, radius: float, params: LineParams, info: dict
 
 def sparse_points(refined, labels, spacing: float, params: LineParams, info: dict) -> dict:
     """The sparse points of each kind: voxel means of its refined points."""
-    from . import curves
+    from stoneline.method import curves
 
     voxel = params.voxel * spacing
     info["voxel"] = voxel
@@ -632,7 +424,7 @@ def sparse_points(refined, labels, spacing: float, params: LineParams, info: dic
 
 def grow_lines(sparse: dict, spacing: float, params: LineParams, info: dict) -> list:
     """Curve growing on the sparse points of each kind; closed where growth came back to its seed."""
-    from . import curves
+    from stoneline.method import curves
 
     R = params.growth_n * spacing  # Eq. (17), d-bar = the cloud's mean point spacing
     lines, grown = [], []
@@ -649,7 +441,7 @@ def grow_lines(sparse: dict, spacing: float, params: LineParams, info: dict) -> 
 
 def finish_lines(lines: list, spacing: float, params: LineParams, info: dict) -> list:
     """End linking (per kind), pruning, smoothing, simplification and the crease-boundary junctions."""
-    from . import curves
+    from stoneline.method import curves
 
     R = params.growth_n * spacing
     if params.link_gap > 0:
@@ -745,7 +537,7 @@ class Drawing3D:
 
     def global_polylines(self) -> list:
         """The polylines in the input's coordinates (local + the cloud's offset)."""
-        from .curves import Polyline
+        from stoneline.method.curves import Polyline
 
         return [Polyline(pl.points + self.offset, pl.kind, pl.closed) for pl in self.lines.polylines]
 
@@ -761,105 +553,3 @@ def draw_cloud(cloud: PointCloud, detect_params: DetectParams = DetectParams(),
                                  on_stage=on_stage)
     lines.info["params"] = asdict(line_params)
     return Drawing3D(detection=det, lines=lines, offset=np.asarray(cloud.offset, dtype=np.float64))
-
-
-# ---------------------------------------------------------------- the 2D drawing
-
-
-@dataclass(frozen=True)
-class DrawingParams:
-    """Parameters of the published drawing (DESIGN §3).
-
-    Parameters
-    ----------
-    views : tuple of str, default=("front", "left")
-        Standard views, laid out in first-angle projection.
-    up, front : str or None, default=None
-        Axes like ``z`` or ``-y`` in the input's coordinates.  None: up is +z
-        for scans and, for meshes, the file axis closest to the longest
-        principal axis; front is the horizontal side with the largest
-        silhouette (see :func:`stoneline.drawing.views.object_frame`).
-    units : {"mm", "cm", "m"} or None, default=None
-        The input's unit; None = guessed from the extent (and warned about).
-    scale : float or None, default=None
-        N of 1:N; None = the largest standard scale that fits the paper.
-    paper : {"A4", "A3", "A2", "fit"}, default="A4"
-    weights : tuple of (layer, mm) pairs, default=()
-        Printed line widths overriding the defaults (outline 0.35, ridge
-        0.25, valley 0.18, boundary 0.25, hidden 0.18 mm).
-    """
-
-    views: tuple = ("front", "left")
-    up: str | None = None
-    front: str | None = None
-    units: str | None = None
-    scale: float | None = None
-    paper: str = "A4"
-    weights: tuple = ()
-
-    def __post_init__(self):
-        from .drawing.layout import PAPERS, UNITS_MM
-        from .drawing.sheet import DEFAULT_WEIGHTS
-        from .drawing.views import VIEW_NAMES, parse_axis
-
-        if not self.views or any(v not in VIEW_NAMES for v in self.views) or len(set(self.views)) != len(self.views):
-            raise InvalidParameterError(f"--views must be distinct names of {', '.join(VIEW_NAMES)}, got {self.views!r}")
-        up = parse_axis(self.up, "--up") if self.up is not None else None
-        fr = parse_axis(self.front, "--front") if self.front is not None else None
-        if up is not None and fr is not None and abs(float(up @ fr)) > 0.5:
-            raise InvalidParameterError(f"--front {self.front} must not be parallel to --up {self.up}")
-        if self.units is not None and self.units not in UNITS_MM:
-            raise InvalidParameterError(f"--units must be one of mm, cm, m, got {self.units!r}")
-        if self.scale is not None and not (np.isfinite(self.scale) and self.scale > 0):
-            raise InvalidParameterError(f"--scale must be positive, got {self.scale!r}")
-        if self.paper not in PAPERS and self.paper != "fit":
-            raise InvalidParameterError(f"--paper must be one of {', '.join(PAPERS)}, fit, got {self.paper!r}")
-        for layer, mm in self.weights:
-            if layer not in DEFAULT_WEIGHTS:
-                raise InvalidParameterError(f"--pen: unknown layer {layer!r}; expected one of "
-                                            f"{', '.join(k.lower() for k in DEFAULT_WEIGHTS)}")
-            if not (np.isfinite(mm) and 0 < mm <= 5):
-                raise InvalidParameterError(f"--pen: the {layer.lower()} width must be in (0, 5] mm, got {mm!r}")
-
-
-def _from_mesh(cloud: PointCloud) -> bool:
-    """A mesh, or points sampled on one (``--sample`` keeps the face of each point)."""
-    return (cloud.faces is not None and len(cloud.faces) > 0) or "face_index" in cloud.fields
-
-
-def make_sheet(cloud: PointCloud, result: Drawing3D, params: DrawingParams = DrawingParams(), *,
-               title: str = "", metadata: dict | None = None):
-    """The 2D drawing sheet of a :func:`draw_cloud` result.
-
-    Returns
-    -------
-    sheet : Sheet
-    info : dict
-        The resolved frame rule, units (and whether they were guessed), scale.
-    """
-    from .drawing.layout import compose_sheet, guess_units
-    from .drawing.sheet import DEFAULT_WEIGHTS
-    from .drawing.views import object_frame, parse_axis
-
-    det = result.detection
-    used = det.used if det.used is not None else slice(None)
-    pts = cloud.xyz[used]
-    local = None if det.local_spacing is None else np.asarray(det.local_spacing[used], dtype=np.float64)
-    spacing = det.info["mean_spacing"]
-    if local is not None:
-        local = np.where(np.isfinite(local), local, 2.0 * spacing)
-    frame = object_frame(pts, up=None if params.up is None else parse_axis(params.up, "--up"),
-                         front=None if params.front is None else parse_axis(params.front, "--front"),
-                         normals=det.normals[used], is_mesh=_from_mesh(cloud),
-                         spacing=spacing)
-    extent = float(np.ptp(pts, axis=0).max())
-    units = params.units or guess_units(extent)
-    weights = dict(DEFAULT_WEIGHTS)
-    weights.update(dict(params.weights))
-    sheet = compose_sheet(pts, result.lines.polylines, frame, views=params.views, units=units, scale=params.scale,
-                          paper=params.paper, spacing=spacing, local_spacing=local, weights=weights, title=title,
-                          metadata=metadata)
-    info = {"frame": frame.rule, "units": units, "units_guessed": params.units is None, "extent": extent,
-            "scale": sheet.scale, "paper": [sheet.width, sheet.height],
-            "right": frame.right.tolist(), "up": frame.up.tolist(), "toward": frame.toward.tolist()}
-    return sheet, info

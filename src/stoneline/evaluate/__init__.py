@@ -19,7 +19,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components, depth_first_order
 from scipy.spatial import cKDTree
 
-from .errors import InvalidParameterError
+from stoneline.errors import InvalidParameterError
 
 __all__ = [
     "NONE",
@@ -37,9 +37,14 @@ __all__ = [
     "filter_curves",
 ]
 
-from .detect import BOUNDARY, NONE, RIDGE, VALLEY  # noqa: E402,F401 - the one label convention
-from .neighbors import mean_spacing as _mean_spacing  # noqa: E402
-from .curves import Polyline  # noqa: E402
+from stoneline.method.curves import Polyline  # noqa: E402
+from stoneline.method.neighbors import mean_spacing as _mean_spacing  # noqa: E402
+from stoneline.method.score.wcp import (
+    BOUNDARY,  # noqa: E402,F401 - the one label convention
+    NONE,
+    RIDGE,
+    VALLEY,
+)
 
 #: Default ``tol`` of :func:`truth_labels_from_mesh`, in units of the mean
 #: nearest-neighbour spacing of the points.

@@ -13,8 +13,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .errors import InvalidParameterError
-
+from stoneline.errors import InvalidParameterError
 
 # Cephes' arctangent (S. L. Moshier): a rational approximation on
 # |x| <= tan(pi/8) after range reduction, relative error ~2e-16.  Unlike the C

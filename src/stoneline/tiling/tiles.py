@@ -32,9 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import neighbors, normals
-from .curves import Polyline
-from .errors import InvalidInputError, InvalidParameterError
+from stoneline.errors import InvalidInputError, InvalidParameterError
+from stoneline.method import neighbors, normals
+from stoneline.method.curves import Polyline
 
 #: Cells of the planning grid along the cloud's longest side.
 PLAN_CELLS = 128
@@ -227,7 +227,7 @@ def prepare(tp: TilePoints, radius: float, params):
     4th-neighbour distances, and the merged owned copies as (their ids,
     the id of the copy kept).
     """
-    from .pipeline import _kept_copies, neighbour_pass
+    from stoneline.method.pipeline import _kept_copies, neighbour_pass
 
     order = neighbors.spatial_order(tp.xyz)
     tp = _take(tp, order)
@@ -272,7 +272,7 @@ def pass_geometry(tp: TilePoints, tile: Tile, radius: float, params, viewpoint=N
         normals), per component its highest owned point, and the band
         records for :func:`solve_orientation`.
     """
-    from .pipeline import roughness_terms, unoriented_normals
+    from stoneline.method.pipeline import roughness_terms, unoriented_normals
 
     read = len(tp.ids)
     if read == 0:  # a box planned from a sample can turn out empty
@@ -421,8 +421,8 @@ def pass_score(tp: TilePoints, tile: Tile, radius: float, params, state: dict, f
     ``depth``, ``gap``, ``local``) and the |s| statistics of the owned
     points with whether the score is a length.
     """
-    from . import boundary
-    from .pipeline import feature_score
+    from stoneline.method import boundary
+    from stoneline.method.pipeline import feature_score
 
     if len(tp.ids) == 0:
         return ({"ids": tp.ids, "normals": np.zeros((0, 3)), "score": np.zeros(0), "depth": None, "gap": np.zeros(0),
@@ -499,7 +499,7 @@ def pass_lines(tp: TilePoints, tile: Tile, radius: float, spacing: float, xi: fl
         ``labels``, ``normals``, ``colors``) for the drawing's depth buffers;
         ``info``: counts of the line stages.
     """
-    from .pipeline import final_labels, grow_lines, refined_points, sparse_points
+    from stoneline.method.pipeline import final_labels, grow_lines, refined_points, sparse_points
 
     if len(tp.ids) == 0:
         return {"lines": [], "ids": tp.ids, "labels": np.zeros(0, np.uint8), "score": np.zeros(0, np.float32),

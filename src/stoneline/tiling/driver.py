@@ -1,7 +1,7 @@
 """The whole method over spatial tiles, as tasks on dask.distributed (or in this process).
 
 :func:`draw_tiled` scans the input once or twice (count, bounds, a plan of
-the point density, the radius), plans tiles (:mod:`stoneline.tiles`) and
+the point density, the radius), plans tiles (:mod:`stoneline.tiling.tiles`) and
 runs the three tile passes as tasks.  Every task reads its own tile from
 the input (:mod:`stoneline.io.stream`): the cloud never goes through the
 scheduler, only the small per-pass summaries do, and the per-tile state of
@@ -21,9 +21,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import detect, neighbors, tiles
-from .cloud import PointCloud, check_extent, choose_offset
-from .errors import InvalidInputError, InvalidParameterError, ResourceError
+from stoneline.cloud import PointCloud, check_extent, choose_offset
+from stoneline.errors import InvalidInputError, InvalidParameterError, ResourceError
+from stoneline.method import neighbors
+from stoneline.method.score import wcp as detect
+from stoneline.tiling import tiles
+from stoneline.tiling.params import TileParams
 
 #: Points read per chunk while scanning and reading tiles.
 CHUNK = 1_000_000
@@ -48,55 +51,6 @@ DRAW_POINTS = 3_000_000
 #: Cut ends from two tiles closer than this many growth radii are one line.
 STITCH_TOL = 0.5
 
-
-@dataclass(frozen=True)
-class TileParams:
-    """How a run is split and where it runs (``--tiles``, ``--scheduler``, ``--workers``, ``--max-memory``).
-
-    Parameters
-    ----------
-    tiles : "auto", int or None, default=None
-        None: one piece, in this process.  ``"auto"``: tiles of at most
-        :data:`MAX_TILE_POINTS` points, fitted to ``max_memory``.  N >= 1:
-        N tiles (refused when one would not fit ``max_memory``).
-    scheduler : str or None, default=None
-        With tiles: None = a new dask LocalCluster, ``"inline"`` = one tile
-        after the other in this process, ``"tcp://HOST:PORT"`` = an existing
-        dask scheduler.
-    workers : int or None, default=None
-        Workers of the LocalCluster (default: the cores, at most 4).
-    max_memory : float or None, default=None
-        Bytes the run may use; None = 80 % of the memory available now.  An
-        untiled run that would need more is refused before reading the points.
-    """
-
-    tiles: str | int | None = None
-    scheduler: str | None = None
-    workers: int | None = None
-    max_memory: float | None = None
-
-    def __post_init__(self):
-        from .pipeline import is_whole
-
-        t = self.tiles
-        if t is not None and t != "auto" and not (is_whole(t) and t >= 1):
-            raise InvalidParameterError(f"--tiles must be 'auto' or a whole number >= 1, got {t!r}")
-        if t is None:
-            given = [o for o, v in (("--scheduler", self.scheduler), ("--workers", self.workers)) if v is not None]
-            if given:
-                raise InvalidParameterError(f"{given[0]} needs --tiles auto|N")
-        w = self.workers
-        if w is not None and not (is_whole(w) and w >= 1):
-            raise InvalidParameterError(f"--workers must be a whole number >= 1, got {w!r}")
-        if self.scheduler is not None and w is not None:
-            raise InvalidParameterError("--workers sizes the local cluster; an existing --scheduler has its own workers")
-        sched = self.scheduler
-        if sched is not None and sched != "inline" and (not isinstance(sched, str) or "://" not in sched):
-            raise InvalidParameterError(f"--scheduler must be an address like tcp://HOST:PORT (or 'inline'), "
-                                        f"got {sched!r}")
-        m = self.max_memory
-        if m is not None and not (isinstance(m, (int, float, np.integer, np.floating)) and np.isfinite(m) and m > 0):
-            raise InvalidParameterError(f"--max-memory must be a size > 0, got {m!r}")
 
 
 def untiled_memory(n: int) -> float:
@@ -245,9 +199,9 @@ def scan(source, chunk: int = CHUNK, keep: float = 0.0, seed: int = 0) -> tuple[
     """One pass over a source: count, bounds and per-chunk boxes of the finite points, and a sample.
 
     The sample is every finite point with ``keep`` >= 1, else the rows of
-    :func:`stoneline.tiles.row_sample` at rate ``keep`` (global coordinates).
+    :func:`stoneline.tiling.tiles.row_sample` at rate ``keep`` (global coordinates).
     """
-    from .io.stream import iter_chunks
+    from stoneline.io.stream import iter_chunks
 
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
@@ -277,7 +231,7 @@ def scan(source, chunk: int = CHUNK, keep: float = 0.0, seed: int = 0) -> tuple[
 
 def read_tile(source, sc: Scan, plan: tiles.TilePlan, t: int, chunk: int = CHUNK) -> tiles.TilePoints:
     """The points of tile ``t`` and its halo, in file order (only the chunks whose box meets it are read)."""
-    from .io.stream import read_rows
+    from stoneline.io.stream import read_rows
 
     tile = plan.tiles[t]
     glo, ghi = tile.lo - plan.halo + sc.offset, tile.hi + plan.halo + sc.offset
@@ -309,8 +263,8 @@ def density(sample: np.ndarray, keep: float, origin, cell, dims) -> np.ndarray:
 
 def _radius(sample: np.ndarray, n_finite: int, params) -> tuple[float, bool]:
     """The automatic radius: exactly as untiled when the sample is the whole cloud, else scaled to the sample."""
-    from .neighbors import estimate_radius
-    from .pipeline import _first_copies
+    from stoneline.method.neighbors import estimate_radius
+    from stoneline.method.pipeline import _first_copies
 
     if len(sample) == n_finite:
         first, _ = _first_copies(sample)
@@ -467,8 +421,8 @@ def draw_tiled(path, dparams, lparams, tparams: TileParams = TileParams(tiles="a
     """
     import time
 
-    from .io.stream import open_source
-    from .pipeline import (Detection, Drawing3D, Lines, finish_lines, threshold_of, weight_scales)
+    from stoneline.io.stream import open_source
+    from stoneline.method.pipeline import Detection, Drawing3D, Lines, finish_lines, threshold_of, weight_scales
 
     if dparams.use_normals:
         raise InvalidParameterError("--use-normals is not available with --tiles")

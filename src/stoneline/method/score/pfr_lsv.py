@@ -73,8 +73,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..errors import InvalidParameterError
-from ..normals import centroid_cov
+from stoneline.errors import InvalidParameterError
+from stoneline.method.normals import centroid_cov
 
 SIGNED = False
 LENGTH_UNITS = True

@@ -11,10 +11,10 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from .detect import BOUNDARY, RIDGE, VALLEY
-from .errors import InvalidParameterError
-from .neighbors import radius_neighbors
-from .normals import centroid_cov
+from stoneline.errors import InvalidParameterError
+from stoneline.method.neighbors import radius_neighbors
+from stoneline.method.normals import centroid_cov
+from stoneline.method.score.wcp import BOUNDARY
 
 __all__ = ["Polyline", "voxel_downsample", "principal_directions", "grow_curves", "link_ends", "join_to_boundary",
            "smooth_polyline", "simplify_polyline", "simplified"]

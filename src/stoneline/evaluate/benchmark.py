@@ -1,6 +1,6 @@
 """The paper's comparison (Tables 1–2, Figs. 7–8 and 18–19) on any data with truth.
 
-``stoneline benchmark`` runs every method of :data:`stoneline.baselines.METHODS`
+``stoneline benchmark`` runs every method of :data:`stoneline.method.score.METHODS`
 on every file with a ground truth and reports precision, recall, F1,
 ridge/valley agreement and the seconds of the detection stage; optionally the
 F1 under Gaussian noise and downsampling (robustness) and under parameter
@@ -16,10 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .cloud import PointCloud
-from .errors import InvalidInputError, InvalidParameterError
-from .evaluate import crease_scores, truth_from_colors, truth_labels_from_mesh
-from .pipeline import DetectParams, detect_cloud
+from stoneline.cloud import PointCloud
+from stoneline.errors import InvalidInputError, InvalidParameterError
+from stoneline.evaluate import crease_scores, truth_from_colors, truth_labels_from_mesh
+from stoneline.method.params import DetectParams
+from stoneline.method.pipeline import detect_cloud
 
 #: Parameters the sensitivity sweep may vary (DetectParams fields), with the paper's values.
 SWEEPS = {
@@ -46,7 +47,7 @@ def load_case(path: Path, sample: int = 200_000, seed: int = 0) -> Case:
     A labelled cloud carries a ``label`` property (1 ridge, 2 valley) or the
     PCEDNet ground-truth colours (sharp = red with no green).
     """
-    from .io import read_cloud, sample_surface
+    from stoneline.io import read_cloud, sample_surface
 
     c = read_cloud(path)
     if c.faces is not None and len(c.faces):
@@ -69,7 +70,7 @@ def default_files() -> list[Path]:
 
 
 def mean_spacing_of(cloud: PointCloud) -> float:
-    from .neighbors import mean_spacing
+    from stoneline.method.neighbors import mean_spacing
 
     return mean_spacing(cloud.xyz)
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .errors import InvalidParameterError
+from stoneline.errors import InvalidParameterError
 
 NONE, RIDGE, VALLEY, BOUNDARY = 0, 1, 2, 3
 LABEL_NAMES = {NONE: "none", RIDGE: "ridge", VALLEY: "valley", BOUNDARY: "boundary"}

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .errors import InvalidInputError, InvalidParameterError, ResourceError, StonelineError
+from stoneline import __version__
+from stoneline.errors import InvalidInputError, InvalidParameterError, ResourceError, StonelineError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INPUT, EXIT_MEMORY = 0, 1, 2, 3, 4
 
@@ -67,7 +67,7 @@ def _add_detect_options(p: argparse.ArgumentParser) -> None:
 
 
 def _detect_params(args):
-    from .pipeline import PRESETS
+    from stoneline.method.params import PRESETS
 
     params = PRESETS[args.preset]
     overrides = {
@@ -109,8 +109,8 @@ def _load(path: Path, sample: int | None, max_memory: float | None = None, comma
     advice that fits the file: fewer ``--sample`` points, tiles (for the
     formats that stream), or a conversion to one that streams first.
     """
-    from .io import count_points, read_cloud, sample_surface
-    from .tiled import check_untiled
+    from stoneline.io import count_points, read_cloud, sample_surface
+    from stoneline.tiling.driver import check_untiled
 
     if sample is not None and sample < 4:
         raise InvalidParameterError(f"--sample must be >= 4, got {sample}")
@@ -131,7 +131,7 @@ def _load(path: Path, sample: int | None, max_memory: float | None = None, comma
 
 
 def _summary(name: str, n: int, det, seconds: float) -> str:
-    from .detect import BOUNDARY, RIDGE, VALLEY
+    from stoneline.method.score.wcp import BOUNDARY, RIDGE, VALLEY
 
     c = np.bincount(det.labels, minlength=4)
     extra = f", {det.info['dropped_nonfinite']} non-finite dropped" if det.info.get("dropped_nonfinite") else ""
@@ -169,7 +169,7 @@ def _no_glyph_warnings():
 
 def _feature_columns(xyz, labels, normals, score) -> dict:
     """Vertex columns of the labelled-points PLY for global ``xyz`` and their results."""
-    from .drawing.preview import label_colors
+    from stoneline.drawing.preview import label_colors
 
     rgb = label_colors(labels)
     return {
@@ -198,7 +198,7 @@ def _features(cloud, det, input_path: Path) -> tuple[dict, list]:
 
 def _write_features_streamed(path: Path, input_path: Path, det) -> None:
     """The labelled-points PLY of a tiled run: the input read again chunk by chunk, in file order."""
-    from .io import iter_chunks, open_source, write_ply_chunks
+    from stoneline.io import iter_chunks, open_source, write_ply_chunks
 
     source = open_source(input_path)
     chunks = (_feature_columns(xyz, det.labels[a:a + len(xyz)], det.normals[a:a + len(xyz)], det.score[a:a + len(xyz)])
@@ -235,9 +235,9 @@ def run_detect(input_path: Path, output: Path, params, sample: int | None, pictu
     A cloud that would need more than ``max_memory`` bytes (default: 80 % of
     the free memory) is refused before it is read.
     """
-    from .drawing.preview import plot_labels
-    from .io import atomic_output, write_ply
-    from .pipeline import DETECT_STAGES, detect_cloud
+    from stoneline.drawing.preview import plot_labels
+    from stoneline.io import atomic_output, write_ply
+    from stoneline.method.pipeline import DETECT_STAGES, detect_cloud
 
     t0 = time.perf_counter()
     cloud = _load(input_path, sample, max_memory, command="detect")
@@ -282,18 +282,19 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
 
     The files of :data:`DRAW_FILES` are written together (staged, then
     moved into ``outdir``): a failure leaves ``outdir`` as it was.
-    ``tparams`` (:class:`~stoneline.tiled.TileParams`) with ``tiles`` set
-    runs the method over tiles (:func:`stoneline.tiled.draw_tiled`);
+    ``tparams`` (:class:`~stoneline.tiling.params.TileParams`) with ``tiles`` set
+    runs the method over tiles (:func:`stoneline.tiling.driver.draw_tiled`);
     untiled, a cloud larger than its ``max_memory`` is refused before it
     is read.
     """
-    from .drawing.html import write_viewer
-    from .drawing.layout import scale_text
-    from .drawing.preview import plot_lines
-    from .drawing.render import write_dxf, write_pdf, write_png, write_svg
-    from .io import staged_outputs, write_lines_dxf3d, write_lines_obj, write_lines_ply, write_ply
-    from .pipeline import DETECT_STAGES, LINE_STAGES, DrawingParams, draw_cloud
-    from .tiled import TileParams
+    from stoneline.drawing.html import write_viewer
+    from stoneline.drawing.layout import scale_text
+    from stoneline.drawing.params import DrawingParams
+    from stoneline.drawing.preview import plot_lines
+    from stoneline.drawing.render import write_dxf, write_pdf, write_png, write_svg
+    from stoneline.io import staged_outputs, write_lines_dxf3d, write_lines_obj, write_lines_ply, write_ply
+    from stoneline.method.pipeline import DETECT_STAGES, LINE_STAGES, draw_cloud
+    from stoneline.tiling.params import TileParams
 
     gparams = gparams or DrawingParams()
     tparams = tparams or TileParams()
@@ -313,7 +314,7 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
             seconds["drawing"] = time.perf_counter() - t
             on_stage("write")
     else:
-        from .tiled import draw_tiled
+        from stoneline.tiling.driver import draw_tiled
 
         if sample is not None:
             raise InvalidParameterError("--sample cannot be combined with --tiles (it samples the whole mesh in memory)")
@@ -378,7 +379,7 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
 
 def _sheet(input_path: Path, cloud, result, gparams):
     """The drawing sheet, its info, and the provenance written into every drawing file."""
-    from .pipeline import make_sheet
+    from stoneline.drawing.make import make_sheet
 
     provenance = {"input": input_path.name, "stoneline": __version__, "detect": result.detection.info.get("params")
                   or {}, "lines": result.lines.info["params"], "drawing": _jsonable(gparams)}
@@ -425,7 +426,7 @@ def _draw_report(input_path: Path, count: int, offset, det, lines, seconds: dict
     """The provenance of a ``draw`` run: input, parameters, versions, seconds, counts."""
     from datetime import datetime, timezone
 
-    from .detect import LABEL_NAMES
+    from stoneline.method.score.wcp import LABEL_NAMES
 
     counts = np.bincount(det.labels, minlength=4)
     return {
@@ -498,9 +499,9 @@ def _add_drawing_options(p: argparse.ArgumentParser) -> None:
 
 
 def _drawing_params(args):
-    from .drawing.layout import parse_scale
-    from .drawing.views import parse_views
-    from .pipeline import DrawingParams
+    from stoneline.drawing.layout import parse_scale
+    from stoneline.drawing.params import DrawingParams
+    from stoneline.drawing.views import parse_views
 
     kw = {}
     if args.views is not None:
@@ -527,7 +528,7 @@ _LINE_OPTIONS = ("refine_iterations", "refine_radius", "voxel", "growth_n", "tau
 
 
 def _line_params(args):
-    from .pipeline import LINE_PRESETS
+    from stoneline.method.params import LINE_PRESETS
 
     overrides = {name: getattr(args, name) for name in _LINE_OPTIONS if getattr(args, name) is not None}
     return replace(LINE_PRESETS[args.preset], **overrides)
@@ -573,8 +574,8 @@ def parse_memory(text: str) -> float:
 
 
 def _tile_params(args):
-    """The :class:`~stoneline.tiled.TileParams` of --tiles, --scheduler, --workers, --max-memory."""
-    from .tiled import TileParams
+    """The :class:`~stoneline.tiling.params.TileParams` of --tiles, --scheduler, --workers, --max-memory."""
+    from stoneline.tiling.params import TileParams
 
     tiles = getattr(args, "tiles", None)
     if tiles is not None and tiles != "auto":
@@ -617,10 +618,10 @@ def cmd_benchmark(args) -> int:
     import csv
     import io as _io
 
-    from . import benchmark as bm
-    from .baselines import METHODS
-    from .drawing.preview import plot_methods, plot_series
-    from .io import staged_outputs
+    from stoneline.drawing.preview import plot_methods, plot_series
+    from stoneline.evaluate import benchmark as bm
+    from stoneline.io import staged_outputs
+    from stoneline.method.score import METHODS
 
     methods = [m.strip() for m in (args.methods or ",".join(METHODS)).split(",") if m.strip()]
     bad = [m for m in methods if m not in METHODS]
@@ -706,7 +707,7 @@ def cmd_benchmark(args) -> int:
                             title="F1 per parameter value",
                             logx=any(e["parameter"] == "mu-r" for e in result.sensitivity))
     if args.report is not None:
-        from .io import atomic_output
+        from stoneline.io import atomic_output
 
         with atomic_output(args.report) as tmp:
             tmp.write_text(md)
@@ -751,8 +752,8 @@ def cmd_evaluate(args) -> int:
         raise InvalidParameterError(f"--tol must be > 0, got {args.tol!r}")
     if _ply_has_edges(args.features):
         return _evaluate_lines(args)
-    from .evaluate import crease_scores
-    from .io import read_cloud
+    from stoneline.evaluate import crease_scores
+    from stoneline.io import read_cloud
 
     feats = read_cloud(args.features)
     if "label" not in feats.fields:
@@ -787,8 +788,8 @@ def _line_tolerance(args) -> float:
 
 def load_truth_curves(path: Path) -> list:
     """Truth curves from a lines PLY, or from a mesh's sharp edges (dihedral > 30 deg)."""
-    from .evaluate import truth_curves_from_mesh
-    from .io import read_cloud, read_lines_ply
+    from stoneline.evaluate import truth_curves_from_mesh
+    from stoneline.io import read_cloud, read_lines_ply
 
     if _ply_has_edges(path):
         return read_lines_ply(path)
@@ -799,8 +800,8 @@ def load_truth_curves(path: Path) -> list:
 
 
 def _evaluate_lines(args) -> int:
-    from .evaluate import curve_scores, filter_curves
-    from .io import read_lines_ply
+    from stoneline.evaluate import curve_scores, filter_curves
+    from stoneline.io import read_lines_ply
 
     tol = _line_tolerance(args)
     pred = read_lines_ply(args.features)
@@ -836,8 +837,8 @@ def load_truth(path: Path, points: np.ndarray) -> np.ndarray:
     PCEDNet data (same points, same order); or a mesh, whose sharp edges
     (dihedral > 30 deg, convex = ridge, concave = valley) give the truth.
     """
-    from .evaluate import truth_from_colors, truth_labels_from_mesh
-    from .io import read_cloud
+    from stoneline.evaluate import truth_from_colors, truth_labels_from_mesh
+    from stoneline.io import read_cloud
 
     truth = read_cloud(path)
     if truth.faces is not None and len(truth.faces):

@@ -18,7 +18,7 @@ import numba as nb
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .errors import InvalidInputError, InvalidParameterError
+from stoneline.errors import InvalidInputError, InvalidParameterError
 
 
 @dataclass(frozen=True)

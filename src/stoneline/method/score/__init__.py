@@ -36,7 +36,7 @@ _MODULES = {"curvature": "curvature", "ssi": "ssi", "pfr-lsv": "pfr_lsv", "std":
 
 def get(method: str):
     """The module of a baseline (``score``, ``SIGNED``, ``LENGTH_UNITS``)."""
-    from ..errors import InvalidParameterError
+    from stoneline.errors import InvalidParameterError
 
     if method not in _MODULES:
         raise InvalidParameterError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")

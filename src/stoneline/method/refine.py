@@ -16,10 +16,10 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .detect import RIDGE, VALLEY
-from .errors import InvalidParameterError
-from .neighbors import radius_neighbors
-from .normals import centroid_cov
+from stoneline.errors import InvalidParameterError
+from stoneline.method.neighbors import radius_neighbors
+from stoneline.method.normals import centroid_cov
+from stoneline.method.score.wcp import RIDGE, VALLEY
 
 __all__ = ["refine_points", "refine_labels"]
 
@@ -100,7 +100,7 @@ def refine_labels(points: np.ndarray, labels: np.ndarray, radius: float, iterati
     ----------
     points : (n, 3) float ndarray
     labels : (n,) uint8 ndarray
-        Labels from :func:`stoneline.pipeline.detect_points`.
+        Labels from :func:`stoneline.method.pipeline.detect_points`.
     radius, iterations, max_neighbors, stats
         As in :func:`refine_points`.
     kinds : tuple of int, default=(RIDGE, VALLEY)

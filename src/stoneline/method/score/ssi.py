@@ -18,7 +18,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..errors import InvalidParameterError
+from stoneline.errors import InvalidParameterError
 
 #: The sign says convex (< 0, ridge) or concave (> 0, valley), like s_i.
 SIGNED = True
