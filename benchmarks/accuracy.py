@@ -24,7 +24,7 @@ from stoneline.io import read_cloud, sample_surface
 from stoneline.method.neighbors import build_tree, estimate_radius, radius_neighbors
 from stoneline.method.normals import pca_normals
 from stoneline.method.params import PRESETS, DetectParams
-from stoneline.method.pipeline import detect_points
+from stoneline.method.run import detect_points
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_DATA = HERE.parent.parent / "shared" / "data"

@@ -36,7 +36,7 @@ from stoneline.io import read_cloud, sample_surface
 from stoneline.method.curves import Polyline
 from stoneline.method.neighbors import mean_spacing
 from stoneline.method.params import DetectParams, LineParams
-from stoneline.method.pipeline import detect_points, lines_from_detection
+from stoneline.method.run import detect_points, lines_from_detection
 from stoneline.method.score.wcp import RIDGE
 
 DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"

@@ -50,7 +50,7 @@ def child_time(path: str, repeat: int) -> dict:
 
     from stoneline.cli import run_draw
     from stoneline.method.params import DetectParams, LineParams
-    from stoneline.method.pipeline import detect_points
+    from stoneline.method.run import detect_points
 
     pts = np.load(path)
     with tempfile.TemporaryDirectory() as tmp:

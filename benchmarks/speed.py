@@ -30,7 +30,7 @@ from stoneline.io import read_cloud, sample_surface
 from stoneline.method.neighbors import build_tree, estimate_radius, radius_neighbors
 from stoneline.method.normals import orient_normals, pca_normals
 from stoneline.method.params import DetectParams, LineParams
-from stoneline.method.pipeline import detect_points, lines_from_detection
+from stoneline.method.run import detect_points, lines_from_detection
 
 DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
 

@@ -6,7 +6,7 @@ from conftest import cube, plane
 
 from stoneline.errors import InvalidParameterError
 from stoneline.method.params import DetectParams
-from stoneline.method.pipeline import detect_points
+from stoneline.method.run import detect_points
 from stoneline.method.score import METHODS, get
 from stoneline.method.score.wcp import NONE, RIDGE, VALLEY
 

@@ -30,7 +30,7 @@ from conftest import xyz_ply as ply
 from stoneline.cli import BENCHMARK_FILES, DRAW_FILES, main
 from stoneline.io import count_points, write_ply
 from stoneline.io.stream import ESTIMATE_BYTES_PER_POINT
-from stoneline.tiling.driver import PROCESS_BYTES, UNTILED_BYTES_PER_POINT, tile_points_for
+from stoneline.tiling.memory import PROCESS_BYTES, UNTILED_BYTES_PER_POINT, tile_points_for
 
 GIB = 2**30
 

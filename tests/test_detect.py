@@ -8,7 +8,7 @@ from conftest import cube, open_square, plane, pocket_box, sphere
 
 from stoneline.errors import InvalidParameterError
 from stoneline.method.params import PRESETS, DetectParams
-from stoneline.method.pipeline import detect_points
+from stoneline.method.run import detect_points
 from stoneline.method.score.wcp import (
     BOUNDARY,
     NONE,

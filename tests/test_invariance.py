@@ -38,7 +38,7 @@ from stoneline.evaluate import curve_scores
 from stoneline.io import read_cloud, read_lines_ply
 from stoneline.method.curves import Polyline
 from stoneline.method.params import DetectParams
-from stoneline.method.pipeline import draw_cloud
+from stoneline.method.run import draw_cloud
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Share of points whose label must not change (the issue's target).

@@ -10,7 +10,7 @@ from stoneline.errors import InvalidParameterError
 from stoneline.evaluate import curve_scores
 from stoneline.method.curves import Polyline
 from stoneline.method.params import LINE_PRESETS, LineParams
-from stoneline.method.pipeline import detect_points, lines_from_detection
+from stoneline.method.run import detect_points, lines_from_detection
 from stoneline.method.score.wcp import BOUNDARY, RIDGE, VALLEY
 
 
@@ -86,7 +86,7 @@ def test_invalid_line_parameters_name_the_option(kw, option):
 
 def test_draw_cloud_returns_lines_in_the_input_coordinates(rng):
     from stoneline.cloud import PointCloud
-    from stoneline.method.pipeline import draw_cloud
+    from stoneline.method.run import draw_cloud
 
     pts = open_square(rng, 4000) + np.array([5e6, -3e6, 250.0])
     cloud = PointCloud.from_global(pts)
@@ -98,7 +98,7 @@ def test_draw_cloud_returns_lines_in_the_input_coordinates(rng):
 
 def test_duplicated_points_are_merged_and_keep_the_lines(rng):
     from stoneline.cloud import PointCloud
-    from stoneline.method.pipeline import draw_cloud
+    from stoneline.method.run import draw_cloud
 
     pts = cube(rng, 20000)
     one = draw_cloud(PointCloud(xyz=pts))

@@ -177,7 +177,7 @@ def succeeded(capsys, path, out, *extra, quiet=True):
 @pytest.fixture(scope="module")
 def reference():
     """Labels of the groove at the origin, scale 1 (the comparison for offsets and units)."""
-    from stoneline.method.pipeline import detect_cloud
+    from stoneline.method.run import detect_cloud
 
     return detect_cloud(PointCloud(xyz=groove())).labels
 

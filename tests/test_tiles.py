@@ -10,9 +10,9 @@ from stoneline.evaluate import curve_scores
 from stoneline.io import read_cloud, sample_surface
 from stoneline.method.curves import Polyline
 from stoneline.method.params import DetectParams, LineParams
-from stoneline.method.pipeline import draw_cloud
+from stoneline.method.run import draw_cloud
 from stoneline.method.score import wcp as detect
-from stoneline.tiling import tiles
+from stoneline.tiling import plan as tiles, stitch
 from stoneline.tiling.driver import draw_tiled
 from stoneline.tiling.params import TileParams
 
@@ -177,7 +177,7 @@ def test_use_normals_refused_with_tiles(box_file):
 
 def test_dask_local_cluster_two_workers(tmp_path):
     """The same code path on a real LocalCluster with 2 worker processes."""
-    from stoneline.tiling.driver import DaskExecutor
+    from stoneline.tiling.executors import DaskExecutor
 
     cloud = sample_surface(box_mesh((1.0, 0.9, 0.7)), 200_000, seed=11)
     path = tmp_path / "box200k.npy"
@@ -223,7 +223,8 @@ def test_row_sample_is_uniform_and_independent_of_the_data_stream():
 
 def test_radius_from_a_sample_matches_the_exact_radius(box_file):
     from stoneline.io.stream import open_source
-    from stoneline.tiling.driver import _radius, scan
+    from stoneline.tiling.driver import _radius
+    from stoneline.tiling.passes import scan
 
     src = open_source(box_file)
     sc, full = scan(src, keep=1.0)

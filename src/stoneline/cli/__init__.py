@@ -13,7 +13,7 @@ import json
 import os
 import sys
 import time
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -110,7 +110,7 @@ def _load(path: Path, sample: int | None, max_memory: float | None = None, comma
     formats that stream), or a conversion to one that streams first.
     """
     from stoneline.io import count_points, read_cloud, sample_surface
-    from stoneline.tiling.driver import check_untiled
+    from stoneline.tiling.memory import check_untiled
 
     if sample is not None and sample < 4:
         raise InvalidParameterError(f"--sample must be >= 4, got {sample}")
@@ -187,7 +187,7 @@ def _feature_comments(det, input_path: Path) -> list:
         f"input {_ascii(input_path.name)}",
         "labels 0 none 1 ridge 2 valley 3 boundary",
         f"radius {det.radius:.9g} threshold {det.threshold:.9g}",
-        "params " + json.dumps(det.info["params"], separators=(",", ":")),
+        "params " + json.dumps(asdict(det.info.params), separators=(",", ":")),
     ]
 
 
@@ -237,11 +237,12 @@ def run_detect(input_path: Path, output: Path, params, sample: int | None, pictu
     """
     from stoneline.drawing.preview import plot_labels
     from stoneline.io import atomic_output, write_ply
-    from stoneline.method.pipeline import DETECT_STAGES, detect_cloud
+    from stoneline.method.run import detect_cloud
+    from stoneline.method.stages import DETECT_STAGES
 
     t0 = time.perf_counter()
     cloud = _load(input_path, sample, max_memory, command="detect")
-    on_stage, bar = _stages(DETECT_STAGES, quiet)
+    on_stage, bar = _stages([s.name for s in DETECT_STAGES], quiet)
     with bar:
         with _naming(input_path):
             det = detect_cloud(cloud, params, on_stage=on_stage)
@@ -254,9 +255,9 @@ def run_detect(input_path: Path, output: Path, params, sample: int | None, pictu
     seconds = time.perf_counter() - t0
     if not quiet:
         print(_summary(output.name, len(cloud), det, seconds))
-        print(f"  radius {det.radius:.6g} ({'given' if params.radius else 'automatic, mean ' + format(det.info['mean_neighbors'], '.1f') + ' neighbours'}), "
-              f"normals: {det.info['orientation']}")
-    return det.info
+        print(f"  radius {det.radius:.6g} ({'given' if params.radius else 'automatic, mean ' + format(det.info.mean_neighbors, '.1f') + ' neighbours'}), "
+              f"normals: {det.info.orientation}")
+    return det
 
 
 #: Files ``draw`` writes into its output directory (and only these).
@@ -293,83 +294,72 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
     from stoneline.drawing.preview import plot_lines
     from stoneline.drawing.render import write_dxf, write_pdf, write_png, write_svg
     from stoneline.io import staged_outputs, write_lines_dxf3d, write_lines_obj, write_lines_ply, write_ply
-    from stoneline.method.pipeline import DETECT_STAGES, LINE_STAGES, draw_cloud
+    from stoneline.method.run import draw_cloud
+    from stoneline.method.stages import STAGES
     from stoneline.tiling.params import TileParams
 
     gparams = gparams or DrawingParams()
     tparams = tparams or TileParams()
     t0 = time.perf_counter()
-    if tparams.tiles is None:
-        cloud = _load(input_path, sample, tparams.max_memory)
-        seconds = {"read": time.perf_counter() - t0}
-        on_stage, bar = _stages(DETECT_STAGES + LINE_STAGES + ("drawing", "write"), quiet)
-        with bar:
-            with _naming(input_path):
-                result = draw_cloud(cloud, dparams, lparams, on_stage=on_stage)
-            det, lines = result.detection, result.lines
-            on_stage("drawing")
-            count = len(cloud)
-            t = time.perf_counter()
-            sheet, drawing_info, provenance = _sheet(input_path, cloud, result, gparams)
-            seconds["drawing"] = time.perf_counter() - t
-            on_stage("write")
-    else:
+    tiled = tparams.tiles is not None
+    if tiled and sample is not None:
+        raise InvalidParameterError("--sample cannot be combined with --tiles (it samples the whole mesh in memory)")
+    if tiled:
         from stoneline.tiling.driver import draw_tiled
 
-        if sample is not None:
-            raise InvalidParameterError("--sample cannot be combined with --tiles (it samples the whole mesh in memory)")
         on_progress, bar = _tile_progress(quiet)
-        with bar:
-            with _naming(input_path):
-                tr = draw_tiled(input_path, dparams, lparams, tparams, on_progress=on_progress)
-            on_progress("drawing", 0, 1)
-            det, lines, result, cloud, count = tr.detection, tr.lines, tr.drawing, tr.draw_cloud, tr.count
-            seconds = {"read": 0.0}
-            t = time.perf_counter()
-            sheet, drawing_info, provenance = _sheet(input_path, cloud, result, gparams)
-            seconds["drawing"] = time.perf_counter() - t
-            on_progress("write", 0, 1)
+        with bar, _naming(input_path):
+            result = draw_tiled(input_path, dparams, lparams, tparams, on_progress=on_progress)
+        seconds = {"read": 0.0}
+    else:
+        cloud = _load(input_path, sample, tparams.max_memory)
+        seconds = {"read": time.perf_counter() - t0}
+        on_stage, bar = _stages([s.name for s in STAGES] + ["drawing", "write"], quiet)
+        with bar, _naming(input_path):
+            result = draw_cloud(cloud, dparams, lparams, on_stage=on_stage)
+    det, lines, points = result.detection, result.lines, result.points
     t = time.perf_counter()
-    offset = np.asarray(cloud.offset, dtype=np.float64)
+    sheet, drawing_info, provenance = _sheet(input_path, result, gparams)
+    seconds["drawing"] = time.perf_counter() - t
+    t = time.perf_counter()
+    offset = np.asarray(points.offset, dtype=np.float64)
     head = [f"stoneline {__version__} draw", f"input {_ascii(input_path.name)}",
             "kind 1 ridge 2 valley 3 boundary"]
-    used = result.detection.used if result.detection.used is not None else slice(None)
     with staged_outputs(outdir, DRAW_FILES) as stage, _no_glyph_warnings():
-        if tparams.tiles is None:
+        if tiled:
+            _write_features_streamed(stage / "features.ply", input_path, det)
+        else:
             vertex, comments = _features(cloud, det, input_path)
             write_ply(stage / "features.ply", vertex, comments=comments)
-        else:
-            _write_features_streamed(stage / "features.ply", input_path, det)
         write_lines_ply(stage / "lines.ply", lines.polylines, offset=offset, comments=head)
         write_lines_obj(stage / "lines.obj", lines.polylines, offset=offset, comments=head)
         write_lines_dxf3d(stage / "lines_3d.dxf", lines.polylines, offset=offset, comments=head)
-        plot_lines(cloud.xyz[used], lines.polylines, stage / "preview.png", title=input_path.name)
+        plot_lines(points.xyz, lines.polylines, stage / "preview.png", title=input_path.name)
         write_svg(sheet, stage / "drawing.svg")
         write_pdf(sheet, stage / "drawing.pdf")
         write_dxf(sheet, stage / "drawing.dxf", show_hidden=True)  # CAD users switch layers themselves
         dpi = png_dpi(sheet.width, sheet.height)
         write_png(sheet, stage / "drawing.png", dpi=dpi)
         drawing_info["png_dpi"] = dpi
-        colors = cloud.colors[used] if cloud.colors is not None else None
-        write_viewer(stage / "viewer.html", cloud.xyz[used], lines.polylines, colors=colors,
+        write_viewer(stage / "viewer.html", points.xyz, lines.polylines, colors=points.colors,
                      title=input_path.name, metadata=provenance)
         seconds["write"] = time.perf_counter() - t
-        seconds.update(det.info["seconds"])
-        seconds.update(lines.info["seconds"])
+        seconds.update(det.info.seconds)
+        seconds.update(lines.info.seconds)
         seconds["total"] = time.perf_counter() - t0
-        report = _draw_report(input_path, count, offset, det, lines, seconds)
+        report = _draw_report(input_path, result, seconds)
         report["drawing"] = drawing_info
-        if tparams.tiles is not None:
-            report["tiles"] = det.info["tiles"]
+        if tiled:
+            report["tiles"] = det.info.tiles.as_dict()
         (stage / "report.json").write_text(json.dumps(report, indent=2) + "\n")
     if drawing_info["units_guessed"] and not quiet:
         print(f"stoneline: warning: units guessed as {drawing_info['units']} from the extent "
               f"{drawing_info['extent']:.4g}; give --units mm|cm|m to confirm", file=sys.stderr)
     if not quiet:
         c = report["counts"]["points"]
-        n_lines = lines.info["lines"]
-        tiled = "" if tparams.tiles is None else f" in {det.info['tiles']['count']} tiles"
-        print(f"{input_path.name}: {count} points{tiled}, ridge {c['ridge']}, valley {c['valley']}, "
+        n_lines = lines.counts()
+        where = f" in {det.info.tiles.count} tiles" if tiled else ""
+        print(f"{input_path.name}: {result.count} points{where}, ridge {c['ridge']}, valley {c['valley']}, "
               f"boundary {c['boundary']} -> lines: {n_lines['ridge']} ridge, {n_lines['valley']} valley, "
               f"{n_lines['boundary']} boundary; drawing at {scale_text(sheet.scale)} on "
               f"{sheet.width:.0f} x {sheet.height:.0f} mm, {seconds['total']:.2f} s")
@@ -377,13 +367,14 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
     return report
 
 
-def _sheet(input_path: Path, cloud, result, gparams):
+def _sheet(input_path: Path, result, gparams):
     """The drawing sheet, its info, and the provenance written into every drawing file."""
     from stoneline.drawing.make import make_sheet
 
-    provenance = {"input": input_path.name, "stoneline": __version__, "detect": result.detection.info.get("params")
-                  or {}, "lines": result.lines.info["params"], "drawing": _jsonable(gparams)}
-    sheet, info = make_sheet(cloud, result, gparams, title=input_path.name, metadata=provenance)
+    provenance = {"input": input_path.name, "stoneline": __version__, "detect": asdict(result.detection.info.params),
+                  "lines": asdict(result.lines.info.params), "drawing": _jsonable(gparams)}
+    sheet, info = make_sheet(result.points, result.lines.polylines, gparams, title=input_path.name,
+                             metadata=provenance)
     return sheet, info, provenance
 
 
@@ -422,40 +413,38 @@ def _jsonable(params) -> dict:
     return json.loads(json.dumps(asdict(params), default=str))
 
 
-def _draw_report(input_path: Path, count: int, offset, det, lines, seconds: dict) -> dict:
+def _draw_report(input_path: Path, result, seconds: dict) -> dict:
     """The provenance of a ``draw`` run: input, parameters, versions, seconds, counts."""
     from datetime import datetime, timezone
 
-    from stoneline.method.score.wcp import LABEL_NAMES
-
-    counts = np.bincount(det.labels, minlength=4)
+    det, lines = result.detection, result.lines
+    di, li = det.info, lines.info
     return {
         "input": str(input_path),
-        "points": int(count),
-        "offset": [float(v) for v in offset],
+        "points": int(result.count),
+        "offset": [float(v) for v in result.offset],
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "versions": _versions(),
         "parameters": {
-            "detect": det.info["params"],
-            "lines": lines.info["params"],
+            "detect": asdict(di.params),
+            "lines": asdict(li.params),
             "resolved": {
                 "radius": det.radius, "threshold": det.threshold,
-                "mean_spacing": det.info["mean_spacing"], "mean_neighbors": det.info["mean_neighbors"],
-                "refine_radius": lines.info["refine_radius"], "voxel": lines.info["voxel"],
-                "growth_radius": lines.info["growth_radius"], "orientation": det.info["orientation"],
+                "mean_spacing": di.mean_spacing, "mean_neighbors": di.mean_neighbors,
+                "refine_radius": li.refine_radius, "voxel": li.voxel,
+                "growth_radius": li.growth_radius, "orientation": di.orientation,
             },
         },
         "seconds": {k: round(float(v), 4) for k, v in seconds.items()},
         "counts": {
-            "points": {LABEL_NAMES[k]: int(counts[k]) for k in range(4)},
-            "sparse_points": lines.info["sparse_points"],
-            "lines": lines.info["lines"],
-            "junctions": lines.info["junctions"],
-            "line_length": {LABEL_NAMES[k]: float(sum(pl.length() for pl in lines.polylines if pl.kind == k))
-                            for k in (1, 2, 3)},
-            "dropped_nonfinite": det.info.get("dropped_nonfinite", 0),
-            "merged_duplicates": det.info.get("merged_duplicates", 0),
-            "refine_truncated": lines.info.get("refine_truncated", 0),
+            "points": det.label_counts(),
+            "sparse_points": li.sparse_points,
+            "lines": lines.counts(),
+            "junctions": li.junctions,
+            "line_length": lines.lengths(),
+            "dropped_nonfinite": di.dropped_nonfinite,
+            "merged_duplicates": di.merged_duplicates,
+            "refine_truncated": li.refine_truncated,
         },
         "files": list(DRAW_FILES),
     }

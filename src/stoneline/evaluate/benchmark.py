@@ -20,7 +20,7 @@ from stoneline.cloud import PointCloud
 from stoneline.errors import InvalidInputError, InvalidParameterError
 from stoneline.evaluate import crease_scores, truth_from_colors, truth_labels_from_mesh
 from stoneline.method.params import DetectParams
-from stoneline.method.pipeline import detect_cloud
+from stoneline.method.run import detect_cloud
 
 #: Parameters the sensitivity sweep may vary (DetectParams fields), with the paper's values.
 SWEEPS = {

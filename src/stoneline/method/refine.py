@@ -100,7 +100,7 @@ def refine_labels(points: np.ndarray, labels: np.ndarray, radius: float, iterati
     ----------
     points : (n, 3) float ndarray
     labels : (n,) uint8 ndarray
-        Labels from :func:`stoneline.method.pipeline.detect_points`.
+        Labels from :func:`stoneline.method.run.detect_points`.
     radius, iterations, max_neighbors, stats
         As in :func:`refine_points`.
     kinds : tuple of int, default=(RIDGE, VALLEY)

@@ -1,0 +1,161 @@
+"""Normal orientation across pieces of a cloud: each piece orients its own, the pieces agree by votes.
+
+Within a piece the normals are oriented by one spanning tree
+(:func:`stoneline.method.normals.orient_normals`).  Over tiles, each tile's
+components may come out flipped against its neighbours'.  Every tile
+reports, in an :class:`OrientationPart`, the normals of the points near its
+core's border (owned or in its halo) and each component's highest owned
+point; :func:`solve_orientation` makes them agree.  A whole cloud has no
+border: its part is empty and nothing is flipped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+
+#: Points within this many radii either side of a core border vote on orientation.
+ORIENTATION_BAND = 2.0
+
+
+@dataclass(frozen=True)
+class OrientationPart:
+    """What one piece tells about its orientation.
+
+    ``components``: the piece's components; ``seeds``: component -> (height
+    of its highest owned point along the seed direction, how that point's
+    normal faces the seed direction or viewpoint); ``ids``, ``core``,
+    ``comp``, ``normals``: the band records (input row, owned, component,
+    float32 normal) of the points near the core's border.
+    """
+
+    components: int
+    seeds: dict = field(default_factory=dict)
+    ids: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    core: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    comp: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.float32))
+
+
+def orientation_part(xyz, normals, comp, core, ids, lo, hi, radius: float, direction, viewpoint=None) -> OrientationPart:
+    """The :class:`OrientationPart` of a tile with core box ``[lo, hi]`` (local coordinates)."""
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    ok = core & (comp >= 0)
+    height = xyz @ d
+    seeds = {}
+    if ok.any():
+        rows = np.flatnonzero(ok)
+        rows = rows[np.lexsort((height[rows], comp[rows]))]
+        last = np.r_[np.flatnonzero(np.diff(comp[rows])), len(rows) - 1]
+        for i in rows[last]:
+            toward = d if viewpoint is None else np.asarray(viewpoint, dtype=np.float64) - xyz[i]
+            seeds[int(comp[i])] = (float(height[i]), float(normals[i] @ toward))
+    # band: owned points near the core's border and read points just outside it
+    band = ORIENTATION_BAND * radius
+    inside = core & (_distance_inside(xyz, lo, hi) <= band)
+    outside = ~core & (_distance_outside(xyz, lo, hi) <= band)
+    sel = (inside | outside) & (comp >= 0)
+    return OrientationPart(components=int(comp.max()) + 1 if len(comp) else 0, seeds=seeds, ids=ids[sel],
+                           core=core[sel], comp=comp[sel], normals=normals[sel].astype(np.float32))
+
+
+def _distance_outside(xyz, lo, hi):
+    """Distance of each point to the box (0 inside)."""
+    d = np.maximum(np.maximum(lo - xyz, xyz - hi), 0.0)
+    return np.sqrt(np.einsum("ij,ij->i", d, d))
+
+
+def _distance_inside(xyz, lo, hi):
+    """Distance of each point inside the box to its border."""
+    return np.minimum(xyz - lo, hi - xyz).min(axis=1)
+
+
+def solve_orientation(parts: list) -> tuple[list, int]:
+    """Flip (+1/-1) per tile component so that orientations agree across tiles.
+
+    A point read by two tiles (owned by one, in the other's halo) votes on
+    whether their components agree.  Components linked by votes form the
+    cloud's components; each is seeded, as untiled, at its highest point,
+    whose normal must face the seed direction, and the flips spread along
+    a maximum-agreement spanning tree.
+
+    Returns
+    -------
+    flips : list of dict
+        Per tile, component -> +1 or -1.
+    n_components : int
+        Components of the whole cloud.
+    """
+    # node numbering: tile-major, component-minor
+    base, n_nodes = [], 0
+    for s in parts:
+        base.append(n_nodes)
+        n_nodes += s.components
+    if n_nodes == 0:
+        return [{} for _ in parts], 0
+    ids = np.concatenate([s.ids for s in parts])
+    node = np.concatenate([base[t] + s.comp.astype(np.int64) for t, s in enumerate(parts)])
+    core = np.concatenate([s.core for s in parts])
+    nrm = np.concatenate([s.normals for s in parts]).astype(np.float64)
+    own_ids, own_node, own_nrm = ids[core], node[core], nrm[core]
+    order = np.argsort(own_ids, kind="stable")
+    own_ids, own_node, own_nrm = own_ids[order], own_node[order], own_nrm[order]
+    h = np.flatnonzero(~core)
+    if len(own_ids):
+        pos = np.minimum(np.searchsorted(own_ids, ids[h]), len(own_ids) - 1)
+        hit = own_ids[pos] == ids[h]
+        h, pos = h[hit], pos[hit]
+    else:
+        h, pos = h[:0], h[:0]
+    a, b = node[h], own_node[pos]
+    vote = np.where(np.einsum("ij,ij->i", nrm[h], own_nrm[pos]) >= 0, 1.0, -1.0)
+    lo_, hi_ = np.minimum(a, b), np.maximum(a, b)
+    pair = lo_ * n_nodes + hi_
+    upair, inv = np.unique(pair, return_inverse=True)
+    votes = np.bincount(inv, weights=vote, minlength=len(upair))
+    ea, eb = upair // n_nodes, upair % n_nodes
+    keep = ea != eb
+    ea, eb, votes = ea[keep], eb[keep], votes[keep]
+    agree = np.where(votes >= 0, 1.0, -1.0)
+    # strongest agreement first: a minimum spanning tree on 1 / (1 + |votes|)
+    g = coo_matrix((1.0 / (1.0 + np.abs(votes)), (ea, eb)), shape=(n_nodes, n_nodes)).tocsr()
+    mst = minimum_spanning_tree(g)
+    mst = mst + mst.T
+    n_comp, label = connected_components(mst, directed=False)
+    # seed per cloud component: the highest owned point of its nodes
+    best = {}
+    for t, s in enumerate(parts):
+        for c, (height, facing) in s.seeds.items():
+            k = int(label[base[t] + c])
+            if k not in best or height > best[k][0]:
+                best[k] = (height, base[t] + c, facing)
+    # one breadth-first pass from a virtual root above every seed; a node's flip is its parent's
+    # times their agreement, a seed's is how its highest point faces
+    seeds = np.array([v[1] for v in best.values()], dtype=np.int64)
+    facing = np.array([-1.0 if v[2] < 0 else 1.0 for v in best.values()])
+    root = n_nodes
+    tree = mst.tocoo()
+    rows = np.r_[tree.row, np.full(len(seeds), root)]
+    cols = np.r_[tree.col, seeds]
+    full = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n_nodes + 1, n_nodes + 1)).tocsr()
+    order, parent = breadth_first_order(full, root, directed=False, return_predecessors=True)
+    agree_m = coo_matrix((np.r_[agree, agree], (np.r_[ea, eb], np.r_[eb, ea])), shape=(n_nodes, n_nodes)).tocsr()
+    flip = np.ones(n_nodes + 1)
+    flip[seeds] = facing
+    inner = order[1:]
+    inner = inner[parent[inner] != root]
+    step = np.asarray(agree_m[parent[inner], inner]).ravel() if len(inner) else np.zeros(0)
+    step_of = np.ones(n_nodes + 1)
+    step_of[inner] = step
+    for i in inner:  # parents come first in breadth-first order
+        flip[i] = flip[parent[i]] * step_of[i]
+    used_components = len(best)
+    out = []
+    for t, s in enumerate(parts):
+        top = (base[t + 1] if t + 1 < len(base) else n_nodes) - base[t]
+        out.append({c: float(flip[base[t] + c]) for c in range(top)})
+    return out, used_components

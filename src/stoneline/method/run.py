@@ -1,0 +1,254 @@
+"""The in-memory runner: the declared stages (:mod:`stoneline.method.stages`) on the whole cloud.
+
+:func:`run_pass` and :func:`merge_summaries` are the two steps both runners
+share: the tiled runner (:mod:`stoneline.tiling.driver`) calls them once per
+tile and pass, this one once per pass on a single piece, the whole cloud.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from stoneline.cloud import PointCloud, check_extent
+from stoneline.errors import InvalidInputError, InvalidParameterError
+from stoneline.method import neighbors
+from stoneline.method.params import DetectParams, LineParams
+from stoneline.method.results import Detection, DetectionInfo, DrawPoints, Lines, LinesInfo, Result
+from stoneline.method.score.wcp import LABEL_NAMES  # TODO(merge): stoneline.labels
+from stoneline.method.stages import DETECT_STAGES, LINE_STAGES, Context, passes
+
+#: What detection hands on, per point, in the piece's order.
+DETECT_OUTPUTS = ("ids", "labels", "score", "normals", "local")
+
+
+def live_keys(stages, keep) -> set:
+    """The state entries that ``stages`` (and their summaries) read, and ``keep``."""
+    out = set(keep)
+    for s in stages:
+        out |= set(s.requires)
+        for f in s.feeds:
+            out |= set(f.requires)
+    return out
+
+
+def run_pass(stages, state: dict, ctx: Context, *, keep=(), on_stage=None, seconds=None) -> tuple[dict, list]:
+    """Run one pass of per-piece stages on ``state``; return the new state and the parts of their summaries.
+
+    Entries no later stage needs (see ``keep``: what the caller reads
+    afterwards, or the later passes' needs) are dropped as soon as they
+    are dead, so a piece's peak memory is that of its live arrays.
+    """
+    parts = []
+    for i, stage in enumerate(stages):
+        if on_stage is not None:
+            on_stage(stage.name)
+        t = time.perf_counter()
+        missing = [k for k in stage.requires if k not in state]
+        if missing:
+            raise InvalidParameterError(f"stage {stage.name} needs {', '.join(missing)}, which no stage before it provides")
+        state.update(stage.run(state, ctx))
+        parts.extend((f, f.part(state, ctx)) for f in stage.feeds)
+        live = live_keys(stages[i + 1:], keep)
+        for k in [k for k in state if k not in live]:
+            del state[k]
+        if seconds is not None:
+            seconds[stage.name] = seconds.get(stage.name, 0.0) + time.perf_counter() - t
+    return state, parts
+
+
+def merge_summaries(feeds_parts: list, ctx: Context) -> None:
+    """Merge each summary's parts (one list of ``(Summary, part)`` per piece) into ``ctx.summaries``, in order."""
+    if not feeds_parts:
+        return
+    for j, (summary, _) in enumerate(feeds_parts[0]):
+        ctx.summaries[summary.name] = summary.merge([p[j][1] for p in feeds_parts], ctx)
+
+
+def run_stages(stages, state: dict, ctx: Context, *, keep=(), on_stage=None) -> tuple[dict, dict]:
+    """Every pass of ``stages`` on one piece (the whole cloud), merging the summaries between passes."""
+    seconds: dict = {}
+    groups = passes(stages)
+    for g, group in enumerate(groups):
+        later = live_keys([s for grp in groups[g + 1:] for s in grp], keep)
+        if group[0].cloud:
+            for stage in group:
+                if on_stage is not None:
+                    on_stage(stage.name)
+                t = time.perf_counter()
+                state.update(stage.run(state, ctx))
+                seconds[stage.name] = time.perf_counter() - t
+            continue
+        state, parts = run_pass(group, state, ctx, keep=later, on_stage=on_stage, seconds=seconds)
+        merge_summaries([parts], ctx)
+    return state, seconds
+
+
+def _whole(points: np.ndarray, **extra) -> dict:
+    n = len(points)
+    return {"xyz": points, "ids": np.arange(n, dtype=np.int64), "core": np.ones(n, dtype=bool), **extra}
+
+
+def detection_info(ctx: Context, params: DetectParams, seconds: dict, **extra) -> DetectionInfo:
+    """The typed figures of a detection from the merged summaries."""
+    s = ctx.summaries
+    nc, orient, scales = s["neighbor_counts"], s["orientation"], s["scales"]
+    return DetectionInfo(params=params, mean_spacing=s["spacing"], mean_neighbors=nc.mean_neighbors,
+                         merged_duplicates=len(nc.gone), truncated_neighborhoods=nc.truncated,
+                         orientation=orient.rule, components=orient.components,
+                         undefined_normals=s["undefined_normals"], mu_r=scales.get("mu_r"),
+                         mu_theta=scales.get("mu_theta"), score_units=s["threshold"].score_units, seconds=seconds,
+                         **extra)
+
+
+def detect_points(points: np.ndarray, params: DetectParams = DetectParams(), *, input_normals: np.ndarray | None = None,
+                  viewpoint: np.ndarray | None = None, on_stage=None) -> Detection:
+    """Label the feature points of a cloud (DESIGN §2 steps 1-7): the detection stages in memory.
+
+    The stages run on the points in :func:`~stoneline.method.neighbors.spatial_order`; the results are
+    returned in the order given.  Exact duplicates are merged: the method
+    runs on the first copy of each, and every copy gets its result
+    (``used`` marks the copies kept; ``info.merged_duplicates`` counts the others).
+
+    Parameters
+    ----------
+    points : (n, 3) float64 ndarray
+        Local (offset-free) coordinates, all finite.
+    params : DetectParams
+    input_normals : (n, 3) float ndarray, optional
+        Used as they are when ``params.use_normals``.
+    viewpoint : (3,) float ndarray, optional
+        Sensor position; normals are oriented toward it.
+    on_stage : callable, optional
+        Called with each stage's name when it starts.
+
+    Returns
+    -------
+    Detection
+    """
+    n = len(points)
+    if n < 4:
+        raise InvalidInputError(f"cloud has {n} points; at least 4 are needed")
+    check_extent(*neighbors.bounds(points))
+    ctx = Context(detect=params, lines=LineParams(), radius=params.radius, viewpoint=viewpoint, summaries={})
+    state = _whole(np.asarray(points, dtype=np.float64), input_normals=input_normals)
+    state, seconds = run_stages(DETECT_STAGES, state, ctx, keep=DETECT_OUTPUTS, on_stage=on_stage)
+    # back to the input's order; a merged copy gets the result of the copy kept
+    ids = state["ids"]
+    nc = ctx.summaries["neighbor_counts"]
+    labels = np.zeros(n, np.uint8)
+    score = np.empty(n)
+    nrm = np.empty((n, 3))
+    local = np.empty(n, dtype=state["local"].dtype)
+    used = None
+    for out, key in ((labels, "labels"), (score, "score"), (nrm, "normals"), (local, "local")):
+        out[ids] = state[key]
+        out[nc.gone] = out[nc.kept]
+    if len(nc.gone):
+        used = np.zeros(n, dtype=bool)
+        used[ids] = True
+    return Detection(labels=labels, score=score, normals=nrm, radius=ctx.summaries["radius"],
+                     threshold=ctx.summaries["threshold"].xi, info=detection_info(ctx, params, seconds),
+                     used=used, local_spacing=local)
+
+
+def detect_cloud(cloud: PointCloud, params: DetectParams = DetectParams(), *, on_stage=None) -> Detection:
+    """:func:`detect_points` on a cloud, dropping non-finite points and merging exact duplicates.
+
+    The result stays aligned with the cloud: dropped points get label 0,
+    score and normal NaN (their count is ``info.dropped_nonfinite``);
+    every copy of a duplicated point gets the result of its first copy.
+    """
+    xyz = cloud.xyz
+    finite = np.flatnonzero(np.isfinite(xyz).all(axis=1))
+    n_bad = len(xyz) - len(finite)
+    if n_bad and not len(finite):
+        raise InvalidInputError(f"no point has finite coordinates (all {n_bad} are NaN or infinite)")
+    normals = cloud.normals
+    sel = finite if n_bad else slice(None)
+    det = detect_points(xyz[sel], params, input_normals=None if normals is None else normals[sel],
+                        viewpoint=cloud.viewpoint, on_stage=on_stage)
+    det.info.dropped_nonfinite = int(n_bad)
+    if not n_bad:
+        return det
+    n = len(xyz)
+    labels = np.zeros(n, np.uint8)
+    labels[finite] = det.labels
+    score = np.full(n, np.nan)
+    score[finite] = det.score
+    nrm = np.full((n, 3), np.nan)
+    nrm[finite] = det.normals
+    local = np.full(n, np.nan, dtype=np.float32)
+    local[finite] = det.local_spacing
+    used = np.zeros(n, dtype=bool)
+    used[finite] = True if det.used is None else det.used
+    return replace(det, labels=labels, score=score, normals=nrm, used=used, local_spacing=local)
+
+
+def lines_info(ctx: Context, params: LineParams, junctions: int, seconds: dict, **extra) -> LinesInfo:
+    """The typed figures of the line stages from the merged summaries."""
+    s = ctx.summaries
+    R = params.growth_n * s["spacing"]
+    sparse = s["sparse_counts"]
+    return LinesInfo(params=params, refine_radius=params.refine_radius * s["radius"], voxel=params.voxel * s["spacing"],
+                     growth_radius={LABEL_NAMES[k]: R for k, c in sparse.items() if c >= 2},
+                     sparse_points={LABEL_NAMES[k]: int(c) for k, c in sparse.items()},
+                     refine_truncated=s["refine_truncated"], junctions=junctions, seconds=seconds, **extra)
+
+
+def lines_from_detection(points: np.ndarray, labels: np.ndarray, radius: float, spacing: float,
+                         params: LineParams = LineParams(), *, on_stage=None) -> Lines:
+    """Feature lines from labelled points (DESIGN §2 steps 8-11): the line stages in memory.
+
+    Parameters
+    ----------
+    points : (n, 3) float64 ndarray
+        Local coordinates.
+    labels : (n,) uint8 ndarray
+    radius : float
+        Detection radius r.
+    spacing : float
+        Mean point spacing of the cloud.
+    params : LineParams
+    on_stage : callable, optional
+        Called with each stage's name when it starts.
+
+    Returns
+    -------
+    Lines
+    """
+    points = np.asarray(points, dtype=np.float64)
+    labels = np.asarray(labels)
+    if points.ndim != 2 or points.shape[1:] != (3,) or labels.shape != (len(points),):
+        raise InvalidParameterError(f"lines_from_detection: expected (n, 3) points and (n,) labels, "
+                                    f"got {points.shape} and {labels.shape}")
+    if not np.isfinite(points).all():
+        raise InvalidParameterError("lines_from_detection: points must be finite")
+    for name, v in (("radius", radius), ("spacing", spacing)):
+        if not (np.isfinite(v) and v > 0):
+            raise InvalidParameterError(f"lines_from_detection: {name} must be > 0, got {v!r}")
+    ctx = Context(detect=DetectParams(), lines=params, radius=radius,
+                  summaries={"radius": float(radius), "spacing": float(spacing)})
+    state, seconds = run_stages(LINE_STAGES, _whole(points, labels=labels, radius=float(radius)), ctx,
+                                keep=("polylines", "junctions"), on_stage=on_stage)
+    return Lines(polylines=state["polylines"], info=lines_info(ctx, params, state["junctions"], seconds))
+
+
+def from_mesh(cloud: PointCloud) -> bool:
+    """A mesh, or points sampled on one (``--sample`` keeps the face of each point)."""
+    return (cloud.faces is not None and len(cloud.faces) > 0) or "face_index" in cloud.fields
+
+
+def draw_cloud(cloud: PointCloud, detect_params: DetectParams = DetectParams(),
+               line_params: LineParams = LineParams(), *, on_stage=None) -> Result:
+    """The whole method on a cloud in memory: :func:`detect_cloud`, then :func:`lines_from_detection`."""
+    det = detect_cloud(cloud, detect_params, on_stage=on_stage)
+    used = det.used if det.used is not None else slice(None)
+    xyz, labels = cloud.xyz[used], det.labels[used]
+    lines = lines_from_detection(xyz, labels, det.radius, det.info.mean_spacing, line_params, on_stage=on_stage)
+    points = DrawPoints(xyz=xyz, normals=det.normals[used], labels=labels, local_spacing=det.local_spacing[used],
+                        mean_spacing=det.info.mean_spacing, offset=np.asarray(cloud.offset, dtype=np.float64),
+                        colors=None if cloud.colors is None else cloud.colors[used], from_mesh=from_mesh(cloud))
+    return Result(detection=det, lines=lines, points=points, count=len(cloud))

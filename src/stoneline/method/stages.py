@@ -1,0 +1,664 @@
+"""The method as one declared list of stages (DESIGN §2), run by both runners.
+
+Each :class:`Stage` names the per-point arrays it requires and provides,
+the cloud-wide summaries it needs, the summaries its results feed, and its
+reach: how far from a point the inputs it reads lie (the halo a tile needs
+is the sum of the reaches).  A :class:`Summary` is computed in two steps,
+like a dask reduction: ``part`` on the owned points of one piece of the
+cloud, ``merge`` over the parts of all pieces.
+
+The in-memory runner (:mod:`stoneline.method.run`) walks :data:`STAGES` on
+one piece, the whole cloud; the tiled runner (:mod:`stoneline.tiling`) on
+every tile, cutting the list into passes wherever a stage needs a summary
+that the pass itself feeds.  Neither knows a stage by name.
+
+Per-point state (the keys of the dict a stage reads and returns):
+
+=============  ==============================================================
+xyz, ids       local coordinates (n, 3) and input row of each point
+core           (n,) bool: the piece owns the point (all, in memory)
+colors         (n, 3) uint8 or None; input_normals (n, 3) or None
+radius         the neighbourhood radius r (a scalar)
+nbh            :class:`~stoneline.method.neighbors.Neighborhoods`
+nn, local      distance to the nearest distinct and to the 4th neighbour
+copies         (gone, kept): input rows of merged duplicates and of their copy kept
+normals        (n, 3) unit normals; components (n,) int32 or None
+centroids      neighbourhood centroids; terms: roughness terms (dict)
+score, depth   signed score s_i; plain centroid depth of a unit-free score or None
+is_length      whether the score is a length; score_units: "length"/"ratio"/None
+gap            largest angular gap of the angle criterion
+labels         (n,) uint8
+refined        points after refinement; sparse: kind -> sparse points
+lines          polylines grown in the piece
+=============  ==============================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from stoneline.errors import InvalidInputError
+from stoneline.method import boundary, neighbors, normals, orientation, threshold
+from stoneline.method.curves import Polyline
+from stoneline.method.params import DetectParams, LineParams
+from stoneline.method.score import wcp  # TODO(merge): labels from stoneline.labels
+
+#: The angle criterion looks this many radii far (DESIGN §2.7): 16 neighbours leave > 90 deg
+#: gaps on ~30 % of randomly sampled interior points; the ~30 within 1.5 r on ~1 %.
+BOUNDARY_REACH = 1.5
+#: Cut ends from two tiles closer than this many growth radii are one line.
+STITCH_TOL = 0.5
+LINE_KINDS = (wcp.RIDGE, wcp.VALLEY, wcp.BOUNDARY)
+
+
+@dataclass(frozen=True)
+class Piece:
+    """The part of the cloud a run of the stages owns: the whole cloud, or a tile's core box [lo, hi]."""
+
+    index: int = 0
+    lo: np.ndarray | None = None
+    hi: np.ndarray | None = None
+
+    @property
+    def whole(self) -> bool:
+        return self.lo is None
+
+    def in_box(self, xyz: np.ndarray) -> np.ndarray:
+        """Rows of ``xyz`` inside the core box (all for the whole cloud)."""
+        if self.whole:
+            return np.ones(len(xyz), dtype=bool)
+        return np.all((xyz >= self.lo) & (xyz <= self.hi), axis=1)
+
+
+@dataclass
+class Context:
+    """What a stage reads besides the per-point state.
+
+    ``radius``: given (``--radius``, or fixed for all tiles) or None (the
+    neighbours stage estimates it); ``summaries``: the merged cloud-wide
+    summaries so far, by name.
+    """
+
+    detect: DetectParams
+    lines: LineParams
+    piece: Piece = Piece()
+    radius: float | None = None
+    viewpoint: np.ndarray | None = None
+    summaries: dict | None = None
+
+    def summary(self, name: str):
+        return self.summaries[name]
+
+
+@dataclass(frozen=True)
+class Summary:
+    """A cloud-wide quantity: ``part(state, ctx)`` on one piece's owned points, ``merge(parts, ctx)`` over all."""
+
+    name: str
+    requires: tuple
+    part: Callable
+    merge: Callable
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One step of the method.
+
+    ``run(state, ctx)`` returns the ``provides`` entries; ``needs`` are the
+    merged summaries it reads; ``feeds`` the summaries made from its
+    results; ``reach(ctx)`` how far from a point, beyond what the stages
+    before it read, the inputs of its result lie; ``cloud``: it runs once,
+    on merged summaries, not on every piece.
+    """
+
+    name: str
+    requires: tuple
+    provides: tuple
+    run: Callable
+    needs: tuple = ()
+    feeds: tuple = ()
+    reach: Callable = None
+    cloud: bool = False
+
+    def reach_of(self, ctx: Context, radius: float) -> float:
+        return 0.0 if self.reach is None else float(self.reach(ctx, radius))
+
+
+def _take(state: dict, rows, keys=("xyz", "ids", "core", "colors", "input_normals")) -> dict:
+    out = {}
+    for k in keys:
+        v = state.get(k)
+        out[k] = None if v is None else (np.ascontiguousarray(v[rows]) if k == "xyz" else v[rows])
+    return out
+
+
+# ---------------------------------------------------------------- 1. neighbourhoods
+
+
+def neighbour_pass(points: np.ndarray, radius: float, params: DetectParams, *, tree=None):
+    """The one neighbour search: Omega(p) within r, and out to BOUNDARY_REACH r.
+
+    Returns the neighbourhoods, each point's distance to its nearest
+    distinct neighbour (NaN if none) and to its 4th neighbour (NaN if none).
+    """
+    nbh = neighbors.radius_neighbors(points, radius, params.width, tree=tree, reach=BOUNDARY_REACH)
+    local = nbh.dist[:, min(4, nbh.dist.shape[1] - 1)].copy()
+    local[~np.isfinite(local)] = np.nan
+    nn = neighbors.nearest_distinct(nbh.dist[:, 1:]) if nbh.dist.shape[1] > 1 else np.full(len(points), np.nan)
+    return nbh, nn, local
+
+
+def kept_copies(points: np.ndarray, rows: np.ndarray, dup: np.ndarray) -> np.ndarray:
+    """For every point, the point kept of its exact copies: the one first in the input (smallest row).
+
+    ``dup`` marks the points that have a copy (found by the neighbour
+    search); only they are sorted.
+    """
+    rep = np.arange(len(points))
+    D = np.flatnonzero(dup)
+    if len(D):
+        sub = points[D]
+        o = np.lexsort((rows[D], sub[:, 2], sub[:, 1], sub[:, 0]))  # by coordinates, then input row
+        srt = sub[o]
+        new = np.r_[True, np.any(srt[1:] != srt[:-1], axis=1)]
+        rep[D[o]] = D[o][new][np.cumsum(new) - 1]
+    return rep
+
+
+def _search(xyz, ctx: Context):
+    tree = None
+    radius = ctx.radius
+    if radius is None:
+        # the radius depends on the set of points only (its sample is chosen by position), not on their order
+        tree = neighbors.build_tree(xyz)
+        radius = float(neighbors.estimate_radius(xyz, ctx.detect.neighbors, tree=tree))
+    return (radius,) + neighbour_pass(xyz, radius, ctx.detect, tree=tree)
+
+
+def _neighbors(state: dict, ctx: Context) -> dict:
+    """Spatial order, exact duplicates merged (the first input row kept), the neighbour search."""
+    out = _take(state, neighbors.spatial_order(state["xyz"]))
+    radius, nbh, nn, local = _search(out["xyz"], ctx)
+    gone = np.zeros(0, np.int64)
+    kept = gone
+    if nbh.dist.shape[1] > 1 and np.any(nbh.dist[:, 1] == 0):
+        # exact duplicates: keep the first copy of each, and search again without the others
+        rep = kept_copies(out["xyz"], out["ids"], nbh.dist[:, 1] == 0)
+        copy = (rep != np.arange(len(rep))) & out["core"]
+        gone, kept = out["ids"][copy], out["ids"][rep[copy]]
+        out = _take(out, np.flatnonzero(rep == np.arange(len(rep))))
+        radius, nbh, nn, local = _search(out["xyz"], ctx)
+    out.update(radius=radius, nbh=nbh, nn=nn, local=local, copies=(gone, kept))
+    return out
+
+
+@dataclass(frozen=True)
+class NeighborCounts:
+    """Sums over the owned points of the neighbour search."""
+
+    owned: int
+    read: int
+    neighbors: int
+    truncated: int
+    gone: np.ndarray
+    kept: np.ndarray
+
+    @property
+    def mean_neighbors(self) -> float:
+        return self.neighbors / max(self.owned, 1)
+
+
+def _neighbor_part(state: dict, ctx: Context) -> NeighborCounts:
+    nbh, core = state["nbh"], state["core"]
+    full = nbh.idx.shape[1] == ctx.detect.width
+    return NeighborCounts(
+        owned=int(np.count_nonzero(core)), read=len(core), neighbors=int(nbh.counts[core].sum()),
+        truncated=int(np.count_nonzero(core & (nbh.dist[:, -1] < nbh.radius))) if full else 0, gone=state["copies"][0], kept=state["copies"][1])
+
+
+def _neighbor_merge(parts: list, ctx: Context) -> NeighborCounts:
+    if len(parts) == 1:
+        return parts[0]
+    return NeighborCounts(
+        owned=sum(p.owned for p in parts), read=sum(p.read for p in parts), neighbors=sum(p.neighbors for p in parts),
+        truncated=sum(p.truncated for p in parts), gone=np.concatenate([p.gone for p in parts]),
+        kept=np.concatenate([p.kept for p in parts]))
+
+
+def _radius_merge(parts: list, ctx: Context) -> float:
+    return float(parts[0]) if parts else float("nan")
+
+
+def _spacing_part(state: dict, ctx: Context) -> tuple:
+    nn = state["nn"][state["core"]]
+    nn = nn[np.isfinite(nn)]
+    return float(nn.sum()), len(nn)
+
+
+def _spacing_merge(parts: list, ctx: Context) -> float:
+    """d-bar: the mean distance of a point to its nearest distinct neighbour."""
+    total, count = sum(p[0] for p in parts), sum(p[1] for p in parts)
+    if not count:
+        raise InvalidInputError(f"no point has a distinct neighbour within {BOUNDARY_REACH * ctx.summary('radius'):.6g}"
+                                ": the cloud is one repeated point or far too sparse for this radius")
+    return total / count
+
+
+NEIGHBOR_COUNTS = Summary("neighbor_counts", ("nbh", "core", "copies"), _neighbor_part, _neighbor_merge)
+SPACING = Summary("spacing", ("nn", "core"), _spacing_part, _spacing_merge)
+RADIUS = Summary("radius", ("radius",), lambda s, ctx: float(s["radius"]), _radius_merge)
+
+
+# ---------------------------------------------------------------- 2. normals
+
+
+def unoriented_normals(points: np.ndarray, nbh, params: DetectParams, input_normals=None):
+    """PCA normals and neighbourhood centroids; the file's normals instead with ``use_normals``."""
+    nrm, centroids, _ = normals.pca_normals(points, nbh.idx, nbh.counts)
+    if params.use_normals:
+        if input_normals is None:
+            raise InvalidInputError("--use-normals was given but the input carries no normals")
+        length = np.linalg.norm(input_normals, axis=1, keepdims=True)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            nrm = np.where(length > 0, input_normals / length, np.nan)
+    return nrm, centroids
+
+
+def _normals(state: dict, ctx: Context) -> dict:
+    """PCA normals (Eq. 2), oriented by one spanning tree over the piece (DESIGN §2.2)."""
+    p = ctx.detect
+    nrm, centroids = unoriented_normals(state["xyz"], state["nbh"], p, state.get("input_normals"))
+    comp, n_comp = None, None
+    if not p.use_normals:
+        oriented = normals.orient_normals(state["xyz"], nrm, state["nbh"].idx, direction=p.toward,
+                                          viewpoint=ctx.viewpoint, return_components=not ctx.piece.whole)
+        nrm, n_comp = oriented[0], oriented[1]
+        comp = oriented[2] if len(oriented) > 2 else None
+    return {"normals": nrm, "centroids": centroids, "components": comp, "n_components": n_comp}
+
+
+@dataclass(frozen=True)
+class Orientation:
+    """The merged orientation: its rule, the cloud's components, and per piece the component flips."""
+
+    rule: str
+    components: int | None
+    flips: tuple
+
+
+def _orientation_rule(ctx: Context) -> str:
+    if ctx.detect.use_normals:
+        return "input normals"
+    if ctx.viewpoint is not None:
+        return "viewpoint"
+    return f"seed toward {tuple(float(v) for v in ctx.detect.toward)}"
+
+
+def _orientation_part(state: dict, ctx: Context):
+    if ctx.piece.whole or ctx.detect.use_normals:
+        return orientation.OrientationPart(components=state["n_components"] or 0)
+    return orientation.orientation_part(state["xyz"], state["normals"], state["components"], state["core"],
+                                        state["ids"], ctx.piece.lo, ctx.piece.hi, state["radius"],
+                                        ctx.detect.toward, ctx.viewpoint)
+
+
+def _orientation_merge(parts: list, ctx: Context) -> Orientation:
+    rule = _orientation_rule(ctx)
+    if ctx.detect.use_normals:
+        return Orientation(rule, None, tuple({} for _ in parts))
+    if len(parts) == 1 and not len(parts[0].ids):  # one piece: oriented as a whole already
+        return Orientation(rule, parts[0].components, ({},))
+    flips, n_comp = orientation.solve_orientation(parts)
+    return Orientation(rule, n_comp, tuple(flips))
+
+
+def _undefined_part(state: dict, ctx: Context) -> int:
+    return int(np.count_nonzero(state["core"] & ~np.isfinite(state["normals"][:, 0])))
+
+
+ORIENTATION = Summary("orientation", ("xyz", "normals", "components", "core", "ids", "radius"),
+                      _orientation_part, _orientation_merge)
+UNDEFINED_NORMALS = Summary("undefined_normals", ("normals", "core"), _undefined_part, lambda parts, ctx: sum(parts))
+
+
+# ---------------------------------------------------------------- 3. roughness and weight scales
+
+
+def roughness_terms(points, nrm, centroids, nbh, params: DetectParams) -> dict:
+    """Per-point terms whose cloud means set the weights' scales (Eqs. 5, 7, 10).
+
+    "robust": R; "paper": R, r and theta; "none" and the baselines: nothing.
+    """
+    if params.method != "wcp" or params.weights == "none":
+        return {}
+    R = wcp.roughness(points, nrm, centroids)  # Eq. (5)
+    if params.weights == "robust":
+        return {"R": R}
+    r, theta = wcp.neighborhood_stats(points, nrm, R, nbh.idx, nbh.counts)
+    return {"R": R, "r": r, "theta": theta}
+
+
+def weight_scales(params: DetectParams, means: dict) -> dict:
+    """mu_r (and mu_theta) from the cloud means of :func:`roughness_terms`."""
+    tiny = np.finfo(float).tiny
+    if params.method != "wcp" or params.weights == "none":
+        return {}
+    if params.weights == "robust":
+        return {"mu_r": params.mu_r if params.mu_r is not None else means["R"]}
+    r_bar, theta_bar = means["r"], means["theta"]
+    mu_r = params.mu_r if params.mu_r is not None else r_bar
+    # balance rule of "Parameter sensitivity analysis": r_bar/mu_r = theta_bar/mu_theta
+    mu_theta = params.mu_theta if params.mu_theta is not None else theta_bar * mu_r / max(r_bar, tiny)
+    return {"mu_r": mu_r, "mu_theta": mu_theta}
+
+
+def _roughness(state: dict, ctx: Context) -> dict:
+    return {"terms": roughness_terms(state["xyz"], state["normals"], state["centroids"], state["nbh"], ctx.detect)}
+
+
+def _scales_part(state: dict, ctx: Context) -> dict:
+    core = state["core"]
+    return {k: (float(np.nansum(v[core])), int(np.count_nonzero(np.isfinite(v[core])))) for k, v in state["terms"].items()}
+
+
+def _scales_merge(parts: list, ctx: Context) -> dict:
+    sums: dict = {}
+    for part in parts:
+        for k, (v, c) in part.items():
+            a = sums.setdefault(k, [0.0, 0])
+            a[0] += v
+            a[1] += c
+    return weight_scales(ctx.detect, {k: (v / c if c else float("nan")) for k, (v, c) in sums.items()})
+
+
+SCALES = Summary("scales", ("terms", "core"), _scales_part, _scales_merge)
+
+
+# ---------------------------------------------------------------- 4. score
+
+
+def _baseline_score(points, nrm, nbh, params: DetectParams):
+    """A comparison method's score, signed like s_i; whether it is a length; the plain centroid depth.
+
+    The plain centroid projection (Eq. 3 unweighted) gives the sign of an
+    unsigned score, and, for a unit-free score, the depth that the
+    threshold floor ``min_depth * r`` is applied to: every method then
+    leaves a flat surface unlabelled, as the main method does.
+    """
+    from stoneline.method import score as scores
+
+    mod = scores.get(params.method)
+    score = np.asarray(mod.score(points, nrm, nbh.idx, nbh.counts, nbh.radius), dtype=np.float64)
+    plain = None
+    if not mod.SIGNED or not mod.LENGTH_UNITS:
+        plain = wcp.weighted_projection(points, nrm, np.zeros(len(points)), nbh.idx, nbh.counts)
+    if not mod.SIGNED:  # a magnitude: the sign (ridge / valley) of the plain centroid projection
+        score = np.abs(score) * np.where(plain > 0, 1.0, -1.0)
+    return score, bool(mod.LENGTH_UNITS), (None if mod.LENGTH_UNITS else plain)
+
+
+def feature_score(points, nrm, nbh, terms: dict, scales: dict, params: DetectParams):
+    """Signed score s_i (Eq. 12, or a comparison method's), whether it is a length, the plain depth or None."""
+    if params.method != "wcp":
+        return _baseline_score(points, nrm, nbh, params)
+    tiny = np.finfo(float).tiny
+    if params.weights == "none":
+        log_w = np.zeros(len(points))
+    elif params.weights == "robust":
+        log_w = -terms["R"] / max(scales["mu_r"], tiny)  # log of Eq. (6) on R_j, up to a constant
+    else:
+        log_w = wcp.log_weights(terms["r"], terms["theta"], scales["mu_r"], max(scales["mu_theta"], tiny))
+    return wcp.weighted_projection(points, nrm, log_w, nbh.idx, nbh.counts), True, None
+
+
+def _flipped(nrm: np.ndarray, comp, flips: dict) -> np.ndarray:
+    """The normals with each component's flip of the merged orientation applied."""
+    if not flips:
+        return nrm
+    lut = np.ones(int(comp.max()) + 1 if len(comp) else 0)
+    for c, f in flips.items():
+        lut[c] = f
+    sign = np.ones(len(comp))
+    sign[comp >= 0] = lut[comp[comp >= 0]]
+    return nrm * sign[:, None]
+
+
+def _score(state: dict, ctx: Context) -> dict:
+    """The weighted centroid projection s_i = (c_i^w - p_i) . n_i (Eqs. 6-12, DESIGN §2.5-2.6)."""
+    nrm = _flipped(state["normals"], state["components"], ctx.summary("orientation").flips[ctx.piece.index])
+    score, is_length, depth = feature_score(state["xyz"], nrm, state["nbh"], state["terms"], ctx.summary("scales"),
+                                            ctx.detect)
+    units = None if ctx.detect.method == "wcp" else ("length" if is_length else "ratio")
+    return {"normals": nrm, "score": score, "depth": depth, "is_length": is_length, "score_units": units}
+
+
+@dataclass(frozen=True)
+class Threshold:
+    """The merged threshold xi, whether the score is a length, and its units (comparison methods)."""
+
+    xi: float
+    is_length: bool
+    score_units: str | None
+
+
+def _threshold_part(state: dict, ctx: Context):
+    stats = threshold.score_stats(state["score"][state["core"]], ctx.detect.percentile, whole=ctx.piece.whole)
+    return stats, state["is_length"], state["score_units"]
+
+
+def _threshold_merge(parts: list, ctx: Context) -> Threshold:
+    stats = threshold.merge_stats([p[0] for p in parts])
+    is_length = next((p[1] for p in parts if p[1] is not None), True)
+    units = next((p[2] for p in parts if p[2] is not None), None)
+    p = ctx.detect
+    floor = p.min_depth * ctx.summary("radius") if is_length else 0.0  # the floor is a depth
+    return Threshold(threshold.threshold(stats, percentile=p.percentile, sigma=p.sigma, floor=floor),
+                     bool(is_length), units)
+
+
+THRESHOLD = Summary("threshold", ("score", "core", "is_length", "score_units"), _threshold_part, _threshold_merge)
+
+
+# ---------------------------------------------------------------- 5. boundary and labels
+
+
+def _boundary(state: dict, ctx: Context) -> dict:
+    """The angle criterion's largest gap (DESIGN §2.7)."""
+    nbh = state["nbh"]
+    return {"gap": boundary.max_angle_gap(state["xyz"], state["normals"], nbh.idx, nbh.counts_reach)}
+
+
+def final_labels(score, depth, gap, xi: float, radius: float, params: DetectParams) -> np.ndarray:
+    """Ridge / valley above xi (the floor on the plain depth for unit-free scores), then boundary."""
+    labels = threshold.labels_above(score, xi)
+    if depth is not None:  # a unit-free score: the same floor, on the plain centroid depth
+        with np.errstate(invalid="ignore"):
+            labels[~(np.abs(depth) >= params.min_depth * radius)] = wcp.NONE
+    # a crease point stays a crease point; the rest of the border is boundary
+    labels[boundary.boundary_mask(gap, params.boundary_angle) & (labels == wcp.NONE)] = wcp.BOUNDARY
+    return labels
+
+
+def _labels(state: dict, ctx: Context) -> dict:
+    """Ridge / valley / boundary labels (Eqs. 15-16)."""
+    xi = ctx.summary("threshold").xi
+    return {"labels": final_labels(state["score"], state["depth"], state["gap"], xi, state["radius"], ctx.detect)}
+
+
+# ---------------------------------------------------------------- 6. lines
+
+
+def _refine(state: dict, ctx: Context) -> dict:
+    """Refinement (Eqs. 13-14) of the ridge, valley (and boundary) points."""
+    from stoneline.method import refine
+
+    lp = ctx.lines
+    kinds = (wcp.RIDGE, wcp.VALLEY) + ((wcp.BOUNDARY,) if lp.refine_boundary else ())
+    stats: dict = {}
+    refined = refine.refine_labels(state["xyz"], state["labels"], lp.refine_radius * state["radius"],
+                                   lp.refine_iterations, kinds=kinds, stats=stats)
+    return {"refined": refined, "refine_truncated": int(stats.get("truncated", 0))}
+
+
+def _sparse(state: dict, ctx: Context) -> dict:
+    """The sparse points of each kind: voxel means of its refined points (a grid anchored at the origin)."""
+    from stoneline.method import curves
+
+    voxel = ctx.lines.voxel * ctx.summary("spacing")
+    refined, labels = state["refined"], state["labels"]
+    return {"sparse": {k: curves.voxel_downsample(refined[labels == k], voxel)[0] for k in LINE_KINDS}}
+
+
+def growth_radius(ctx: Context) -> float:
+    """R = n d-bar (Eq. 17), d-bar the cloud's mean point spacing."""
+    return ctx.lines.growth_n * ctx.summary("spacing")
+
+
+def _grow(state: dict, ctx: Context) -> dict:
+    """Curve growing on the sparse points of each kind; closed where growth came back to its seed."""
+    from stoneline.method import curves
+
+    R, lp = growth_radius(ctx), ctx.lines
+    lines = []
+    for kind, pts in state["sparse"].items():
+        if len(pts) < 2:
+            continue
+        chains, closed = curves.grow_curves(pts, R, tau=lp.tau, grow_angle=lp.grow_angle, absorb=lp.absorb)
+        lines.extend(Polyline(pts[c], kind, bool(z) and len(c) >= 3) for c, z in zip(chains, closed))
+    return {"lines": lines}
+
+
+def _sparse_part(state: dict, ctx: Context) -> dict:
+    return {k: int(np.count_nonzero(ctx.piece.in_box(v))) for k, v in state["sparse"].items()}
+
+
+def _sparse_merge(parts: list, ctx: Context) -> dict:
+    return {k: sum(p[k] for p in parts) for k in LINE_KINDS}
+
+
+def _lines_part(state: dict, ctx: Context) -> list:
+    """The piece's lines cut to its core box, with whether each end was made by a cut."""
+    if ctx.piece.whole:
+        return [(pl, False, False) for pl in state["lines"]]
+    from stoneline.tiling.stitch import clip_polyline
+
+    return [cut for pl in state["lines"] for cut in clip_polyline(pl, ctx.piece.lo, ctx.piece.hi)]
+
+
+def _lines_merge(parts: list, ctx: Context) -> list:
+    """The lines of all pieces, joined across tile borders."""
+    if len(parts) == 1:
+        return [pl for pl, _, _ in parts[0]]
+    from stoneline.tiling.stitch import stitch
+
+    pieces = [(t, pl, a, b) for t, part in enumerate(parts) for pl, a, b in part]
+    return stitch(pieces, tol=STITCH_TOL * growth_radius(ctx))
+
+
+def finish_lines(lines: list, spacing: float, params: LineParams) -> tuple[list, int]:
+    """End linking (per kind), pruning, smoothing, simplification and the crease-boundary junctions.
+
+    Returns the lines and how many ends were joined to a boundary line.
+    """
+    from stoneline.method import curves
+
+    R = params.growth_n * spacing
+    if params.link_gap > 0:
+        kinds = sorted({pl.kind for pl in lines})
+        lines = [pl for k in kinds for pl in curves.link_ends([q for q in lines if q.kind == k],
+                                                                params.link_gap * R, params.link_angle, tangent_span=R)]
+    if params.min_length > 0:  # before the junctions, so a joined end cannot lengthen a fragment past it
+        lines = [pl for pl in lines if pl.length() >= params.min_length * R]
+    if params.smooth > 0:
+        lines = [Polyline(curves.smooth_polyline(pl.points, params.smooth, pl.closed), pl.kind, pl.closed)
+                 for pl in lines]
+    if params.simplify > 0:
+        lines = [curves.simplified(pl, params.simplify * spacing) for pl in lines]
+    junctions = 0
+    if params.junction > 0 and any(pl.kind == wcp.BOUNDARY for pl in lines):
+        # last, so that the joined end sits exactly on a vertex of the final boundary line
+        before = sum(len(pl.points) for pl in lines)
+        lines = curves.join_to_boundary(lines, params.junction * R)
+        junctions = sum(len(pl.points) for pl in lines) - before
+    return lines, junctions
+
+
+def _join(state: dict, ctx: Context) -> dict:
+    lines, junctions = finish_lines(ctx.summary("lines"), ctx.summary("spacing"), ctx.lines)
+    return {"polylines": lines, "junctions": junctions}
+
+
+SPARSE_COUNTS = Summary("sparse_counts", ("sparse",), _sparse_part, _sparse_merge)
+REFINE_TRUNCATED = Summary("refine_truncated", ("refine_truncated",), lambda s, ctx: s["refine_truncated"],
+                           lambda parts, ctx: sum(parts))
+LINES = Summary("lines", ("lines",), _lines_part, _lines_merge)
+
+
+# ---------------------------------------------------------------- the list
+
+
+def _halo_refine(ctx: Context, r: float) -> float:
+    # a point moves with its neighbours within r'_1, r'_1/2, ...: at most 2 r'_1 in all
+    return 2.0 * ctx.lines.refine_radius * r
+
+
+def _halo_grow(ctx: Context, r: float) -> float:
+    # the voxels (d-bar) and the growth radius R = n d-bar, with d-bar < r (a neighbourhood of r
+    # holds >= 3 points; ~0.22 r at 16): n r covers the sparse points and a few growth steps
+    return ctx.lines.growth_n * r
+
+
+#: The method, in order (DESIGN §2 steps 1-11).
+STAGES = (
+    Stage("neighbors", ("xyz",), ("xyz", "ids", "core", "colors", "input_normals", "radius", "nbh", "nn", "local",
+                                  "copies"),
+          _neighbors, feeds=(RADIUS, SPACING, NEIGHBOR_COUNTS),
+          reach=lambda ctx, r: r),  # normals and roughness read the points within r
+    Stage("normals", ("xyz", "nbh", "input_normals"), ("normals", "centroids", "components", "n_components"),
+          _normals, feeds=(ORIENTATION, UNDEFINED_NORMALS)),
+    Stage("roughness", ("xyz", "normals", "centroids", "nbh"), ("terms",), _roughness, feeds=(SCALES,)),
+    Stage("score", ("xyz", "normals", "components", "nbh", "terms"), ("normals", "score", "depth", "is_length",
+                                                                      "score_units"),
+          _score, needs=("orientation", "scales"), feeds=(THRESHOLD,),
+          reach=lambda ctx, r: r),  # each neighbour's roughness
+    # the angle criterion reads the points within 1.5 r: inside the 2 r the score needs
+    Stage("boundary", ("xyz", "normals", "nbh"), ("gap",), _boundary),
+    Stage("labels", ("score", "depth", "gap", "radius"), ("labels",), _labels, needs=("threshold",)),
+    Stage("refine", ("xyz", "labels", "radius"), ("refined", "refine_truncated"), _refine, feeds=(REFINE_TRUNCATED,),
+          reach=_halo_refine),
+    Stage("sparse", ("refined", "labels"), ("sparse",), _sparse, needs=("spacing",), feeds=(SPARSE_COUNTS,)),
+    Stage("grow", ("sparse",), ("lines",), _grow, needs=("spacing",), feeds=(LINES,), reach=_halo_grow),
+    Stage("join", (), ("polylines", "junctions"), _join, needs=("lines", "spacing"), cloud=True),
+)
+#: The stages of detection (up to the labels) and of the feature lines.
+DETECT_STAGES = tuple(s for s in STAGES if s.name in ("neighbors", "normals", "roughness", "score", "boundary",
+                                                        "labels"))
+LINE_STAGES = STAGES[len(DETECT_STAGES):]
+
+
+def halo_width(stages, ctx: Context, radius: float) -> float:
+    """The halo a tile reads so that every owned point's result is as untiled: the sum of the stages' reaches."""
+    return float(sum(s.reach_of(ctx, radius) for s in stages))
+
+
+def passes(stages) -> list:
+    """The stages cut into passes: a pass ends before a stage that needs a summary the pass itself feeds.
+
+    Cloud stages (run once, on merged summaries) come last, as a pass of their own.
+    """
+    out, current, fed = [], [], set()
+    for s in stages:
+        if s.cloud:
+            continue
+        if fed & set(s.needs):
+            out.append(tuple(current))
+            current, fed = [], set()
+        current.append(s)
+        fed |= {f.name for f in s.feeds}
+    if current:
+        out.append(tuple(current))
+    cloud = tuple(s for s in stages if s.cloud)
+    return out + ([cloud] if cloud else [])

@@ -1,0 +1,123 @@
+"""The feature threshold xi on |s|: the one place it is computed (DESIGN §2.6).
+
+The rule needs cloud-wide statistics of |s|.  :func:`score_stats` takes
+them from the scores of one piece of the cloud, :func:`merge_stats` adds
+the pieces up and :func:`threshold` turns the result into xi:
+
+- the automatic rule xi = mean(|s|) + sigma std(|s|) needs only the count,
+  the sum and the sum of squares, which add exactly across pieces;
+- a percentile is exact on a whole cloud (the sorted values are at hand)
+  and, over tiles, read from a fine log2 histogram of |s| that adds across
+  them (to 1 part in 2^13 of the value).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stoneline.method.score.wcp import RIDGE, VALLEY  # TODO(merge): stoneline.labels
+
+#: Bins of the log2-|s| histogram, and its range.
+HIST_BINS = 1 << 18
+HIST_RANGE = (-40.0, 10.0)
+
+
+@dataclass(frozen=True)
+class ScoreStats:
+    """Mergeable statistics of |s| over finite scores.
+
+    Attributes
+    ----------
+    count, zeros : int
+        Finite scores, and how many of them are 0.
+    total, total_sq : float
+        Sum of |s| and of s^2.
+    hist : (HIST_BINS,) int64 ndarray or None
+        Counts of log2 |s| (for a percentile over pieces); None when
+        ``percentile`` is exact.
+    percentile : float or None
+        The exact percentile, known only for a whole cloud.
+    """
+
+    count: int
+    zeros: int
+    total: float
+    total_sq: float
+    hist: np.ndarray | None = None
+    percentile: float | None = None
+
+
+def score_stats(score: np.ndarray, percentile: float | None = None, *, whole: bool = True) -> ScoreStats:
+    """The statistics of |s| of ``score`` (NaN ignored).
+
+    ``whole``: ``score`` is the whole cloud, so a ``percentile`` is taken
+    exactly; otherwise it is one piece and the histogram is kept for
+    :func:`merge_stats`.
+    """
+    D = np.abs(score[np.isfinite(score)])
+    zeros = int(np.count_nonzero(D == 0))
+    base = dict(count=int(len(D)), zeros=zeros, total=float(D.sum()), total_sq=float(np.dot(D, D)))
+    if whole:
+        exact = None
+        if percentile is not None:
+            exact = float(np.percentile(D, percentile)) if len(D) else float("nan")
+        return ScoreStats(**base, percentile=exact)
+    pos = D[D > 0]
+    lo, hi = HIST_RANGE
+    b = np.clip(((np.log2(pos) - lo) / (hi - lo) * HIST_BINS).astype(np.int64), 0, HIST_BINS - 1)
+    return ScoreStats(**base, hist=np.bincount(b, minlength=HIST_BINS).astype(np.int64))
+
+
+def merge_stats(parts: list) -> ScoreStats:
+    """The statistics of the union of the pieces (a single whole piece is returned as it is)."""
+    if len(parts) == 1:
+        return parts[0]
+    if any(p.hist is None for p in parts):
+        raise ValueError("merge_stats: only piece statistics (whole=False) can be merged")
+    hist = np.zeros(HIST_BINS, dtype=np.int64)
+    for p in parts:
+        hist += p.hist
+    return ScoreStats(count=sum(p.count for p in parts), zeros=sum(p.zeros for p in parts),
+                      total=sum(p.total for p in parts), total_sq=sum(p.total_sq for p in parts), hist=hist)
+
+
+def percentile_of(stats: ScoreStats, percentile: float) -> float:
+    """The ``percentile`` of |s|: exact for a whole cloud, else from the histogram."""
+    if stats.percentile is not None:
+        return stats.percentile
+    n = stats.count
+    if not n:
+        return float("nan")
+    rank = percentile / 100.0 * (n - 1)  # numpy's linear rule, on the sorted values
+    if rank < stats.zeros:
+        return 0.0
+    cum = stats.zeros + np.cumsum(stats.hist)
+    k = min(int(np.searchsorted(cum, rank, side="right")), HIST_BINS - 1)
+    before = cum[k - 1] if k > 0 else stats.zeros
+    frac = (rank - before + 0.5) / max(stats.hist[k], 1)
+    lo, hi = HIST_RANGE
+    return float(2.0 ** (lo + (k + min(max(frac, 0.0), 1.0)) * (hi - lo) / HIST_BINS))
+
+
+def threshold(stats: ScoreStats, *, percentile: float | None, sigma: float, floor: float = 0.0) -> float:
+    """xi: the ``percentile`` of |s|, or mean + ``sigma`` std without one; at least ``floor``."""
+    if percentile is not None:
+        xi = percentile_of(stats, percentile)
+    elif not stats.count:
+        xi = float("nan")
+    else:
+        mean = stats.total / stats.count
+        xi = float(mean + sigma * np.sqrt(max(stats.total_sq / stats.count - mean * mean, 0.0)))
+    return max(xi, floor)
+
+
+def labels_above(score: np.ndarray, xi: float) -> np.ndarray:
+    """Ridge (s < 0) / valley (s > 0) labels where |s| > ``xi`` (Eqs. 15-16), else 0."""
+    labels = np.zeros(len(score), dtype=np.uint8)
+    with np.errstate(invalid="ignore"):
+        feat = np.abs(score) > xi
+    labels[feat & (score < 0)] = RIDGE
+    labels[feat & (score > 0)] = VALLEY
+    return labels

@@ -1,0 +1,266 @@
+"""The per-tile work: reading a tile, and one pass of the declared stages on it as a pure task.
+
+A task ``tile_pass(job, k, summaries)`` runs pass ``k`` of
+:func:`stoneline.method.stages.passes` on tile ``job.tile`` with the cloud-wide
+summaries merged so far, and returns the parts of the summaries that pass
+feeds (and, after the last pass, the tile's per-point results).  The state a
+pass leaves for the next (neighbourhoods, normals, scores ...) is written to
+the worker's disk (``job.store``), so that every tile is read from the input
+and searched for neighbours once, and no state waits in memory between
+passes.  When the state is not there (another machine, a worker that died
+with its disk, no store), the task recomputes the earlier passes from the
+input and the summaries it is given: a task is a pure function of its
+arguments, so a retry gives the same result.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from stoneline.errors import InvalidInputError, ResourceError, StonelineError
+from stoneline.method import neighbors
+from stoneline.method.params import DetectParams, LineParams
+from stoneline.method.run import DETECT_OUTPUTS, live_keys, run_pass
+from stoneline.method.stages import STAGES, Context, Piece, passes
+from stoneline.tiling.plan import TilePlan, row_sample
+
+#: Points read per chunk while scanning and reading tiles.
+CHUNK = 1_000_000
+#: The per-tile passes of the method, and what the last one hands back per point.
+TILE_PASSES = tuple(p for p in passes(STAGES) if not p[0].cloud)
+TILE_OUTPUTS = DETECT_OUTPUTS + ("core", "xyz", "colors")
+
+
+@dataclass(frozen=True)
+class Scan:
+    """What one pass over the input tells: rows, finite rows, bounds, chunk boxes, the offset."""
+
+    count: int
+    finite: int
+    lo: np.ndarray
+    hi: np.ndarray
+    chunks: tuple  # (start, stop, lo, hi) per chunk, global coordinates; lo > hi for an all-NaN chunk
+    offset: np.ndarray
+
+
+@dataclass(frozen=True)
+class TileJob:
+    """Everything a tile task needs besides the summaries (small and picklable: the source pickles as its path).
+
+    ``threads``: numba threads for the task (0 = the worker's default);
+    ``store``: a directory for the tile's state between passes (None = keep none);
+    ``draw_rate``: the share of owned points handed back for the drawing.
+    """
+
+    source: object
+    scan: Scan
+    plan: TilePlan
+    tile: int
+    detect: DetectParams
+    lines: LineParams
+    viewpoint: np.ndarray | None
+    threads: int
+    store: str | None
+    draw_rate: float
+
+
+def read_tile(source, sc: Scan, plan: TilePlan, t: int) -> dict:
+    """The points of tile ``t`` and its halo, in file order (only the chunks whose box meets it are read).
+
+    Returns the stages' starting state: ``xyz`` (local), ``ids`` (file rows),
+    ``core`` (owned by the tile), ``colors`` (or None).
+    """
+    from stoneline.io.stream import read_rows
+
+    tile = plan.tiles[t]
+    glo, ghi = tile.lo - plan.halo + sc.offset, tile.hi + plan.halo + sc.offset
+    parts, ids, cols = [], [], []
+    for start, stop, a, b in sc.chunks:
+        if np.any(a > ghi) or np.any(b < glo):
+            continue
+        xyz, rgb = read_rows(source, start, stop)
+        xyz = xyz - sc.offset
+        rows = np.flatnonzero(tile.in_box(xyz, plan.halo))
+        parts.append(xyz[rows])
+        ids.append(start + rows)
+        if rgb is not None:
+            cols.append(rgb[rows])
+    if not parts:
+        return {"xyz": np.zeros((0, 3)), "ids": np.zeros(0, np.int64), "core": np.zeros(0, bool), "colors": None}
+    xyz = np.concatenate(parts)
+    return {"xyz": xyz, "ids": np.concatenate(ids).astype(np.int64), "core": plan.owner_of(xyz) == t,
+            "colors": np.concatenate(cols) if len(cols) == len(parts) and cols else None}
+
+
+def context(job: TileJob, summaries: dict) -> Context:
+    """The stages' context on tile ``job.tile``: its core box, the fixed radius, the summaries so far."""
+    tile = job.plan.tiles[job.tile]
+    return Context(detect=job.detect, lines=job.lines, piece=Piece(index=job.tile, lo=tile.lo, hi=tile.hi),
+                   radius=summaries["radius"], viewpoint=job.viewpoint, summaries=dict(summaries))
+
+
+def _state_file(job: TileJob, k: int) -> Path | None:
+    return None if job.store is None else Path(job.store) / f"tile-{job.tile}-after-{k}.pkl"
+
+
+def _save(job: TileJob, k: int, state: dict) -> None:
+    """The state after pass ``k``, written atomically (a full or read-only disk: the next pass recomputes)."""
+    path = _state_file(job, k)
+    if path is None:
+        return
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(tmp, "wb") as f:
+            pickle.dump(state, f, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, path)
+    except OSError:
+        tmp.unlink(missing_ok=True)
+
+
+def _load(job: TileJob, k: int) -> dict | None:
+    path = _state_file(job, k)
+    if path is None or not path.exists():
+        return None
+    try:
+        with open(path, "rb") as f:
+            state = pickle.load(f)
+    except (OSError, EOFError, pickle.UnpicklingError):
+        return None
+    path.unlink(missing_ok=True)  # each state is read by the one next pass
+    return state
+
+
+def _later(k: int) -> set:
+    return live_keys([s for grp in TILE_PASSES[k + 1:] for s in grp], TILE_OUTPUTS)
+
+
+def _state_before(job: TileJob, k: int, summaries: dict) -> dict:
+    """The tile's state before pass ``k``: from the store, or recomputed from the input."""
+    if k > 0:
+        state = _load(job, k - 1)
+        if state is not None:
+            return state
+    state = read_tile(job.source, job.scan, job.plan, job.tile)
+    for j in range(k):
+        state, _ = run_pass(TILE_PASSES[j], state, context(job, summaries), keep=_later(j))
+    return state
+
+
+def _outputs(job: TileJob, state: dict) -> dict:
+    """The owned points' results, and a ``draw_rate`` sample of them for the drawing's depth buffers."""
+    core = state["core"]
+    out = {"ids": state["ids"][core], "labels": state["labels"][core],
+           "score": state["score"][core].astype(np.float32), "normals": state["normals"][core].astype(np.float32)}
+    rows = np.flatnonzero(core)
+    if job.draw_rate < 1.0:
+        rows = rows[row_sample(state["ids"][rows], job.draw_rate)]
+    colors = state.get("colors")
+    out["draw"] = {"xyz": state["xyz"][rows], "local": state["local"][rows].astype(np.float32),
+                   "labels": state["labels"][rows], "normals": state["normals"][rows].astype(np.float32),
+                   "colors": None if colors is None else colors[rows]}
+    return out
+
+
+def _empty_outputs(job: TileJob) -> dict:
+    z = np.zeros(0)
+    return {"ids": z.astype(np.int64), "labels": z.astype(np.uint8), "score": z.astype(np.float32),
+            "normals": np.zeros((0, 3), np.float32),
+            "draw": {"xyz": np.zeros((0, 3)), "local": z.astype(np.float32), "labels": z.astype(np.uint8),
+                     "normals": np.zeros((0, 3), np.float32), "colors": None}}
+
+
+def tile_pass(job: TileJob, k: int, summaries: dict):
+    """Pass ``k`` on one tile: the parts of the summaries it feeds, and after the last pass the results.
+
+    Returns ``(parts, outputs)``: ``parts`` a list of ``(Summary, part)`` in
+    stage order, ``outputs`` None before the last pass.  A tile whose box
+    holds no point (a plan from a sample) gives the parts of an empty piece.
+
+    Raises
+    ------
+    StonelineError
+        Any error of the stages, its message prefixed by the tile.
+    """
+    _threads(job.threads)
+    try:
+        state = _state_before(job, k, summaries)
+        ctx = context(job, summaries)
+        last = k == len(TILE_PASSES) - 1
+        if not len(state["ids"]):
+            return _empty_parts(k, ctx), (_empty_outputs(job) if last else None)
+        state, parts = run_pass(TILE_PASSES[k], state, ctx, keep=_later(k))
+        if not last:
+            _save(job, k, state)
+            return parts, None
+        return parts, _outputs(job, state)
+    except MemoryError:
+        raise ResourceError(f"tile {job.tile}: out of memory; use --tiles auto, more tiles or a larger "
+                            "--max-memory") from None
+    except StonelineError as exc:
+        raise type(exc)(f"tile {job.tile}: {exc}") from None
+    except (ValueError, FloatingPointError, IndexError) as exc:
+        raise InvalidInputError(f"tile {job.tile}: {type(exc).__name__}: {exc}") from None
+
+
+def _empty_parts(k: int, ctx: Context) -> list:
+    """The summary parts of a tile without points (nothing owned, nothing read)."""
+    from stoneline.method import orientation, threshold
+    from stoneline.method.stages import NeighborCounts
+
+    empty = {
+        "radius": ctx.radius, "spacing": (0.0, 0), "undefined_normals": 0, "scales": {},
+        "neighbor_counts": NeighborCounts(0, 0, 0, 0, np.zeros(0, np.int64), np.zeros(0, np.int64)),
+        "orientation": orientation.OrientationPart(components=0),
+        "threshold": (threshold.score_stats(np.zeros(0), whole=False), None, None),
+        "refine_truncated": 0, "sparse_counts": {kind: 0 for kind in (1, 2, 3)}, "lines": [],
+    }
+    return [(f, empty[f.name]) for s in TILE_PASSES[k] for f in s.feeds]
+
+
+def _threads(n):
+    """numba threads for a task (0: leave the worker's default)."""
+    import numba
+
+    if n:
+        numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
+
+
+def scan(source, chunk: int = CHUNK, keep: float = 0.0, seed: int = 0) -> tuple[Scan, np.ndarray]:
+    """One pass over a source: count, bounds and per-chunk boxes of the finite points, and a sample.
+
+    The sample is every finite point with ``keep`` >= 1, else the rows of
+    :func:`stoneline.tiling.plan.row_sample` at rate ``keep`` (local coordinates).
+    """
+    from stoneline.cloud import check_extent, choose_offset
+    from stoneline.io.stream import iter_chunks
+
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    finite = 0
+    boxes, sample = [], []
+    for start, xyz, _ in iter_chunks(source, chunk):
+        ok = np.isfinite(xyz).all(axis=1)
+        finite += int(ok.sum())
+        if ok.any():
+            a, b = neighbors.bounds(xyz[ok])
+            lo, hi = np.minimum(lo, a), np.maximum(hi, b)
+        else:
+            a, b = np.full(3, np.inf), np.full(3, -np.inf)
+        boxes.append((start, start + len(xyz), a, b))
+        if keep >= 1.0:
+            sample.append(xyz[ok])
+        elif keep > 0:
+            rows = np.flatnonzero(ok)
+            sample.append(xyz[rows[row_sample(start + rows, keep, seed)]])
+    if finite == 0:
+        raise InvalidInputError(f"{source.path}: no point has finite coordinates")
+    check_extent(lo, hi)
+    offset = choose_offset(np.vstack([lo, hi]))
+    sample = np.concatenate(sample) - offset if sample else np.zeros((0, 3))
+    return Scan(count=source.count, finite=finite, lo=lo, hi=hi, chunks=tuple(boxes), offset=offset), sample
