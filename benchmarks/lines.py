@@ -64,8 +64,8 @@ def cases(with_gt: bool):
         det = detect_points(pts, DetectParams())  # radius and spacing of the cloud
         labels = np.where(is_feature, RIDGE, 0).astype(np.uint8)
         truth = [Polyline(p.points, RIDGE, p.closed) for p in
-                 _lines(pts, labels, det.radius, det.info["mean_spacing"], LineParams())]
-        yield path.stem, pts, truth, 3 * det.info["mean_spacing"]
+                 _lines(pts, labels, det.radius, det.info.mean_spacing, LineParams())]
+        yield path.stem, pts, truth, 3 * det.info.mean_spacing
 
 
 def main() -> None:
@@ -83,7 +83,7 @@ def main() -> None:
         for name, kw in variants:
             params = replace(LineParams(), **kw)
             t = time.perf_counter()
-            pred = filter_curves(_lines(pts, det.labels, det.radius, det.info["mean_spacing"], params), (1, 2))
+            pred = filter_curves(_lines(pts, det.labels, det.radius, det.info.mean_spacing, params), (1, 2))
             sec = time.perf_counter() - t
             if not kind_aware:
                 pred = [Polyline(p.points, RIDGE, p.closed) for p in pred]

@@ -64,7 +64,7 @@ def child_time(path: str, repeat: int) -> dict:
             ref.append(time.perf_counter() - t)
             t = time.perf_counter()
             d = detect_points(pts, DetectParams())
-            det.append((time.perf_counter() - t, d.info["seconds"]))
+            det.append((time.perf_counter() - t, d.info.seconds))
             t = time.perf_counter()
             r = run_draw(Path(path), Path(tmp) / "out", DetectParams(), LineParams(), None, quiet=True)
             draw.append((time.perf_counter() - t, r["seconds"]))

@@ -89,8 +89,8 @@ def time_draw(pts, ref: float) -> None:
         for _ in range(3):
             t = time.perf_counter()
             det = detect_points(pts, DetectParams())
-            lines = lines_from_detection(pts, det.labels, det.radius, det.info["mean_spacing"], LineParams())
-            method.append((time.perf_counter() - t, lines.info["seconds"]))
+            lines = lines_from_detection(pts, det.labels, det.radius, det.info.mean_spacing, LineParams())
+            method.append((time.perf_counter() - t, lines.info.seconds))
             t = time.perf_counter()
             report = run_draw(src, Path(tmp) / "out", DetectParams(), LineParams(), None, quiet=True)
             command.append((time.perf_counter() - t, report["seconds"]))
@@ -120,7 +120,7 @@ def main() -> None:
     for _ in range(3):
         t = time.perf_counter()
         det = detect_points(pts, DetectParams())
-        runs.append((time.perf_counter() - t, det.info["seconds"]))
+        runs.append((time.perf_counter() - t, det.info.seconds))
     best, stages = min(runs, key=lambda r: r[0])
     print(f"bunny sampled, {len(pts)} points")
     print(f"reference cKDTree k=16 pass: {ref:.3f} s")

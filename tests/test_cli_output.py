@@ -87,12 +87,12 @@ def test_a_cloud_too_large_is_refused_before_it_is_read(scan, tmp_path, capsys, 
 
 
 def test_the_default_budget_is_the_free_memory(scan, tmp_path, capsys, monkeypatch):
-    import stoneline.tiling.driver
+    import stoneline.tiling.memory
 
-    monkeypatch.setattr(stoneline.tiling.driver, "default_memory", lambda: 100e6)  # a very small machine
+    monkeypatch.setattr(stoneline.tiling.memory, "default_memory", lambda: 100e6)  # a very small machine
     code, _, err = run(capsys, ["detect", str(scan), "-o", str(tmp_path / "o.ply")])
     assert code == 4 and "available (80 % of free memory)" in one_line(err)
-    monkeypatch.setattr(stoneline.tiling.driver, "default_memory", lambda: 100e9)
+    monkeypatch.setattr(stoneline.tiling.memory, "default_memory", lambda: 100e9)
     assert main(["detect", str(scan), "-o", str(tmp_path / "o.ply"), "-q"]) == 0
 
 
@@ -117,12 +117,12 @@ def test_a_mesh_sample_counts_towards_the_need(scan, tmp_path, capsys):
 
 
 def test_memory_running_out_gives_exit_4_and_no_output(scan, tmp_path, capsys, monkeypatch):
-    import stoneline.method.pipeline
+    import stoneline.method.run
 
     def exhausted(*args, **kwargs):
         raise MemoryError
 
-    monkeypatch.setattr(stoneline.method.pipeline, "draw_cloud", exhausted)
+    monkeypatch.setattr(stoneline.method.run, "draw_cloud", exhausted)
     out = tmp_path / "out"
     code, _, err = run(capsys, ["draw", str(scan), "-o", str(out)])
     assert code == 4 and "out of memory" in one_line(err) and "--tiles" in err

@@ -14,9 +14,6 @@ from stoneline.method.score.wcp import (
     NONE,
     RIDGE,
     VALLEY,
-    labels_above,
-    percentile_threshold,
-    sigma_threshold,
 )
 
 
@@ -103,15 +100,6 @@ def test_point_order_does_not_change_labels(rng):
     assert np.mean(other == base[perm]) > 0.99
 
 
-def test_thresholds():
-    s = np.array([-3.0, -1.0, 0.0, 1.0, 2.0, np.nan])
-    assert percentile_threshold(s, 50) == 1.0
-    assert np.isclose(sigma_threshold(s, 0.0), 1.4)
-    assert list(labels_above(s, 1.5)) == [RIDGE, NONE, NONE, NONE, VALLEY, NONE]
-    with pytest.raises(InvalidParameterError, match="percentile"):
-        percentile_threshold(s, 100)
-
-
 @pytest.mark.parametrize(
     "kwargs, option",
     [({"neighbors": 2}, "neighbors"), ({"radius": -1.0}, "radius"), ({"percentile": 0.0}, "percentile"),
@@ -142,4 +130,4 @@ def test_grid_and_kdtree_neighbourhoods_give_the_same_detection(rng, monkeypatch
     assert np.array_equal(grid.normals, tree.normals)
     assert np.array_equal(grid.score, tree.score, equal_nan=True)
     assert np.array_equal(grid.local_spacing, tree.local_spacing, equal_nan=True)
-    assert grid.info["truncated_neighborhoods"] == tree.info["truncated_neighborhoods"]
+    assert grid.info.truncated_neighborhoods == tree.info.truncated_neighborhoods

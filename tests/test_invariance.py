@@ -124,7 +124,7 @@ def reference():
     for name in SHAPES:
         pts = shape(name)
         res = draw_cloud(PointCloud(xyz=pts))
-        out[name] = pts, res, TOL_SPACINGS * res.detection.info["mean_spacing"]
+        out[name] = pts, res, TOL_SPACINGS * res.detection.info.mean_spacing
     return out
 
 

@@ -16,7 +16,7 @@ from stoneline.method.score.wcp import BOUNDARY, RIDGE, VALLEY
 
 def _lines(points, params=LineParams()):
     det = detect_points(points)
-    return det, lines_from_detection(points, det.labels, det.radius, det.info["mean_spacing"], params)
+    return det, lines_from_detection(points, det.labels, det.radius, det.info.mean_spacing, params)
 
 
 def _cube_edges():
@@ -30,7 +30,7 @@ def test_a_cube_gives_its_twelve_ridges(rng):
     pts = cube(rng, 30000)
     det, out = _lines(pts)
     assert out.polylines and all(pl.kind == RIDGE for pl in out.polylines)
-    s = curve_scores(out.polylines, _cube_edges(), 3 * det.info["mean_spacing"])
+    s = curve_scores(out.polylines, _cube_edges(), 3 * det.info.mean_spacing)
     assert s["completeness"] > 0.9 and s["precision"] > 0.95
     # twelve edges, possibly joined at corners: never more pieces than edges
     assert len(out.polylines) <= 12 and s["pieces"] <= 1.5
@@ -39,7 +39,7 @@ def test_a_cube_gives_its_twelve_ridges(rng):
 def test_a_v_groove_gives_one_valley_and_two_rim_ridges(rng):
     pts = v_groove(rng, 40000)
     det, out = _lines(pts)
-    tol = 3 * det.info["mean_spacing"]
+    tol = 3 * det.info.mean_spacing
     valleys = [pl for pl in out.polylines if pl.kind == VALLEY]
     ridges = [pl for pl in out.polylines if pl.kind == RIDGE]
     assert len(valleys) == 1
@@ -62,7 +62,7 @@ def test_an_open_square_gives_one_closed_boundary_loop(rng):
     det, out = _lines(pts)
     assert [(pl.kind, pl.closed) for pl in out.polylines] == [(BOUNDARY, True)]
     square = Polyline(np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float), BOUNDARY, closed=True)
-    s = curve_scores(out.polylines, [square], 3 * det.info["mean_spacing"])
+    s = curve_scores(out.polylines, [square], 3 * det.info.mean_spacing)
     assert s["completeness"] > 0.9 and s["precision"] > 0.95
 
 
@@ -104,7 +104,7 @@ def test_duplicated_points_are_merged_and_keep_the_lines(rng):
     one = draw_cloud(PointCloud(xyz=pts))
     dup = np.vstack([pts, pts[: len(pts) // 2]])  # half the points twice, as in merged scans
     two = draw_cloud(PointCloud(xyz=dup))
-    assert two.detection.info["merged_duplicates"] == len(pts) // 2
+    assert two.detection.info.merged_duplicates == len(pts) // 2
     np.testing.assert_array_equal(two.detection.labels[: len(pts)], one.detection.labels)
     np.testing.assert_array_equal(two.detection.labels[len(pts):], one.detection.labels[: len(pts) // 2])
     assert len(two.lines.polylines) == len(one.lines.polylines)

@@ -134,9 +134,9 @@ def _summary(name: str, n: int, det, seconds: float) -> str:
     from stoneline.method.score.wcp import BOUNDARY, RIDGE, VALLEY
 
     c = np.bincount(det.labels, minlength=4)
-    extra = f", {det.info['dropped_nonfinite']} non-finite dropped" if det.info.get("dropped_nonfinite") else ""
-    if det.info.get("merged_duplicates"):
-        extra += f", {det.info['merged_duplicates']} duplicate points merged"
+    extra = f", {det.info.dropped_nonfinite} non-finite dropped" if det.info.dropped_nonfinite else ""
+    if det.info.merged_duplicates:
+        extra += f", {det.info.merged_duplicates} duplicate points merged"
     return (f"{name}: {n} points, radius {det.radius:.6g}, ridge {c[RIDGE]}, valley {c[VALLEY]}, "
             f"boundary {c[BOUNDARY]}{extra}, {seconds:.2f} s")
 

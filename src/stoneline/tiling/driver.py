@@ -29,9 +29,10 @@ from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.results import Detection, DrawPoints, Lines, Result, TilingInfo
 from stoneline.method.run import detection_info, lines_info, merge_summaries
 from stoneline.method.stages import STAGES, Context, halo_width, passes
+from stoneline.tiling import memory
 from stoneline.tiling import plan as tplan
 from stoneline.tiling.executors import DaskExecutor, InlineExecutor, collect
-from stoneline.tiling.memory import MAX_TILE_POINTS, MIN_TILE_POINTS, _gib, default_memory, tile_points_for
+from stoneline.tiling.memory import MAX_TILE_POINTS, MIN_TILE_POINTS, _gib, tile_points_for
 from stoneline.tiling.params import TileParams
 from stoneline.tiling.passes import TILE_PASSES, Scan, TileJob, scan, tile_pass
 
@@ -121,7 +122,7 @@ class _Rows:
 
 def _budget(tparams: TileParams):
     if tparams.max_memory is None:
-        return default_memory(), "the memory available (80 % of free),"
+        return memory.default_memory(), "the memory available (80 % of free),"
     return tparams.max_memory, "--max-memory"
 
 

@@ -160,33 +160,3 @@ def log_weights(r: np.ndarray, theta: np.ndarray, mu_r: float, mu_theta: float) 
     if not mu_theta > 0:
         raise InvalidParameterError(f"--mu-theta must be > 0, got {mu_theta}")
     return r / mu_r + theta / mu_theta - 2.0
-
-
-def percentile_threshold(score: np.ndarray, percentile: float) -> float:
-    """The paper's threshold xi: the ``percentile`` of |s| over finite scores."""
-    if not 0.0 < percentile < 100.0:
-        raise InvalidParameterError(f"--percentile must be in (0, 100), got {percentile}")
-    D = np.abs(score[np.isfinite(score)])
-    return float(np.percentile(D, percentile)) if len(D) else float("nan")
-
-
-def labels_above(score: np.ndarray, threshold: float) -> np.ndarray:
-    """Ridge (s < 0) / valley (s > 0) labels where |s| > ``threshold`` (Eqs. 15-16)."""
-    labels = np.zeros(len(score), dtype=np.uint8)
-    with np.errstate(invalid="ignore"):
-        feat = np.abs(score) > threshold
-    labels[feat & (score < 0)] = RIDGE
-    labels[feat & (score > 0)] = VALLEY
-    return labels
-
-
-def sigma_threshold(score: np.ndarray, sigma: float = 1.5) -> float:
-    """Automatic threshold xi = mean(|s|) + ``sigma`` std(|s|) over finite scores.
-
-    Unlike a percentile it does not fix the share of feature points: a cloud
-    with few creases gets few feature points (measured in docs/accuracy.md).
-    """
-    D = np.abs(score[np.isfinite(score)])
-    if not len(D):
-        return float("nan")
-    return float(D.mean() + sigma * D.std())

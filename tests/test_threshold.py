@@ -1,0 +1,42 @@
+"""The threshold xi on |s| (stoneline.method.threshold)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stoneline.method.score.wcp import NONE, RIDGE, VALLEY
+from stoneline.method.threshold import labels_above, merge_stats, percentile_of, score_stats, threshold
+
+
+def test_histogram_percentile_matches_numpy(rng):
+    s = rng.lognormal(-8, 1.5, 200_000) * rng.choice([-1, 1], 200_000)
+    h = merge_stats([score_stats(s[:50_000], whole=False), score_stats(s[50_000:], whole=False)])
+    for q in (50, 80, 95):
+        assert percentile_of(h, q) == pytest.approx(np.percentile(np.abs(s), q), rel=2e-4)
+
+
+def test_whole_cloud_percentile_is_exact_and_the_sigma_rule_adds_up():
+    s = np.array([-3.0, -1.0, 0.0, 1.0, 2.0, np.nan])
+    whole = score_stats(s, 50)
+    assert threshold(whole, percentile=50, sigma=1.5) == 1.0
+    assert threshold(whole, percentile=None, sigma=0.0) == pytest.approx(1.4)
+    assert threshold(whole, percentile=None, sigma=1.0) == pytest.approx(1.4 + np.std([3, 1, 0, 1, 2]))
+    pieces = merge_stats([score_stats(s[:2], whole=False), score_stats(s[2:], whole=False)])
+    assert threshold(pieces, percentile=None, sigma=1.0) == pytest.approx(threshold(whole, percentile=None, sigma=1.0))
+    assert threshold(whole, percentile=50, sigma=1.5, floor=2.5) == 2.5
+
+
+def test_a_whole_cloud_cannot_be_merged_with_pieces():
+    with pytest.raises(ValueError, match="piece"):
+        merge_stats([score_stats(np.ones(3)), score_stats(np.ones(3), whole=False)])
+
+
+def test_labels_above():
+    s = np.array([-3.0, -1.0, 0.0, 1.0, 2.0, np.nan])
+    assert list(labels_above(s, 1.5)) == [RIDGE, NONE, NONE, NONE, VALLEY, NONE]
+
+
+def test_empty_scores_give_no_threshold():
+    assert np.isnan(threshold(score_stats(np.array([np.nan])), percentile=None, sigma=1.5))
+    assert np.isnan(threshold(score_stats(np.zeros(0), 80), percentile=80, sigma=1.5))

@@ -1,0 +1,140 @@
+"""The tiled runner: tiled == untiled, duplicates, NaN rows, samples, the dask cluster (stoneline.tiling.driver)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stoneline.cloud import PointCloud
+from stoneline.evaluate import curve_scores
+from stoneline.io import read_cloud, sample_surface
+from stoneline.method.params import DetectParams, LineParams
+from stoneline.method.run import draw_cloud
+from stoneline.method.score import wcp as detect
+from stoneline.tiling.driver import draw_tiled
+from stoneline.tiling.params import TileParams
+
+
+def box_mesh(size=(1.0, 0.8, 0.6)) -> PointCloud:
+    import trimesh
+
+    m = trimesh.creation.box(extents=size)
+    return PointCloud(xyz=np.asarray(m.vertices, dtype=np.float64), faces=np.asarray(m.faces))
+
+
+def groove_panel(rng, length=3.0, width=1.0, step=0.01, depth=0.03, half_width=0.05) -> np.ndarray:
+    """A flat panel with one straight V-groove along x (jittered grid points)."""
+    x, y = np.meshgrid(np.arange(0, length, step), np.arange(-width / 2, width / 2, step), indexing="ij")
+    x = x.ravel() + rng.uniform(-0.3, 0.3, x.size) * step
+    y = y.ravel() + rng.uniform(-0.3, 0.3, y.size) * step
+    z = -depth * np.maximum(0.0, 1.0 - np.abs(y) / half_width)
+    return np.stack([x, y, z], axis=1)
+
+
+@pytest.fixture(scope="module")
+def box_file(tmp_path_factory):
+    cloud = sample_surface(box_mesh(), 60_000, seed=3)
+    path = tmp_path_factory.mktemp("tiles") / "box.npy"
+    np.save(path, cloud.xyz)
+    return path
+
+
+def test_tiled_equals_untiled_on_a_box(box_file):
+    dp, lp = DetectParams(), LineParams()
+    un = draw_cloud(read_cloud(box_file), dp, lp)
+    tr = draw_tiled(box_file, dp, lp, TileParams(tiles=8, scheduler="inline"))
+    assert tr.detection.info.tiles.count == 8
+    assert tr.detection.radius == un.detection.radius
+    agree = np.mean(tr.detection.labels == un.detection.labels)
+    assert agree >= 0.99
+    tol = 3 * un.detection.info.mean_spacing
+    sc = curve_scores(tr.lines.polylines, un.lines.polylines, tol)
+    assert sc["completeness"] >= 0.95 and sc["precision"] >= 0.95
+    # the drawing sample is every owned point
+    assert len(tr.points.xyz) == len(un.detection.labels)
+
+
+def test_percentile_rule_tiled(box_file):
+    dp = DetectParams(percentile=85.0)
+    un = draw_cloud(read_cloud(box_file), dp, LineParams())
+    tr = draw_tiled(box_file, dp, LineParams(), TileParams(tiles=5, scheduler="inline"))
+    assert tr.detection.threshold == pytest.approx(un.detection.threshold, rel=1e-3)
+    assert np.mean(tr.detection.labels == un.detection.labels) >= 0.99
+
+
+def test_groove_across_three_tiles_is_one_line(tmp_path, rng):
+    path = tmp_path / "groove.npy"
+    np.save(path, groove_panel(rng))
+    tr = draw_tiled(path, DetectParams(), LineParams(), TileParams(tiles=3, scheduler="inline"))
+    assert tr.detection.info.tiles.count == 3
+    valleys = [pl for pl in tr.lines.polylines if pl.kind == detect.VALLEY]
+    assert tr.lines.info.pieces_stitched > len(tr.lines.polylines)
+    longest = max(valleys, key=lambda pl: pl.length())
+    assert np.ptp(longest.points[:, 0]) > 2.8  # spans the 3 m panel
+    assert np.abs(longest.points[:, 1]).max() < 0.02
+    assert sum(pl.length() for pl in valleys) < 1.1 * longest.length()
+
+
+def test_duplicates_and_nan_rows_are_handled_like_untiled(tmp_path, rng):
+    cloud = sample_surface(box_mesh(), 20_000, seed=5)
+    xyz = cloud.xyz.copy()
+    xyz = np.vstack([xyz, xyz[:300], [[np.nan, 0, 0]]])
+    path = tmp_path / "dup.npy"
+    np.save(path, xyz)
+    un = draw_cloud(read_cloud(path))
+    tr = draw_tiled(path, DetectParams(), LineParams(), TileParams(tiles=4, scheduler="inline"))
+    assert tr.detection.info.merged_duplicates == un.detection.info.merged_duplicates == 300
+    assert tr.detection.info.dropped_nonfinite == 1
+    assert np.mean(tr.detection.labels == un.detection.labels) >= 0.99
+    assert np.array_equal(tr.detection.labels[-301:-1], tr.detection.labels[:300])
+
+
+def test_plan_from_a_sample_keeps_every_cell_owned(box_file, monkeypatch):
+    """With the radius and the density from a sample, no point is left without a tile."""
+    import stoneline.tiling.driver as tiled
+
+    monkeypatch.setattr(tiled, "EXACT_RADIUS_POINTS", 20_000)
+    tr = draw_tiled(box_file, DetectParams(), LineParams(), TileParams(tiles=12, scheduler="inline"))
+    info = tr.detection.info
+    assert not info.tiles.radius_exact
+    assert np.all(np.isfinite(tr.detection.score))  # every row owned and scored
+    un = draw_cloud(read_cloud(box_file))
+    assert tr.detection.radius == pytest.approx(un.detection.radius, rel=0.05)
+
+
+def test_use_normals_refused_with_tiles(box_file):
+    with pytest.raises(Exception, match="--use-normals"):
+        draw_tiled(box_file, DetectParams(use_normals=True), LineParams(), TileParams(tiles=2, scheduler="inline"))
+
+
+def test_dask_local_cluster_two_workers(tmp_path):
+    """The same code path on a real LocalCluster with 2 worker processes."""
+    from stoneline.tiling.executors import DaskExecutor
+
+    cloud = sample_surface(box_mesh((1.0, 0.9, 0.7)), 200_000, seed=11)
+    path = tmp_path / "box200k.npy"
+    np.save(path, cloud.xyz)
+    un = draw_cloud(read_cloud(path))
+    ex = DaskExecutor(n_workers=2)
+    try:
+        assert ex.workers == 2
+        tr = draw_tiled(path, DetectParams(), LineParams(), TileParams(tiles=6), executor=ex)
+    finally:
+        ex.close()
+    assert np.mean(tr.detection.labels == un.detection.labels) >= 0.99
+    sc = curve_scores(tr.lines.polylines, un.lines.polylines, 3 * un.detection.info.mean_spacing)
+    assert sc["completeness"] >= 0.95 and sc["precision"] >= 0.95
+
+
+def test_radius_from_a_sample_matches_the_exactsample_radius(box_file):
+    from stoneline.io.stream import open_source
+    from stoneline.tiling.driver import sample_radius
+    from stoneline.tiling.passes import scan
+
+    src = open_source(box_file)
+    sc, full = scan(src, keep=1.0)
+    _, part = scan(src, keep=0.3)
+    exact, is_exact = sample_radius(full, sc.finite, DetectParams())
+    approx, approx_exact = sample_radius(part, sc.finite, DetectParams())
+    assert is_exact and not approx_exact
+    assert approx == pytest.approx(exact, rel=0.05)
