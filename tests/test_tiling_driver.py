@@ -68,7 +68,6 @@ def test_groove_across_three_tiles_is_one_line(tmp_path, rng):
     tr = draw_tiled(path, DetectParams(), LineParams(), TileParams(tiles=3, scheduler="inline"))
     assert tr.detection.info.tiles.count == 3
     valleys = [pl for pl in tr.lines.polylines if pl.kind == detect.VALLEY]
-    assert tr.lines.info.pieces_stitched > len(tr.lines.polylines)
     longest = max(valleys, key=lambda pl: pl.length())
     assert np.ptp(longest.points[:, 0]) > 2.8  # spans the 3 m panel
     assert np.abs(longest.points[:, 1]).max() < 0.02

@@ -138,8 +138,7 @@ class LinesInfo:
     ``growth_radius`` R per kind that had sparse points to grow;
     ``sparse_points`` per kind; ``refine_truncated`` refinement
     neighbourhoods that filled every slot; ``junctions`` ends joined to a
-    boundary line; ``pieces_stitched`` pieces joined across tile borders
-    (None in memory).
+    boundary line.
     """
 
     params: LineParams
@@ -150,7 +149,6 @@ class LinesInfo:
     refine_truncated: int
     junctions: int
     seconds: dict = field(default_factory=dict)
-    pieces_stitched: int | None = None
 
 
 @dataclass

@@ -191,7 +191,7 @@ def lines_info(ctx: Context, params: LineParams, junctions: int, seconds: dict, 
     """The typed figures of the line stages from the merged summaries."""
     s = ctx.summaries
     R = params.growth_n * s["spacing"]
-    sparse = s["sparse_counts"]
+    sparse = {k: len(v) for k, v in s["sparse"].items()}
     return LinesInfo(params=params, refine_radius=params.refine_radius * s["radius"], voxel=params.voxel * s["spacing"],
                      growth_radius={LABEL_NAMES[k]: R for k, c in sparse.items() if c >= 2},
                      sparse_points={LABEL_NAMES[k]: int(c) for k, c in sparse.items()},

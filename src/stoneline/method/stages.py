@@ -49,8 +49,6 @@ from stoneline.method.score import wcp  # TODO(merge): labels from stoneline.lab
 #: The angle criterion looks this many radii far (DESIGN §2.7): 16 neighbours leave > 90 deg
 #: gaps on ~30 % of randomly sampled interior points; the ~30 within 1.5 r on ~1 %.
 BOUNDARY_REACH = 1.5
-#: Cut ends from two tiles closer than this many growth radii are one line.
-STITCH_TOL = 0.5
 LINE_KINDS = (wcp.RIDGE, wcp.VALLEY, wcp.BOUNDARY)
 
 
@@ -61,16 +59,17 @@ class Piece:
     index: int = 0
     lo: np.ndarray | None = None
     hi: np.ndarray | None = None
+    plan: object = None
 
     @property
     def whole(self) -> bool:
         return self.lo is None
 
-    def in_box(self, xyz: np.ndarray) -> np.ndarray:
-        """Rows of ``xyz`` inside the core box (all for the whole cloud)."""
+    def owns(self, xyz: np.ndarray) -> np.ndarray:
+        """Rows of ``xyz`` this piece owns (all for the whole cloud; by the tile plan's cells otherwise)."""
         if self.whole:
             return np.ones(len(xyz), dtype=bool)
-        return np.all((xyz >= self.lo) & (xyz <= self.hi), axis=1)
+        return self.plan.owner_of(xyz) == self.index
 
 
 @dataclass
@@ -504,17 +503,49 @@ def _refine(state: dict, ctx: Context) -> dict:
 
 
 def _sparse(state: dict, ctx: Context) -> dict:
-    """The sparse points of each kind: voxel means of its refined points (a grid anchored at the origin)."""
+    """The sparse points of each kind: voxel means of its refined points (a grid anchored at the origin).
+
+    The points of a kind are taken in input order (``ids``), so a voxel's
+    mean is summed in the same order whether the piece is the whole cloud
+    or a tile, and it comes out the same to the last bit.
+    """
     from stoneline.method import curves
 
     voxel = ctx.lines.voxel * ctx.summary("spacing")
-    refined, labels = state["refined"], state["labels"]
-    return {"sparse": {k: curves.voxel_downsample(refined[labels == k], voxel)[0] for k in LINE_KINDS}}
+    refined, labels, ids = state["refined"], state["labels"], state["ids"]
+    out = {}
+    for k in LINE_KINDS:
+        rows = np.flatnonzero(labels == k)
+        rows = rows[np.argsort(ids[rows], kind="stable")]
+        centres, inverse, _ = curves.voxel_downsample(refined[rows], voxel)
+        cells = np.zeros((len(centres), 3), np.int64)
+        cells[inverse] = np.floor(refined[rows] / voxel).astype(np.int64)
+        out[k] = (centres, cells)
+    return {"sparse": out}
 
 
 def growth_radius(ctx: Context) -> float:
     """R = n d-bar (Eq. 17), d-bar the cloud's mean point spacing."""
     return ctx.lines.growth_n * ctx.summary("spacing")
+
+
+def _sparse_part(state: dict, ctx: Context) -> dict:
+    """The sparse points of the voxels whose mean the piece owns."""
+    out = {}
+    for k, (centres, cells) in state["sparse"].items():
+        own = ctx.piece.owns(centres)
+        out[k] = (centres[own], cells[own])
+    return out
+
+
+def _sparse_merge(parts: list, ctx: Context) -> dict:
+    """Every piece's sparse points of a kind, in the voxels' key order (the order a whole cloud gives them)."""
+    out = {}
+    for k in LINE_KINDS:
+        centres = np.concatenate([p[k][0] for p in parts])
+        cells = np.concatenate([p[k][1] for p in parts])
+        out[k] = centres[np.lexsort(cells.T[::-1])] if len(parts) > 1 else centres
+    return out
 
 
 def _grow(state: dict, ctx: Context) -> dict:
@@ -523,39 +554,12 @@ def _grow(state: dict, ctx: Context) -> dict:
 
     R, lp = growth_radius(ctx), ctx.lines
     lines = []
-    for kind, pts in state["sparse"].items():
+    for kind, pts in ctx.summary("sparse").items():
         if len(pts) < 2:
             continue
         chains, closed = curves.grow_curves(pts, R, tau=lp.tau, grow_angle=lp.grow_angle, absorb=lp.absorb)
         lines.extend(Polyline(pts[c], kind, bool(z) and len(c) >= 3) for c, z in zip(chains, closed))
     return {"lines": lines}
-
-
-def _sparse_part(state: dict, ctx: Context) -> dict:
-    return {k: int(np.count_nonzero(ctx.piece.in_box(v))) for k, v in state["sparse"].items()}
-
-
-def _sparse_merge(parts: list, ctx: Context) -> dict:
-    return {k: sum(p[k] for p in parts) for k in LINE_KINDS}
-
-
-def _lines_part(state: dict, ctx: Context) -> list:
-    """The piece's lines cut to its core box, with whether each end was made by a cut."""
-    if ctx.piece.whole:
-        return [(pl, False, False) for pl in state["lines"]]
-    from stoneline.tiling.stitch import clip_polyline
-
-    return [cut for pl in state["lines"] for cut in clip_polyline(pl, ctx.piece.lo, ctx.piece.hi)]
-
-
-def _lines_merge(parts: list, ctx: Context) -> list:
-    """The lines of all pieces, joined across tile borders."""
-    if len(parts) == 1:
-        return [pl for pl, _, _ in parts[0]]
-    from stoneline.tiling.stitch import stitch
-
-    pieces = [(t, pl, a, b) for t, part in enumerate(parts) for pl, a, b in part]
-    return stitch(pieces, tol=STITCH_TOL * growth_radius(ctx))
 
 
 def finish_lines(lines: list, spacing: float, params: LineParams) -> tuple[list, int]:
@@ -587,14 +591,13 @@ def finish_lines(lines: list, spacing: float, params: LineParams) -> tuple[list,
 
 
 def _join(state: dict, ctx: Context) -> dict:
-    lines, junctions = finish_lines(ctx.summary("lines"), ctx.summary("spacing"), ctx.lines)
+    lines, junctions = finish_lines(state["lines"], ctx.summary("spacing"), ctx.lines)
     return {"polylines": lines, "junctions": junctions}
 
 
-SPARSE_COUNTS = Summary("sparse_counts", ("sparse",), _sparse_part, _sparse_merge)
+SPARSE = Summary("sparse", ("sparse",), _sparse_part, _sparse_merge)
 REFINE_TRUNCATED = Summary("refine_truncated", ("refine_truncated",), lambda s, ctx: s["refine_truncated"],
                            lambda parts, ctx: sum(parts))
-LINES = Summary("lines", ("lines",), _lines_part, _lines_merge)
 
 
 # ---------------------------------------------------------------- the list
@@ -605,10 +608,9 @@ def _halo_refine(ctx: Context, r: float) -> float:
     return 2.0 * ctx.lines.refine_radius * r
 
 
-def _halo_grow(ctx: Context, r: float) -> float:
-    # the voxels (d-bar) and the growth radius R = n d-bar, with d-bar < r (a neighbourhood of r
-    # holds >= 3 points; ~0.22 r at 16): n r covers the sparse points and a few growth steps
-    return ctx.lines.growth_n * r
+def _halo_sparse(ctx: Context, r: float) -> float:
+    # all the refined points of a voxel: voxel x d-bar, and d-bar < r (~0.22 r at 16 neighbours)
+    return ctx.lines.voxel * r
 
 
 #: The method, in order (DESIGN §2 steps 1-11).
@@ -629,9 +631,12 @@ STAGES = (
     Stage("labels", ("score", "depth", "gap", "radius"), ("labels",), _labels, needs=("threshold",)),
     Stage("refine", ("xyz", "labels", "radius"), ("refined", "refine_truncated"), _refine, feeds=(REFINE_TRUNCATED,),
           reach=_halo_refine),
-    Stage("sparse", ("refined", "labels"), ("sparse",), _sparse, needs=("spacing",), feeds=(SPARSE_COUNTS,)),
-    Stage("grow", ("sparse",), ("lines",), _grow, needs=("spacing",), feeds=(LINES,), reach=_halo_grow),
-    Stage("join", (), ("polylines", "junctions"), _join, needs=("lines", "spacing"), cloud=True),
+    Stage("sparse", ("refined", "labels", "ids"), ("sparse",), _sparse, needs=("spacing",), feeds=(SPARSE,),
+          reach=_halo_sparse),
+    # the lines grow on the sparse points of the whole cloud (a few % of its points): a line that
+    # crosses tiles grows as one, exactly as in memory
+    Stage("grow", (), ("lines",), _grow, needs=("sparse", "spacing"), cloud=True),
+    Stage("join", ("lines",), ("polylines", "junctions"), _join, needs=("spacing",), cloud=True),
 )
 #: The stages of detection (up to the labels) and of the feature lines.
 DETECT_STAGES = tuple(s for s in STAGES if s.name in ("neighbors", "normals", "roughness", "score", "boundary",

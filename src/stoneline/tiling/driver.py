@@ -142,7 +142,7 @@ def _plan(source, sc, sample, keep, dparams, lparams, tparams, n_workers):
     return radius, exact, plan
 
 
-def _run_passes(executor, jobs, ctx: Context, rows: _Rows, progress, path) -> tuple[list, list]:
+def _run_passes(executor, jobs, ctx: Context, rows: _Rows, progress, path) -> list:
     """Every per-tile pass as one task per tile; the summaries merged between passes; the results into ``rows``."""
     draws = [None] * len(jobs)
 
@@ -161,7 +161,7 @@ def _run_passes(executor, jobs, ctx: Context, rows: _Rows, progress, path) -> tu
         if not last:
             parts = [p for p, _ in parts]
         merge_summaries(parts, ctx)
-    return draws, parts
+    return draws
 
 
 #: The summaries a tile task reads (the others are for the report only).
@@ -233,8 +233,7 @@ def draw_tiled(path, dparams: DetectParams, lparams: LineParams, tparams: TilePa
         ctx = Context(detect=dparams, lines=lparams, radius=radius, viewpoint=viewpoint, summaries={"radius": radius})
         rows = _Rows(sc.count, store)
         t = time.perf_counter()
-        draws, last_parts = _run_passes(executor, jobs, ctx, rows, progress, path)
-        pieces = sum(len(part) for tile in last_parts for f, part in tile if f.name == "lines")
+        draws = _run_passes(executor, jobs, ctx, rows, progress, path)
         sec["tiles"] = time.perf_counter() - t
     finally:
         if isinstance(executor, DaskExecutor):  # states on other machines
@@ -242,12 +241,12 @@ def draw_tiled(path, dparams: DetectParams, lparams: LineParams, tparams: TilePa
         shutil.rmtree(store, ignore_errors=True)
         if own:
             executor.close()
-    return _result(sc, plan, ctx, rows, draws, pieces, n_workers, exact, draw_rate, sec, t0)
+    return _result(sc, plan, ctx, rows, draws, n_workers, exact, draw_rate, sec, t0)
 
 
-def _result(sc: Scan, plan, ctx: Context, rows: _Rows, draws: list, pieces: int, n_workers: int, exact: bool,
+def _result(sc: Scan, plan, ctx: Context, rows: _Rows, draws: list, n_workers: int, exact: bool,
             draw_rate: float, sec: dict, t0: float) -> Result:
-    """The typed result of a tiled run: the cloud stages (joining the lines) run here, on the merged summaries."""
+    """The typed result of a tiled run: the cloud stages (growing and joining the lines) run here."""
     t = time.perf_counter()
     nc = ctx.summaries["neighbor_counts"]
     rows.copy_rows(nc.gone, nc.kept)
@@ -255,21 +254,28 @@ def _result(sc: Scan, plan, ctx: Context, rows: _Rows, draws: list, pieces: int,
     for stage in passes(STAGES)[-1]:
         state.update(stage.run(state, ctx))
     lines = Lines(polylines=state["polylines"],
-                  info=lines_info(ctx, ctx.lines, state["junctions"], {}, pieces_stitched=pieces))
-    sec["stitch"] = time.perf_counter() - t
+                  info=lines_info(ctx, ctx.lines, state["junctions"], {}))
+    sec["lines"] = time.perf_counter() - t
     tiling = TilingInfo(count=len(plan.tiles), workers=n_workers, halo=plan.halo, largest_tile=max(
         (t.count for t in plan.tiles), default=0), points_read=nc.read, radius_exact=exact, drawing_sample=draw_rate)
     info = detection_info(ctx, ctx.detect, sec, dropped_nonfinite=sc.count - sc.finite, tiles=tiling)
     det = Detection(labels=rows.labels, score=rows.score, normals=rows.normals, radius=ctx.summaries["radius"],
                     threshold=ctx.summaries["threshold"].xi, info=info)
     widen = 1.0 / np.sqrt(draw_rate)  # a thinned cloud splats wider
-    colors = [d["colors"] for d in draws]
-    points = DrawPoints(xyz=np.concatenate([d["xyz"] for d in draws]),
-                        normals=np.concatenate([d["normals"] for d in draws]).astype(np.float64),
-                        labels=np.concatenate([d["labels"] for d in draws]),
-                        local_spacing=(np.concatenate([d["local"] for d in draws]) * widen).astype(np.float32),
+    # in input order, as in memory, so the drawing's sums run in the same order
+    order = np.argsort(np.concatenate([d["ids"] for d in draws]), kind="stable")
+
+    def joined(key, dtype=None):
+        a = np.concatenate([d[key] for d in draws])[order]
+        return a if dtype is None else a.astype(dtype)
+
+    colors = None
+    if all(d["colors"] is not None for d in draws):
+        colors = joined("colors")
+    points = DrawPoints(xyz=joined("xyz"), normals=joined("normals", np.float64), labels=joined("labels"),
+                        local_spacing=(joined("local") * widen).astype(np.float32),
                         mean_spacing=info.mean_spacing * widen, offset=np.asarray(sc.offset, dtype=np.float64),
-                        colors=np.concatenate(colors) if all(c is not None for c in colors) else None)
+                        colors=colors)
     sec["total"] = time.perf_counter() - t0
     return Result(detection=det, lines=lines, points=points, count=sc.count)
 

@@ -11,7 +11,7 @@ MIN_TILE_POINTS = 250_000
 #: Peak memory of one tile's passes, bytes per point read (detection alone measures ~1 KB/pt).
 TILE_BYTES_PER_POINT = 1300
 #: Memory per input point outside the working tiles: the driver's per-row results (labels, scores,
-#: normals: 17 B, memory-mapped files whose pages may stay resident) and the lines being stitched.
+#: normals: 17 B, memory-mapped files whose pages may stay resident) and the sparse points the lines grow on.
 #: The tiles' states between passes are files on the workers' disks, not memory.
 RESULT_BYTES_PER_POINT = 24
 #: Memory of each process of a run (driver, scheduler, each nanny and worker) before any data.

@@ -26,7 +26,7 @@ from stoneline.errors import InvalidInputError, ResourceError, StonelineError
 from stoneline.method import neighbors
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.run import DETECT_OUTPUTS, live_keys, run_pass
-from stoneline.method.stages import STAGES, Context, Piece, passes
+from stoneline.method.stages import LINE_KINDS, STAGES, Context, Piece, passes
 from stoneline.tiling.plan import TilePlan, row_sample
 
 #: Points read per chunk while scanning and reading tiles.
@@ -100,7 +100,7 @@ def read_tile(source, sc: Scan, plan: TilePlan, t: int) -> dict:
 def context(job: TileJob, summaries: dict) -> Context:
     """The stages' context on tile ``job.tile``: its core box, the fixed radius, the summaries so far."""
     tile = job.plan.tiles[job.tile]
-    return Context(detect=job.detect, lines=job.lines, piece=Piece(index=job.tile, lo=tile.lo, hi=tile.hi),
+    return Context(detect=job.detect, lines=job.lines, piece=Piece(job.tile, tile.lo, tile.hi, job.plan),
                    radius=summaries["radius"], viewpoint=job.viewpoint, summaries=dict(summaries))
 
 
@@ -161,7 +161,7 @@ def _outputs(job: TileJob, state: dict) -> dict:
     if job.draw_rate < 1.0:
         rows = rows[row_sample(state["ids"][rows], job.draw_rate)]
     colors = state.get("colors")
-    out["draw"] = {"xyz": state["xyz"][rows], "local": state["local"][rows].astype(np.float32),
+    out["draw"] = {"ids": state["ids"][rows], "xyz": state["xyz"][rows], "local": state["local"][rows].astype(np.float32),
                    "labels": state["labels"][rows], "normals": state["normals"][rows].astype(np.float32),
                    "colors": None if colors is None else colors[rows]}
     return out
@@ -171,7 +171,7 @@ def _empty_outputs(job: TileJob) -> dict:
     z = np.zeros(0)
     return {"ids": z.astype(np.int64), "labels": z.astype(np.uint8), "score": z.astype(np.float32),
             "normals": np.zeros((0, 3), np.float32),
-            "draw": {"xyz": np.zeros((0, 3)), "local": z.astype(np.float32), "labels": z.astype(np.uint8),
+            "draw": {"ids": z.astype(np.int64), "xyz": np.zeros((0, 3)), "local": z.astype(np.float32), "labels": z.astype(np.uint8),
                      "normals": np.zeros((0, 3), np.float32), "colors": None}}
 
 
@@ -218,7 +218,7 @@ def _empty_parts(k: int, ctx: Context) -> list:
         "neighbor_counts": NeighborCounts(0, 0, 0, 0, np.zeros(0, np.int64), np.zeros(0, np.int64)),
         "orientation": orientation.OrientationPart(components=0),
         "threshold": (threshold.score_stats(np.zeros(0), whole=False), None, None),
-        "refine_truncated": 0, "sparse_counts": {kind: 0 for kind in (1, 2, 3)}, "lines": [],
+        "refine_truncated": 0, "sparse": {kind: (np.zeros((0, 3)), np.zeros((0, 3), np.int64)) for kind in LINE_KINDS},
     }
     return [(f, empty[f.name]) for s in TILE_PASSES[k] for f in s.feeds]
 
