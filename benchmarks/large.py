@@ -99,7 +99,7 @@ def main() -> None:
     print(f"| tiles, workers | {report['tiles']['count']}, {report['tiles']['workers']} |")
     print(f"| largest tile | {report['tiles']['largest_tile']:,} points |")
     print(f"| points read (halo included) | {report['tiles']['points_read']:,} ({report['tiles']['points_read'] / n:.3f} x) |")
-    for k in ("scan", "geometry", "score", "lines", "stitch", "drawing", "write"):
+    for k in ("scan", "tiles", "lines", "drawing", "write"):
         print(f"| {k} | {report['seconds'].get(k, 0):.1f} s |")
     print(f"| reference k=16 pass, 1M points of the file | {ref:.2f} s (x{n / 1e6:.0f} = {ref * n / 1e6:.1f} s) |")
     c = report["counts"]
@@ -121,6 +121,10 @@ def main() -> None:
         print(f"| untiled: wall time, peak RSS | {s2:.1f} s, {p2 / 2**30:.2f} GiB |")
         print(f"| tiled vs untiled: labels equal | {np.mean(a == b) * 100:.3f} % |")
         print(f"| tiled vs untiled lines: completeness, precision | {sc['completeness']:.3f}, {sc['precision']:.3f} |")
+        same = [f for f in ("features.ply", "lines.ply", "drawing.svg", "drawing.dxf")
+                if (out / f).read_bytes() == (un / f).read_bytes()]
+        print(f"| tiled vs untiled: byte-identical files | {', '.join(same) or 'none'} |")
+        print(f"| tiled / untiled wall time | {seconds / s2:.2f} |")
     print(f"\noutputs in {out}")
 
 

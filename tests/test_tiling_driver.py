@@ -137,3 +137,17 @@ def test_radius_from_a_sample_matches_the_exactsample_radius(box_file):
     approx, approx_exact = sample_radius(part, sc.finite, DetectParams())
     assert is_exact and not approx_exact
     assert approx == pytest.approx(exact, rel=0.05)
+
+
+@pytest.mark.parametrize("lp", [LineParams(), LineParams(growth_n=8.0), LineParams(refine_radius=4.0)],
+                         ids=["default", "growth-n-8", "refine-radius-4"])
+def test_tiled_labels_and_lines_are_the_untiled_ones_bit_for_bit(box_file, lp):
+    """Every tile searches, scores and refines exactly as untiled; the lines grow on the same sparse points."""
+    un = draw_cloud(read_cloud(box_file), DetectParams(), lp)
+    tr = draw_tiled(box_file, DetectParams(), lp, TileParams(tiles=8, scheduler="inline"))
+    assert np.array_equal(tr.detection.labels, un.detection.labels)
+    assert tr.lines.info.sparse_points == un.lines.info.sparse_points
+    assert len(tr.lines.polylines) == len(un.lines.polylines)
+    for a, b in zip(tr.lines.polylines, un.lines.polylines):
+        assert a.kind == b.kind and a.closed == b.closed and np.array_equal(a.points, b.points)
+    assert np.array_equal(tr.points.xyz, un.points.xyz)  # the drawing's points, in input order

@@ -8,10 +8,15 @@ from stoneline.errors import InvalidParameterError, ResourceError, StonelineErro
 
 
 class _Done:
-    def __init__(self, value):
+    """A finished task's value, or the exception it raised (raised again by :meth:`result`, as a future does)."""
+
+    def __init__(self, value=None, error: BaseException | None = None):
         self._value = value
+        self._error = error
 
     def result(self):
+        if self._error is not None:
+            raise self._error
         return self._value
 
 
@@ -20,7 +25,10 @@ class InlineExecutor:
 
     def submit(self, fn, *args, **kwargs):
         args = [a.result() if isinstance(a, _Done) else a for a in args]  # as dask passes a future's value
-        return _Done(fn(*args, **kwargs))
+        try:
+            return _Done(fn(*args, **kwargs))
+        except Exception as exc:  # noqa: BLE001 - kept for result(), where a cluster's future raises it
+            return _Done(error=exc)
 
     def gather(self, futures):
         return [f.result() for f in futures]

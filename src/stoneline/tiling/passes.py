@@ -203,9 +203,19 @@ def tile_pass(job: TileJob, k: int, summaries: dict):
         raise ResourceError(f"tile {job.tile}: out of memory; use --tiles auto, more tiles or a larger "
                             "--max-memory") from None
     except StonelineError as exc:
-        raise type(exc)(f"tile {job.tile}: {exc}") from None
+        raise type(exc)(_in_tile(job, str(exc))) from None
+    except OSError as exc:
+        raise InvalidInputError(f"tile {job.tile}: cannot read the input ({exc})") from None
     except (ValueError, FloatingPointError, IndexError) as exc:
         raise InvalidInputError(f"tile {job.tile}: {type(exc).__name__}: {exc}") from None
+
+
+def _in_tile(job: TileJob, text: str) -> str:
+    """``text`` with the tile named, after the file when the text starts with it."""
+    path = str(getattr(job.source, "path", "") or "")
+    if path and text.startswith(path + ": "):
+        return f"{path}: tile {job.tile}: {text[len(path) + 2:]}"
+    return f"tile {job.tile}: {text}"
 
 
 def _empty_parts(k: int, ctx: Context) -> list:
