@@ -603,16 +603,6 @@ def _add_memory_option(g, tiles: bool = False) -> None:
                                                         "it is read" + ("; --tiles are fitted to it" if tiles else ""))
 
 
-def _ply_has_edges(path: Path) -> bool:
-    """Whether ``path`` is a PLY whose header declares an ``edge`` element (a lines file)."""
-    if path.suffix.lower() != ".ply" or not path.is_file():
-        return False
-    with open(path, "rb") as fh:
-        head = fh.read(65536)
-    end = head.find(b"end_header")
-    return any(line.split()[:2] == [b"element", b"edge"] for line in head[: end if end >= 0 else None].splitlines())
-
-
 def cmd_benchmark(args) -> int:
     """Every method on every file with truth; optional robustness and sensitivity runs."""
     import csv
@@ -750,9 +740,12 @@ def _benchmark_header(args, files, methods, base) -> str:
 def cmd_evaluate(args) -> int:
     if args.tol is not None and not (np.isfinite(args.tol) and args.tol > 0):
         raise InvalidParameterError(f"--tol must be > 0, got {args.tol!r}")
-    if _ply_has_edges(args.features):
+    from stoneline.io.ply import ply_has_edges
+
+    if ply_has_edges(args.features):
         return _evaluate_lines(args)
     from stoneline.evaluate import crease_scores
+    from stoneline.evaluate.truth import load_truth
     from stoneline.io import read_cloud
 
     feats = read_cloud(args.features)
@@ -786,21 +779,9 @@ def _line_tolerance(args) -> float:
     return 3.0 * spacing
 
 
-def load_truth_curves(path: Path) -> list:
-    """Truth curves from a lines PLY, or from a mesh's sharp edges (dihedral > 30 deg)."""
-    from stoneline.evaluate import truth_curves_from_mesh
-    from stoneline.io import read_cloud, read_lines_ply
-
-    if _ply_has_edges(path):
-        return read_lines_ply(path)
-    mesh = read_cloud(path)
-    if mesh.faces is None or not len(mesh.faces):
-        raise InvalidInputError(f"{path.name}: neither a lines PLY (edge element) nor a mesh with faces")
-    return truth_curves_from_mesh(mesh.global_xyz(), mesh.faces)
-
-
 def _evaluate_lines(args) -> int:
     from stoneline.evaluate import curve_scores, filter_curves
+    from stoneline.evaluate.truth import load_truth_curves
     from stoneline.io import read_lines_ply
 
     tol = _line_tolerance(args)
@@ -828,28 +809,6 @@ def _evaluate_lines(args) -> int:
         print(f"  {kind:<8} completeness {f(s['completeness'])}, precision {f(s['precision'])}, "
               f"pieces {f(s['pieces'], '.2f')} ({s['n_pred']} lines, {s['n_truth']} truth curves)")
     return EXIT_OK
-
-
-def load_truth(path: Path, points: np.ndarray) -> np.ndarray:
-    """Per-point truth for ``points`` ((n, 3) global coordinates) from ``path``.
-
-    A PLY with a ``label`` property or the ground-truth colour code of the
-    PCEDNet data (same points, same order); or a mesh, whose sharp edges
-    (dihedral > 30 deg, convex = ridge, concave = valley) give the truth.
-    """
-    from stoneline.evaluate import truth_from_colors, truth_labels_from_mesh
-    from stoneline.io import read_cloud
-
-    truth = read_cloud(path)
-    if truth.faces is not None and len(truth.faces):
-        return truth_labels_from_mesh(points, truth.global_xyz(), truth.faces)
-    if len(truth) != len(points):
-        raise InvalidInputError(f"{path.name}: {len(truth)} points, but the features have {len(points)}")
-    if "label" in truth.fields:
-        return np.asarray(truth.fields["label"]).astype(np.uint8)
-    if truth.colors is not None:
-        return truth_from_colors(truth.colors)
-    raise InvalidInputError(f"{path.name}: no labels, colours or faces to take the truth from")
 
 
 def cmd_demo(args) -> int:

@@ -18,7 +18,8 @@ import numpy as np
 
 from stoneline.cloud import PointCloud
 from stoneline.errors import InvalidInputError, InvalidParameterError
-from stoneline.evaluate import crease_scores, truth_from_colors, truth_labels_from_mesh
+from stoneline.evaluate import crease_scores, truth_labels_from_mesh
+from stoneline.evaluate.truth import cloud_truth
 from stoneline.method.params import DetectParams
 from stoneline.method.pipeline import detect_cloud
 
@@ -54,10 +55,9 @@ def load_case(path: Path, sample: int = 200_000, seed: int = 0) -> Case:
         s = sample_surface(c, sample, seed=seed)
         truth = truth_labels_from_mesh(s.global_xyz(), c.global_xyz(), c.faces)
         return Case(Path(path).stem, s, truth, str(path))
-    if "label" in c.fields:
-        return Case(Path(path).stem, c, np.asarray(c.fields["label"]).astype(np.uint8), str(path))
-    if c.colors is not None:
-        return Case(Path(path).stem, c, truth_from_colors(c.colors), str(path))
+    truth = cloud_truth(c)
+    if truth is not None:
+        return Case(Path(path).stem, c, truth, str(path))
     raise InvalidInputError(f"{Path(path).name}: no truth (no faces, no 'label' property, no ground-truth colours)")
 
 

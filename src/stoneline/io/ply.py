@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import io as _io
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from stoneline.cloud import PointCloud
+from stoneline.errors import InvalidInputError
 from stoneline.io._registry import fail, make_cloud, native, register_reader, to_uint8_colors
 
 _XYZ = ("x", "y", "z")
@@ -19,6 +21,136 @@ _COLOR_NAMES = (
     ("diffuse_red", "diffuse_green", "diffuse_blue"),
 )
 _FACE_PROPS = ("vertex_indices", "vertex_index")
+
+_PLY_DTYPES = {
+    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
+    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
+    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+}
+
+_PLY_FORMATS = ("ascii", "binary_little_endian", "binary_big_endian")
+
+#: Largest PLY header accepted (bytes).
+MAX_HEADER = 1 << 20
+
+
+@dataclass(frozen=True)
+class PlyProperty:
+    """One property of a PLY element.
+
+    ``dtype`` is the numpy code of a scalar (``"f4"``) or of a list's items;
+    ``count_dtype`` is the numpy code of a list's length, None for a scalar.
+    """
+
+    name: str
+    dtype: str
+    count_dtype: str | None = None
+
+    @property
+    def is_list(self) -> bool:
+        return self.count_dtype is not None
+
+
+@dataclass(frozen=True)
+class PlyElement:
+    """One element of a PLY header: its name, row count and properties (in file order)."""
+
+    name: str
+    count: int
+    properties: tuple[PlyProperty, ...]
+
+
+@dataclass(frozen=True)
+class PlyHeader:
+    """A parsed PLY header: the format, the elements and the byte where the data starts."""
+
+    format: str  # "ascii", "binary_little_endian" or "binary_big_endian"
+    elements: tuple[PlyElement, ...]
+    data_offset: int
+
+    def element(self, name: str) -> PlyElement | None:
+        """The first element called ``name``, or None."""
+        return next((el for el in self.elements if el.name == name), None)
+
+
+def read_ply_header(path: Path) -> PlyHeader:
+    """Parse the header of the PLY file ``path`` (the one PLY header parser).
+
+    Raises
+    ------
+    InvalidInputError
+        "not a valid PLY file (bad header: ...)" naming what is wrong, or
+        "(header is not ASCII text)".
+    """
+    def bad(why: str):
+        return fail(path, f"not a valid PLY file (bad header: {why})")
+
+    with open(path, "rb") as fh:
+        magic = fh.readline(16)
+        if magic.rstrip(b"\r\n") != b"ply":
+            raise bad("no 'ply' magic line")
+        fmt = None
+        elements: list[tuple[str, int, list[PlyProperty]]] = []
+        while True:
+            raw = fh.readline(MAX_HEADER)
+            if not raw:
+                raise bad("no end_header line")
+            if fh.tell() > MAX_HEADER:
+                raise bad(f"header longer than {MAX_HEADER} bytes")
+            try:
+                line = raw.decode("ascii").strip()
+            except UnicodeDecodeError:
+                raise fail(path, "not a valid PLY file (header is not ASCII text)") from None
+            tok = line.split()
+            if not tok or tok[0] in ("comment", "obj_info"):
+                continue
+            if tok[0] == "end_header":
+                break
+            if tok[0] == "format":
+                if len(tok) != 3 or tok[1] not in _PLY_FORMATS:
+                    raise bad(f"unknown format line {line!r}")
+                fmt = tok[1]
+            elif tok[0] == "element":
+                if len(tok) != 3 or not tok[2].isdigit():
+                    raise bad(f"malformed element line {line!r}")
+                elements.append((tok[1], int(tok[2]), []))
+            elif tok[0] == "property":
+                if not elements:
+                    raise bad("property before any element")
+                elements[-1][2].append(_property(tok, line, bad))
+            else:
+                raise bad(f"unexpected line {line!r}")
+        data_offset = fh.tell()
+    if fmt is None:
+        raise bad("no format line")
+    return PlyHeader(fmt, tuple(PlyElement(n, c, tuple(p)) for n, c, p in elements), data_offset)
+
+
+def _property(tok: list[str], line: str, bad) -> PlyProperty:
+    """The property of a header line split into ``tok``."""
+    if len(tok) == 3 and tok[1] in _PLY_DTYPES:
+        return PlyProperty(tok[2], _PLY_DTYPES[tok[1]])
+    if len(tok) == 5 and tok[1] == "list" and tok[2] in _PLY_DTYPES and tok[3] in _PLY_DTYPES:
+        return PlyProperty(tok[4], _PLY_DTYPES[tok[3]], _PLY_DTYPES[tok[2]])
+    raise bad(f"malformed property line {line!r}")
+
+
+def _header_or_none(path: Path) -> PlyHeader | None:
+    """The header of ``path``, or None when it does not parse (left to plyfile to word)."""
+    try:
+        return read_ply_header(path)
+    except InvalidInputError:
+        return None
+
+
+def ply_has_edges(path: Path) -> bool:
+    """Whether ``path`` is a PLY whose header declares an ``edge`` element (a lines file)."""
+    path = Path(path)
+    if path.suffix.lower() != ".ply" or not path.is_file():
+        return False
+    header = _header_or_none(path)
+    return header is not None and header.element("edge") is not None
 
 
 def _read_plydata(path: Path):
@@ -166,44 +298,21 @@ def _check_element_sizes(path: Path) -> None:
     elements, and a header this cannot parse, are left to plyfile, which
     counts exactly and words the error.
     """
-    with open(path, "rb") as fh:
-        head = fh.read(1 << 16)
-    end = head.find(b"end_header")
-    nl = head.find(b"\n", end)
-    if not head.startswith(b"ply") or end < 0 or nl < 0:
+    header = _header_or_none(path)
+    if header is None:
         return
-    fmt = None
-    elements: list[list] = []  # [name, count, min row bytes (binary), properties, lists]
-    for line in head[:end].decode("ascii", errors="replace").splitlines()[1:]:
-        tok = line.split()
-        if not tok:
-            continue
-        if tok[0] == "format" and len(tok) >= 2:
-            fmt = tok[1]
-        elif tok[0] == "element" and len(tok) == 3 and tok[2].isdigit():
-            elements.append([tok[1], int(tok[2]), 0, 0, 0])
-        elif tok[0] == "property" and elements:
-            kind = tok[2] if len(tok) == 5 and tok[1] == "list" else tok[1]
-            if kind not in _PLY_DTYPES:
-                return
-            elements[-1][2] += np.dtype(_PLY_DTYPES[kind]).itemsize
-            elements[-1][3] += 1
-            elements[-1][4] += tok[1] == "list"
-        elif tok[0] not in ("comment", "obj_info"):
-            return
-    if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
-        return
-    remaining = path.stat().st_size - (nl + 1)
-    kind = "ASCII" if fmt == "ascii" else "binary"
-    for name, count, row_bytes, nprops, lists in elements:
-        least = 2 * nprops if fmt == "ascii" else row_bytes
-        if least and count * least > remaining + 1:  # (+1: a last line without newline)
-            if not lists:
+    remaining = path.stat().st_size - header.data_offset
+    kind = "ASCII" if header.format == "ascii" else "binary"
+    for el in header.elements:
+        row_bytes = sum(np.dtype(p.count_dtype or p.dtype).itemsize for p in el.properties)
+        least = 2 * len(el.properties) if header.format == "ascii" else row_bytes
+        if least and el.count * least > remaining + 1:  # (+1: a last line without newline)
+            if not any(p.is_list for p in el.properties):
                 return  # no list property: plyfile allocates lazily and counts exactly
             room = max(remaining + 1, 0) // least
             found = "found 0" if room == 0 else f"the rest of the file holds at most {room}"
-            raise fail(path, f"truncated {kind} PLY (expected {count} {_plural(name)}, {found})")
-        remaining -= count * least
+            raise fail(path, f"truncated {kind} PLY (expected {el.count} {_plural(el.name)}, {found})")
+        remaining -= el.count * least
 
 
 def _read_with_plyfile(path: Path) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
@@ -256,14 +365,6 @@ def _read_with_plyfile(path: Path) -> tuple[dict[str, np.ndarray], np.ndarray | 
     return cols, faces
 
 
-_PLY_DTYPES = {
-    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
-    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
-    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
-    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
-}
-
-
 def _read_ascii_fast(path: Path) -> tuple[dict[str, np.ndarray], np.ndarray | None] | None:
     """Vectorised reader for the common ASCII PLY layout, or None to use plyfile.
 
@@ -275,44 +376,25 @@ def _read_ascii_fast(path: Path) -> tuple[dict[str, np.ndarray], np.ndarray | No
     None so that plyfile reads the file (and reports errors precisely).
     Float properties are kept as float64 text values.
     """
-    with open(path, "rb") as fh:
-        head = fh.read(1 << 16)
-    if not head.startswith(b"ply") or b"format ascii" not in head[:200]:
+    header = _header_or_none(path)
+    if header is None or header.format != "ascii" or not header.elements:
         return None
-    end = head.find(b"end_header")
-    if end < 0:
+    vertex, *rest = header.elements
+    if vertex.name != "vertex" or vertex.count <= 0 or any(p.is_list for p in vertex.properties):
         return None
-    elements: list[tuple[str, int, list[tuple[str, str | None]]]] = []
-    try:
-        for line in head[:end].decode("ascii").splitlines()[1:]:
-            tok = line.split()
-            if not tok or tok[0] in ("comment", "obj_info", "format"):
-                continue
-            if tok[0] == "element" and len(tok) == 3:
-                elements.append((tok[1], int(tok[2]), []))
-            elif tok[0] == "property" and elements and len(tok) == 3 and tok[1] in _PLY_DTYPES:
-                elements[-1][2].append((tok[2], _PLY_DTYPES[tok[1]]))
-            elif tok[0] == "property" and elements and len(tok) == 5 and tok[1] == "list":
-                elements[-1][2].append((tok[4], None))
-            else:
-                return None
-    except (UnicodeDecodeError, ValueError):
+    vprops = [(p.name, p.dtype) for p in vertex.properties]
+    if len({n for n, _ in vprops}) != len(vprops):
         return None
-    if not elements or elements[0][0] != "vertex":
-        return None
-    _, nv, vprops = elements[0]
-    if nv <= 0 or any(dt is None for _, dt in vprops) or len({n for n, _ in vprops}) != len(vprops):
-        return None
+    nv = vertex.count
     face = None
-    if len(elements) == 2 and elements[1][0] == "face" and len(elements[1][2]) == 1:
-        face = elements[1]
-        if face[2][0][0] not in _FACE_PROPS or face[2][0][1] is not None:
+    if len(rest) == 1 and rest[0].name == "face" and len(rest[0].properties) == 1:
+        face = rest[0]
+        if face.properties[0].name not in _FACE_PROPS or not face.properties[0].is_list:
             return None
-    elif len(elements) != 1:
+    elif rest:
         return None
     with open(path, "rb") as fh:
-        fh.seek(end)
-        fh.readline()  # the rest of the end_header line
+        fh.seek(header.data_offset)
         body = fh.read()
     # Split the body after the nv-th line, without a Python loop over lines.
     newlines = np.flatnonzero(np.frombuffer(body, dtype=np.uint8) == 10)
@@ -351,10 +433,10 @@ def _ascii_tables(body: bytes, cut: int, nv: int, vprops: list, face):
     if table.shape != (nv, len(vprops)):
         return None, None
     faces = None
-    if face is not None and face[1] > 0:
+    if face is not None and face.count > 0:
         ftab = np.loadtxt(_io.StringIO(body[cut:].decode("ascii")), dtype=np.int64,
-                          max_rows=face[1], ndmin=2, comments=None)
-        if len(ftab) != face[1] or ftab.shape[1] < 1:
+                          max_rows=face.count, ndmin=2, comments=None)
+        if len(ftab) != face.count or ftab.shape[1] < 1:
             return None, None
         if not (ftab[:, 0] == ftab.shape[1] - 1).all():
             return None, None
@@ -363,9 +445,8 @@ def _ascii_tables(body: bytes, cut: int, nv: int, vprops: list, face):
 
 
 def _is_text_ply(path: Path) -> bool:
-    with open(path, "rb") as fh:
-        head = fh.read(512)
-    return b"format ascii" in head
+    header = _header_or_none(path)
+    return header is not None and header.format == "ascii"
 
 
 def _plural(element_name: str) -> str:

@@ -69,13 +69,10 @@ from stoneline.io._registry import checked_input, fail, native, one_line, read_c
 from stoneline.io.las import open_las
 from stoneline.io.npy import read_npy_header
 from stoneline.io.ply import _COLOR_NAMES as _PLY_COLOR_NAMES
-from stoneline.io.ply import _PLY_DTYPES
+from stoneline.io.ply import read_ply_header
 
 #: Points read when a source is opened to decide how colours are converted.
 COLOR_PROBE_POINTS = 1_000_000
-
-#: Largest PLY header accepted (bytes).
-_MAX_PLY_HEADER = 1 << 20
 
 _STREAM_HINT = "cannot be streamed; convert to LAS/LAZ, binary PLY or NPY"
 
@@ -509,72 +506,15 @@ def _las_chunks(source: PointSource, chunk_size: int, start: int,
 # ------------------------------------------------------------------ PLY
 
 
-def _parse_ply_header(path: Path):
-    """Return ``(format, elements, data_offset)`` of a PLY file.
-
-    ``elements`` is a list of ``(name, count, props)`` with ``props`` a list
-    of ``(name, dtype code or None for a list property)``.
-    """
-    def bad(why: str) -> InvalidInputError:
-        return fail(path, f"not a valid PLY file (bad header: {why})")
-
-    with open(path, "rb") as fh:
-        magic = fh.readline(16)
-        if magic.rstrip(b"\r\n") != b"ply":
-            raise bad("no 'ply' magic line")
-        fmt = None
-        elements: list[tuple[str, int, list[tuple[str, str | None]]]] = []
-        while True:
-            raw = fh.readline(_MAX_PLY_HEADER)
-            if not raw:
-                raise bad("no end_header line")
-            if fh.tell() > _MAX_PLY_HEADER:
-                raise bad(f"header longer than {_MAX_PLY_HEADER} bytes")
-            try:
-                line = raw.decode("ascii").strip()
-            except UnicodeDecodeError:
-                raise fail(path, "not a valid PLY file (header is not ASCII text)") from None
-            tok = line.split()
-            if not tok or tok[0] in ("comment", "obj_info"):
-                continue
-            if tok[0] == "end_header":
-                break
-            if tok[0] == "format":
-                if len(tok) != 3 or tok[1] not in (
-                        "ascii", "binary_little_endian", "binary_big_endian"):
-                    raise bad(f"unknown format line {line!r}")
-                fmt = tok[1]
-            elif tok[0] == "element":
-                if len(tok) != 3 or not tok[2].isdigit():
-                    raise bad(f"malformed element line {line!r}")
-                elements.append((tok[1], int(tok[2]), []))
-            elif tok[0] == "property":
-                if not elements:
-                    raise bad("property before any element")
-                if len(tok) == 3 and tok[1] in _PLY_DTYPES:
-                    elements[-1][2].append((tok[2], _PLY_DTYPES[tok[1]]))
-                elif (len(tok) == 5 and tok[1] == "list" and tok[2] in _PLY_DTYPES
-                      and tok[3] in _PLY_DTYPES):
-                    elements[-1][2].append((tok[4], None))
-                else:
-                    raise bad(f"malformed property line {line!r}")
-            else:
-                raise bad(f"unexpected line {line!r}")
-        data_offset = fh.tell()
-    if fmt is None:
-        raise bad("no format line")
-    return fmt, elements, data_offset
-
-
 def _open_ply(path: Path, probe: bool = True) -> tuple[PointSource | None, str]:
-    fmt, elements, data_offset = _parse_ply_header(path)
-    if fmt == "ascii":
+    header = read_ply_header(path)
+    if header.format == "ascii":
         return None, "ASCII PLY"
-    vertex = next((el for el in elements if el[0] == "vertex"), None)
+    vertex = header.element("vertex")
     if vertex is None:
         raise fail(path, "PLY file has no 'vertex' element")
-    _, count, props = vertex
-    names = [nm for nm, _ in props]
+    count, props = vertex.count, vertex.properties
+    names = [p.name for p in props]
     missing = [c for c in ("x", "y", "z") if c not in names]
     if missing:
         raise fail(path, f"PLY 'vertex' element has no {'/'.join(missing)} property")
@@ -582,17 +522,17 @@ def _open_ply(path: Path, probe: bool = True) -> tuple[PointSource | None, str]:
         raise fail(path, "not a valid PLY file (bad header: duplicate vertex property)")
     if count == 0:
         raise fail(path, "PLY file holds zero points")
-    offset = data_offset
-    for el in elements:
+    offset = header.data_offset
+    for el in header.elements:
         if el is vertex:
             break
-        if any(dt is None for _, dt in el[2]):
-            return None, f"binary PLY with list element {el[0]!r} before 'vertex'"
-        offset += el[1] * sum(np.dtype(dt).itemsize for _, dt in el[2])
-    if any(dt is None for _, dt in props):
+        if any(p.is_list for p in el.properties):
+            return None, f"binary PLY with list element {el.name!r} before 'vertex'"
+        offset += el.count * sum(np.dtype(p.dtype).itemsize for p in el.properties)
+    if any(p.is_list for p in props):
         return None, "binary PLY with a list property in 'vertex'"
-    order = "<" if fmt == "binary_little_endian" else ">"
-    dtype = np.dtype([(nm, order + dt) for nm, dt in props])
+    order = "<" if header.format == "binary_little_endian" else ">"
+    dtype = np.dtype([(p.name, order + p.dtype) for p in props])
     size = path.stat().st_size
     if offset + count * dtype.itemsize > size:
         have = max(size - offset, 0) // dtype.itemsize
