@@ -5,10 +5,10 @@ import pytest
 from conftest import cube, plane
 
 from stoneline.errors import InvalidParameterError
+from stoneline.labels import NONE, RIDGE, VALLEY
 from stoneline.method.params import DetectParams
 from stoneline.method.pipeline import detect_points
 from stoneline.method.score import METHODS, get
-from stoneline.method.score.wcp import NONE, RIDGE, VALLEY
 
 
 @pytest.mark.parametrize("method", METHODS)

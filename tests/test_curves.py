@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from stoneline.errors import InvalidParameterError
+from stoneline.labels import BOUNDARY, RIDGE, VALLEY
 from stoneline.method.curves import (
     Polyline,
     grow_curves,
@@ -10,7 +11,6 @@ from stoneline.method.curves import (
     smooth_polyline,
     voxel_downsample,
 )
-from stoneline.method.score.wcp import BOUNDARY, RIDGE, VALLEY
 
 
 def _line(a, b, n):

@@ -7,13 +7,10 @@ import pytest
 from conftest import cube, open_square, plane, pocket_box, sphere
 
 from stoneline.errors import InvalidParameterError
+from stoneline.labels import BOUNDARY, NONE, RIDGE, VALLEY
 from stoneline.method.params import PRESETS, DetectParams
 from stoneline.method.pipeline import detect_points
 from stoneline.method.score.wcp import (
-    BOUNDARY,
-    NONE,
-    RIDGE,
-    VALLEY,
     labels_above,
     percentile_threshold,
     sigma_threshold,

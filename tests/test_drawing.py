@@ -15,9 +15,9 @@ from stoneline.drawing.render import write_svg
 from stoneline.drawing.views import VIEW_NAMES, object_frame, parse_axis, parse_views
 from stoneline.drawing.visibility import depth_buffer, split_visible
 from stoneline.errors import InvalidParameterError
+from stoneline.labels import RIDGE
 from stoneline.method.curves import Polyline
 from stoneline.method.neighbors import mean_spacing
-from stoneline.method.score.wcp import RIDGE
 
 SVG = "{http://www.w3.org/2000/svg}"
 FRONT = dict(up=np.array([0.0, 0.0, 1.0]), front=np.array([0.0, -1.0, 0.0]))

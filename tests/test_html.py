@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from stoneline.drawing.html import write_viewer
-from stoneline.drawing.preview import LABEL_COLORS
 from stoneline.errors import InvalidParameterError
+from stoneline.labels import LABEL_COLORS
 from stoneline.method.curves import Polyline
 
 GEO = np.array([512_345.0, 4_212_345.0, 312.0])  # a georeferenced origin (UTM-like metres)

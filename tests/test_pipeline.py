@@ -8,10 +8,10 @@ from conftest import cube, open_square, v_groove
 
 from stoneline.errors import InvalidParameterError
 from stoneline.evaluate import curve_scores
+from stoneline.labels import BOUNDARY, RIDGE, VALLEY
 from stoneline.method.curves import Polyline
 from stoneline.method.params import LINE_PRESETS, LineParams
 from stoneline.method.pipeline import detect_points, lines_from_detection
-from stoneline.method.score.wcp import BOUNDARY, RIDGE, VALLEY
 
 
 def _lines(points, params=LineParams()):

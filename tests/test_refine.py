@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from stoneline.errors import InvalidParameterError
+from stoneline.labels import RIDGE, VALLEY
 from stoneline.method.refine import refine_labels, refine_points
-from stoneline.method.score.wcp import RIDGE, VALLEY
 
 
 def _band(rng, n=3000, width=0.05, y0=0.0):

@@ -34,11 +34,11 @@ from conftest import xyz_ply as ply
 from stoneline.cli import main
 from stoneline.cloud import PointCloud
 from stoneline.io import read_cloud, sample_surface
+from stoneline.labels import BOUNDARY, NONE, RIDGE, VALLEY
 
 ROOT = Path(__file__).resolve().parent.parent
 EXTENSIONS = (".ply", ".pcd", ".xyz", ".txt", ".csv", ".pts", ".npy", ".las", ".laz", ".e57",
               ".obj", ".stl", ".off")
-NONE, RIDGE, VALLEY, BOUNDARY = 0, 1, 2, 3
 
 
 # ------------------------------------------------------------------ shapes

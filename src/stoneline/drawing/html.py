@@ -4,7 +4,7 @@
 with WebGL 1, offline: no network access, no library, no external font.
 The cloud (a random subsample of at most ``max_points``) is drawn as
 points, the feature lines on top of it coloured by kind
-(:data:`~stoneline.drawing.preview.LABEL_COLORS`: ridge red, valley blue,
+(:data:`~stoneline.labels.LABEL_COLORS`: ridge red, valley blue,
 boundary green).
 
 Layout of the file (for tools that want the data back)::
@@ -32,15 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-from stoneline.drawing.preview import LABEL_COLORS
 from stoneline.errors import InvalidParameterError
+from stoneline.labels import KIND_NAMES, LABEL_COLORS
 
 __all__ = ["write_viewer"]
 
 _FUNC = "write_viewer"
-
-#: (kind code, layer name) of the line layers, in drawing and storage order.
-_KINDS = ((1, "ridge"), (2, "valley"), (3, "boundary"))
 
 
 # ------------------------------------------------------------------ helpers
@@ -202,7 +199,7 @@ def write_viewer(path, points, polylines, *, colors=None, title: str = "", max_p
     layers = {}
     seg_parts = []
     first = 0
-    for code, name in _KINDS:
+    for code, name in KIND_NAMES.items():
         mine = [(p, c) for p, k, c in items if k == code]
         segs = []
         for p, closed in mine:
@@ -243,7 +240,7 @@ def write_viewer(path, points, polylines, *, colors=None, title: str = "", max_p
         "points": {"total": n, "count": m, "seed": int(seed), "colors": b64_colors is not None},
         "lines": layers,
         "colors": {"points": [int(v) for v in LABEL_COLORS[0]],
-                   **{name: [int(v) for v in LABEL_COLORS[code]] for code, name in _KINDS}},
+                   **{name: [int(v) for v in LABEL_COLORS[code]] for code, name in KIND_NAMES.items()}},
         "point_size": point_size,
         "buffers": buffers,
         "metadata": meta,
@@ -262,7 +259,7 @@ def write_viewer(path, points, polylines, *, colors=None, title: str = "", max_p
         f'{swatch(LABEL_COLORS[0]) if cols is None else _RGB_SWATCH}points</label>'
         f'<span class="n" id="count-points">{pts_count}</span></div>'
     ]
-    for code, name in _KINDS:
+    for code, name in KIND_NAMES.items():
         lay = layers[name]
         word = "line" if lay["polylines"] == 1 else "lines"
         rows.append(

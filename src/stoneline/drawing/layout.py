@@ -22,7 +22,7 @@ from stoneline.drawing.views import Frame
 from stoneline.drawing.visibility import depth_buffer, outline_contours, split_visible_lines
 from stoneline.errors import InvalidParameterError
 from stoneline.method.curves import Polyline, simplify_polyline, smooth_polyline
-from stoneline.method.score.wcp import BOUNDARY, RIDGE, VALLEY
+from stoneline.labels import KIND_LAYERS
 
 #: Millimetres per input unit.
 UNITS_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
@@ -32,7 +32,6 @@ PAPERS = {"A4": (210.0, 297.0), "A3": (297.0, 420.0), "A2": (420.0, 594.0)}
 STANDARD_SCALES = (0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 25, 50, 100, 200, 250, 500, 1000, 2000, 2500, 5000, 10000)
 #: Grid cell (column, row) of each view in the first-angle arrangement.
 FIRST_ANGLE = {"bottom": (1, 0), "right": (0, 1), "front": (1, 1), "left": (2, 1), "back": (3, 1), "top": (1, 2)}
-KIND_LAYER = {RIDGE: "RIDGE", VALLEY: "VALLEY", BOUNDARY: "BOUNDARY"}
 
 MARGIN = 12.0  # mm of paper around the drawing
 GAP = 15.0  # mm of paper between views
@@ -104,7 +103,7 @@ def view_geometry(points_mm: np.ndarray, polylines_mm: list, frame: Frame, view:
     # the runs keep the line's vertices and their ends: the samples between lie on its segments
     for pl, runs in zip(polylines_mm, split_visible_lines(line_hvd, buf, tol, splat=splat, compact=True)):
         for run, visible in runs:
-            lines.append((run, KIND_LAYER[pl.kind] if visible else "HIDDEN"))
+            lines.append((run, KIND_LAYERS[pl.kind] if visible else "HIDDEN"))
     # the drawn geometry sets the view's extent (stray points dropped from the outline do not)
     drawn = smooth + inner + [ln for ln, _ in lines]
     allpts = np.vstack(drawn) if drawn else hvd[:, :2]

@@ -4,20 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Display colours per label (0 none, 1 ridge, 2 valley, 3 boundary), 0-255 RGB.
-LABEL_COLORS = np.array(
-    [[200, 200, 200], [220, 30, 30], [30, 70, 220], [20, 160, 60]], dtype=np.uint8
-)
+from stoneline.labels import KIND_NAMES, LABEL_COLORS, label_colors
 
 #: (name, horizontal axis, vertical axis, depth axis, s) of each view, z up:
 #: front seen from -y, side from +x, top from +z; sorting by s * depth
 #: puts the far points first.
 VIEWS = (("front", 0, 2, 1, -1.0), ("side", 1, 2, 0, 1.0), ("top", 0, 1, 2, 1.0))
-
-
-def label_colors(labels: np.ndarray) -> np.ndarray:
-    """(n, 3) uint8 viewer colours of (n,) labels."""
-    return LABEL_COLORS[np.minimum(labels, len(LABEL_COLORS) - 1)]
 
 
 def _figure(size: tuple, dpi: float):
@@ -77,7 +69,7 @@ def plot_labels(points: np.ndarray, labels: np.ndarray, path, *, title: str = ""
             ax.set_ylim(pts[:, v].min() - pad, pts[:, v].max() + pad)
     handles = [
         Line2D([], [], marker="o", ls="", color=LABEL_COLORS[i] / 255.0, label=name)
-        for i, name in ((1, "ridge"), (2, "valley"), (3, "boundary"))
+        for i, name in KIND_NAMES.items()
     ]
     fig.legend(handles=handles, loc="lower center", ncol=3, frameon=False)
     if title:
@@ -91,7 +83,7 @@ def plot_lines(points: np.ndarray, polylines, path, *, title: str = "", max_poin
     """Save a PNG of feature lines over their point cloud, from up to three sides.
 
     The cloud is drawn as small light-grey dots, the lines on top coloured
-    by kind (:data:`LABEL_COLORS`: ridge red, valley blue, boundary green),
+    by kind (:data:`stoneline.labels.LABEL_COLORS`: ridge red, valley blue, boundary green),
     with the projections of :data:`VIEWS`, so that the picture matches
     :func:`plot_labels`.
 
@@ -186,7 +178,7 @@ def plot_lines(points: np.ndarray, polylines, path, *, title: str = "", max_poin
             ax.set_ylim(everything[:, v].min() - pad, everything[:, v].max() + pad)
     handles = [
         Line2D([], [], ls="-", lw=1.5, color=LABEL_COLORS[i] / 255.0, label=name)
-        for i, name in ((1, "ridge"), (2, "valley"), (3, "boundary"))
+        for i, name in KIND_NAMES.items()
     ]
     fig.legend(handles=handles, loc="lower center", ncol=3, frameon=False)
     if title:

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from stoneline.labels import KIND_ACI, KIND_LAYERS, LINE_KINDS
+
 #: Layers, bottom to top, as they are stacked in the SVG and listed in the DXF.
 LAYERS = ("HIDDEN", "VALLEY", "BOUNDARY", "RIDGE", "OUTLINE", "ANNOTATION")
 
@@ -37,8 +39,8 @@ LAYER_COLORS = {
     "ANNOTATION": "#000000",
 }
 
-#: AutoCAD colour index per layer for the DXF.
-LAYER_ACI = {"OUTLINE": 7, "RIDGE": 1, "VALLEY": 5, "BOUNDARY": 3, "HIDDEN": 8, "ANNOTATION": 7}
+#: AutoCAD colour index per layer for the DXF (the line kinds' from :data:`stoneline.labels.KIND_ACI`).
+LAYER_ACI = {"OUTLINE": 7, **{KIND_LAYERS[k]: KIND_ACI[k] for k in LINE_KINDS}, "HIDDEN": 8, "ANNOTATION": 7}
 
 #: Dash pattern (mm on paper) of layers drawn dashed; others are continuous.
 DASHES = {"HIDDEN": (1.5, 1.0)}

@@ -22,10 +22,6 @@ from scipy.spatial import cKDTree
 from stoneline.errors import InvalidParameterError
 
 __all__ = [
-    "NONE",
-    "RIDGE",
-    "VALLEY",
-    "BOUNDARY",
     "truth_from_colors",
     "mesh_sharp_edges",
     "truth_from_segments",
@@ -37,14 +33,9 @@ __all__ = [
     "filter_curves",
 ]
 
+from stoneline.labels import BOUNDARY, KIND_NAMES, NONE, RIDGE, VALLEY  # noqa: E402
 from stoneline.method.curves import Polyline  # noqa: E402
 from stoneline.method.neighbors import mean_spacing as _mean_spacing  # noqa: E402
-from stoneline.method.score.wcp import (
-    BOUNDARY,  # noqa: E402,F401 - the one label convention
-    NONE,
-    RIDGE,
-    VALLEY,
-)
 
 #: Default ``tol`` of :func:`truth_labels_from_mesh`, in units of the mean
 #: nearest-neighbour spacing of the points.
@@ -652,8 +643,6 @@ DEFAULT_CORNER_DEG = 60.0
 #: 0.5 * its own length)`` of that curve (see the rule there).
 PIECE_MIN_FACTOR = 1.5
 
-_KIND_NAMES = {RIDGE: "ridge", VALLEY: "valley", BOUNDARY: "boundary"}
-
 
 def truth_curves_from_mesh(
     vertices,
@@ -872,7 +861,7 @@ class _Sampled:
             p = _as_points(f"{name}[{i}].points", c.points)
             k = c.kind
             if isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)) \
-                    or int(k) not in _KIND_NAMES:
+                    or int(k) not in KIND_NAMES:
                 raise InvalidParameterError(
                     f"{name}[{i}].kind: expected 1 (ridge), 2 (valley) or "
                     f"3 (boundary), got {k!r}"
@@ -957,7 +946,7 @@ def _nearest_segments(q: _Sampled, s: _Sampled, tol: float, step: float):
     d2_any, seg_any = _nearest_in(q.pts, s, everything, tol, h)
     d2_same = np.full(q.pts.shape[0], np.inf)
     seg_same = np.full(q.pts.shape[0], -1, dtype=np.int64)
-    for k in _KIND_NAMES:
+    for k in KIND_NAMES:
         qi = np.flatnonzero(q.s_kind == k)
         if qi.size:
             d2_same[qi], seg_same[qi] = _nearest_in(
@@ -1093,7 +1082,7 @@ def curve_scores(pred, truth, tol: float, *, step: float | None = None) -> dict:
     kind_agreement = _ratio(p.w[agree].sum(), p.w[p_hit].sum())
 
     by_kind = {}
-    for k, name in _KIND_NAMES.items():
+    for k, name in KIND_NAMES.items():
         nt = int((t.poly_kind == k).sum())
         npr = int((p.poly_kind == k).sum())
         if nt == 0 and npr == 0:

@@ -18,15 +18,14 @@ import numpy as np
 from stoneline.errors import InvalidParameterError
 from stoneline.io._registry import _check_path, fail
 from stoneline.io.writers import atomic_output, write_ply
+from stoneline.labels import KIND_ACI, KIND_LAYERS, KIND_NAMES
 from stoneline.method.curves import Polyline
 
 __all__ = ["read_lines_ply", "write_lines_dxf3d", "write_lines_obj", "write_lines_ply"]
 
-#: Name of each writable kind (OBJ groups, DXF layers upper-cased).
-KIND_NAMES = {1: "ridge", 2: "valley", 3: "boundary"}
-
-#: AutoCAD colour index of each DXF layer: ridge red, valley blue, boundary green.
-DXF_LAYER_COLORS = {"RIDGE": 1, "VALLEY": 5, "BOUNDARY": 3}
+_KIND_CHOICES = [f"{k} ({name})" for k, name in KIND_NAMES.items()]
+#: "1 (ridge), 2 (valley) or 3 (boundary)", for messages.
+_KINDS_TEXT = ", ".join(_KIND_CHOICES[:-1]) + " or " + _KIND_CHOICES[-1]
 
 #: ``units`` keyword of :func:`write_lines_dxf3d` -> ``$INSUNITS`` code.
 DXF_UNITS = {"mm": 4, "cm": 5, "m": 6}
@@ -89,8 +88,7 @@ def _check_polylines(func: str, polylines) -> list[tuple[np.ndarray, int, bool]]
         kind = pl.kind
         if isinstance(kind, (bool, np.bool_)) or not isinstance(kind, (int, np.integer)) or int(kind) not in KIND_NAMES:
             raise InvalidParameterError(
-                f"{func}: polylines[{i}].kind must be 1 (ridge), 2 (valley) or 3 (boundary), "
-                f"found {kind!r}"
+                f"{func}: polylines[{i}].kind must be {_KINDS_TEXT}, found {kind!r}"
             )
         out.append((p, int(kind), bool(pl.closed) and len(p) > 2))
     return out
@@ -522,14 +520,14 @@ def write_lines_dxf3d(path: str | os.PathLike, polylines: Sequence[Polyline],
             try:
                 code = DXF_UNITS[units] if units is not None else 0
                 doc = ezdxf.new("R2010", setup=False, units=code)
-                for name, color in DXF_LAYER_COLORS.items():
-                    doc.layers.add(name, color=color)
+                for kind, layer in KIND_LAYERS.items():
+                    doc.layers.add(layer, color=KIND_ACI[kind])
                 for i, c in enumerate(comments, start=1):
                     doc.header.custom_vars.append(f"comment{i}", c)
                 msp = doc.modelspace()
                 for p, kind, closed in items:
                     msp.add_polyline3d((p + off).tolist(), close=closed,
-                                       dxfattribs={"layer": KIND_NAMES[kind].upper()})
+                                       dxfattribs={"layer": KIND_LAYERS[kind]})
                 _save_dxf(doc, tmp)
             finally:
                 ezdxf.options.write_fixed_meta_data_for_testing = saved

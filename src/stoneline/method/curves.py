@@ -12,9 +12,9 @@ import numba as nb
 import numpy as np
 
 from stoneline.errors import InvalidParameterError
+from stoneline.labels import BOUNDARY
 from stoneline.method.neighbors import radius_neighbors
 from stoneline.method.normals import centroid_cov
-from stoneline.method.score.wcp import BOUNDARY
 
 __all__ = ["Polyline", "voxel_downsample", "principal_directions", "grow_curves", "link_ends", "join_to_boundary",
            "smooth_polyline", "simplify_polyline", "simplified"]

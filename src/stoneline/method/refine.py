@@ -17,9 +17,9 @@ import numba as nb
 import numpy as np
 
 from stoneline.errors import InvalidParameterError
+from stoneline.labels import RIDGE, VALLEY
 from stoneline.method.neighbors import radius_neighbors
 from stoneline.method.normals import centroid_cov
-from stoneline.method.score.wcp import RIDGE, VALLEY
 
 __all__ = ["refine_points", "refine_labels"]
 

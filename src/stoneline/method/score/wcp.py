@@ -11,9 +11,7 @@ import numba as nb
 import numpy as np
 
 from stoneline.errors import InvalidParameterError
-
-NONE, RIDGE, VALLEY, BOUNDARY = 0, 1, 2, 3
-LABEL_NAMES = {NONE: "none", RIDGE: "ridge", VALLEY: "valley", BOUNDARY: "boundary"}
+from stoneline.labels import BOUNDARY, LABEL_NAMES, NONE, RIDGE, VALLEY  # noqa: F401 - wcp.NONE ... in pipeline, tiling
 
 
 def roughness(points: np.ndarray, normals: np.ndarray, centroids: np.ndarray) -> np.ndarray:
