@@ -121,7 +121,7 @@ def test_demo_refuses(tmp_path, capsys, argv, option):
 
 @pytest.mark.parametrize("cls, kwargs, option", [
     (DetectParams, {"neighbors": 2}, "--neighbors"), (DetectParams, {"neighbors": 16.0}, "--neighbors"),
-    (DetectParams, {"radius": -1.0}, "--radius"), (DetectParams, {"max_neighbors": 2}, "--max-neighbors"),
+    (DetectParams, {"radius": -1.0}, "--radius"), (DetectParams, {"max_neighbors": 2}, "max_neighbors"),
     (DetectParams, {"weights": "heavy"}, "--weights"), (DetectParams, {"method": "canny"}, "--method"),
     (DetectParams, {"percentile": 100.0}, "--percentile"), (DetectParams, {"boundary_angle": 200.0}, "--boundary-angle"),
     (DetectParams, {"toward": (0, 0)}, "--toward"), (DetectParams, {"toward": (0, 0, 0)}, "--toward"),

@@ -3,10 +3,130 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
+from stoneline.constraints import Interval, OneOf, Param, Rule, Satisfies, check
 from stoneline.errors import InvalidParameterError
+
+__all__ = ["DrawingParams", "parse_pen"]
+
+
+def _view_names() -> tuple:
+    from stoneline.drawing.views import VIEW_NAMES
+
+    return VIEW_NAMES
+
+
+def _distinct_views(views) -> bool:
+    names = _view_names()
+    return bool(views) and all(v in names for v in views) and len(set(views)) == len(views)
+
+
+def _parse_views(text: str) -> tuple:
+    from stoneline.drawing.views import parse_views
+
+    return parse_views(text)
+
+
+def _parse_scale(text: str) -> float:
+    from stoneline.drawing.layout import parse_scale
+
+    return parse_scale(text)
+
+
+def _units() -> tuple:
+    from stoneline.drawing.layout import UNITS_MM
+
+    return tuple(UNITS_MM)
+
+
+def _papers() -> tuple:
+    from stoneline.drawing.layout import PAPERS
+
+    return (*PAPERS, "fit")
+
+
+def _default_weights() -> dict:
+    from stoneline.drawing.sheet import DEFAULT_WEIGHTS
+
+    return DEFAULT_WEIGHTS
+
+
+def parse_pen(text: str) -> tuple:
+    """``outline=0.5,valley=0.13`` -> (("OUTLINE", 0.5), ("VALLEY", 0.13)); the text of ``--pen``."""
+    pairs = []
+    for item in str(text).split(","):
+        name, _, value = item.partition("=")
+        try:
+            pairs.append((name.strip().upper(), float(value)))
+        except ValueError:
+            raise InvalidParameterError(f"--pen: expected layer=mm pairs like outline=0.35, got {item!r}") from None
+    return tuple(pairs)
+
+
+def _show_pens(weights) -> str:
+    """The printed widths with ``weights`` applied to the sheet's defaults: outline=0.35,ridge=0.25,..."""
+    merged = {**_default_weights(), **dict(weights)}
+    return ",".join(f"{layer.lower()}={mm:g}" for layer, mm in merged.items())
+
+
+class _Axis(Rule):
+    """An axis like ``z`` or ``-y``; the message is :func:`~stoneline.drawing.views.parse_axis`'s."""
+
+    def _error(self, name, value):
+        from stoneline.drawing.views import parse_axis
+
+        try:
+            parse_axis(value, name)
+        except InvalidParameterError as exc:
+            return str(exc)
+        return None
+
+    def holds(self, value, params) -> bool:
+        return self._error("", value) is None
+
+    def message(self, name, value, params) -> str:
+        return self._error(name, value)
+
+
+class _NotParallelToUp(Rule):
+    """--front must not be (nearly) parallel to --up."""
+
+    def holds(self, value, params) -> bool:
+        from stoneline.drawing.views import parse_axis
+
+        return params.up is None or abs(float(parse_axis(params.up, "") @ parse_axis(value, ""))) <= 0.5
+
+    def message(self, name, value, params) -> str:
+        up = type(params).constraints["up"].name("up")
+        return f"{name} {value} must not be parallel to {up} {params.up}"
+
+
+class _PenWidths(Rule):
+    """(layer, mm) pairs: known layers, widths in (0, 5] mm."""
+
+    def _error(self, name, weights):
+        known = _default_weights()
+        for layer, mm in weights:
+            if layer not in known:
+                return f"{name}: unknown layer {layer!r}; expected one of {', '.join(k.lower() for k in known)}"
+            if not (np.isfinite(mm) and 0 < mm <= 5):
+                return f"{name}: the {layer.lower()} width must be in (0, 5] mm, got {mm!r}"
+        return None
+
+    def holds(self, value, params) -> bool:
+        try:
+            return self._error("", value) is None
+        except (TypeError, ValueError):
+            return False
+
+    def message(self, name, value, params) -> str:
+        try:
+            return self._error(name, value)
+        except (TypeError, ValueError):
+            return f"{name} must be (layer, mm) pairs, got {value!r}"
 
 
 @dataclass(frozen=True)
@@ -40,26 +160,21 @@ class DrawingParams:
     paper: str = "A4"
     weights: tuple = ()
 
-    def __post_init__(self):
-        from stoneline.drawing.layout import PAPERS, UNITS_MM
-        from stoneline.drawing.sheet import DEFAULT_WEIGHTS
-        from stoneline.drawing.views import VIEW_NAMES, parse_axis
+    #: The constraint table: validation, command-line options and help (:mod:`stoneline.constraints`).
+    constraints: ClassVar[dict] = {
+        "views": Param((Satisfies(_distinct_views, lambda: "distinct names of " + ", ".join(_view_names())),),
+                       lambda: "comma list of " + ", ".join(_view_names()), parse=_parse_views),
+        "up": Param((_Axis(),), "the object's up axis, e.g. z or -y",
+                    none="z for scans, the principal axis for meshes"),
+        "front": Param((_Axis(), _NotParallelToUp()), "axis from the object toward the front viewer",
+                       none="the side with the largest silhouette"),
+        "units": Param((OneOf(_units),), "the input's unit", none="guessed from the extent, with a warning"),
+        "scale": Param((Interval(0, says="positive"),), "drawing scale like 1:5 or 2:1", parse=_parse_scale,
+                       none="the largest that fits the paper"),
+        "paper": Param((OneOf(_papers),), "sheet size"),
+        "weights": Param((_PenWidths(),), "printed line widths in mm, e.g. outline=0.5,valley=0.13", flag="--pen",
+                         parse=parse_pen, display=_show_pens),
+    }
 
-        if not self.views or any(v not in VIEW_NAMES for v in self.views) or len(set(self.views)) != len(self.views):
-            raise InvalidParameterError(f"--views must be distinct names of {', '.join(VIEW_NAMES)}, got {self.views!r}")
-        up = parse_axis(self.up, "--up") if self.up is not None else None
-        fr = parse_axis(self.front, "--front") if self.front is not None else None
-        if up is not None and fr is not None and abs(float(up @ fr)) > 0.5:
-            raise InvalidParameterError(f"--front {self.front} must not be parallel to --up {self.up}")
-        if self.units is not None and self.units not in UNITS_MM:
-            raise InvalidParameterError(f"--units must be one of mm, cm, m, got {self.units!r}")
-        if self.scale is not None and not (np.isfinite(self.scale) and self.scale > 0):
-            raise InvalidParameterError(f"--scale must be positive, got {self.scale!r}")
-        if self.paper not in PAPERS and self.paper != "fit":
-            raise InvalidParameterError(f"--paper must be one of {', '.join(PAPERS)}, fit, got {self.paper!r}")
-        for layer, mm in self.weights:
-            if layer not in DEFAULT_WEIGHTS:
-                raise InvalidParameterError(f"--pen: unknown layer {layer!r}; expected one of "
-                                            f"{', '.join(k.lower() for k in DEFAULT_WEIGHTS)}")
-            if not (np.isfinite(mm) and 0 < mm <= 5):
-                raise InvalidParameterError(f"--pen: the {layer.lower()} width must be in (0, 5] mm, got {mm!r}")
+    def __post_init__(self):
+        check(self)

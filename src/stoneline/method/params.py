@@ -8,17 +8,73 @@ curve growing -> junctions), with their presets.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
+from stoneline.constraints import (
+    Interval,
+    Number,
+    OneOf,
+    Param,
+    Satisfies,
+    check,
+    is_whole,
+    show,
+)
 from stoneline.errors import InvalidParameterError
+
+__all__ = ["LINE_PRESETS", "PRESETS", "WEIGHTINGS", "DetectParams", "LineParams", "is_whole", "parse_direction"]
 
 WEIGHTINGS = ("robust", "paper", "none")
 
+_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
-def is_whole(value) -> bool:
-    """Whether ``value`` is an integer (Python or numpy), and not a bool."""
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+def parse_direction(text: str) -> tuple:
+    """``+z``, ``-x`` or ``x,y,z`` -> a direction (3 floats); the text of ``--toward``."""
+    t = text.strip().lower()
+    if t.lstrip("+-") in _AXES:
+        v = np.array(_AXES[t.lstrip("+-")], float) * (-1 if t.startswith("-") else 1)
+        return tuple(v)
+    try:
+        v = tuple(float(c) for c in t.split(","))
+    except ValueError:
+        raise InvalidParameterError(f"expected an axis like +z or x,y,z, got {text!r}") from None
+    if len(v) != 3:
+        raise InvalidParameterError(f"expected an axis like +z or x,y,z, got {text!r}")
+    return v
+
+
+def _show_direction(v) -> str:
+    """(0, 0, 1) -> "+z"; any other direction as x,y,z."""
+    for key, axis in _AXES.items():
+        for sign in (1, -1):
+            if tuple(sign * c for c in axis) == tuple(v):
+                return ("+" if sign > 0 else "-") + key
+    return show(tuple(v))
+
+
+def _a_direction(v) -> bool:
+    t = np.asarray(v, dtype=float)
+    return t.shape == (3,) and bool(np.isfinite(t).all()) and bool(np.linalg.norm(t) > 0)
+
+
+def _methods() -> tuple:
+    from stoneline.method.score import METHODS
+
+    return METHODS
+
+
+def _max_iterations() -> int:
+    from stoneline.method.refine import MAX_ITERATIONS
+
+    return MAX_ITERATIONS
+
+
+_POSITIVE = Interval(0, says="a positive number")
+_AT_LEAST_0 = Interval(0, closed="left")
+_ANGLE = Interval(0, 90, closed="right", unit="degrees")
 
 
 @dataclass(frozen=True)
@@ -78,37 +134,32 @@ class DetectParams:
     toward: tuple = (0.0, 0.0, 1.0)
     method: str = "wcp"
 
+    #: The constraint table: validation, command-line options and help (:mod:`stoneline.constraints`).
+    constraints: ClassVar[dict] = {
+        "method": Param((OneOf(_methods),), "feature score: wcp = the paper's weighted centroid projection, "
+                                              "the others its comparison methods"),
+        "neighbors": Param((Interval(3, closed="left", integer=True),),
+                           "expected neighbour count for the automatic radius"),
+        "radius": Param((_POSITIVE,), "neighbourhood radius in the input's units", none="automatic"),
+        "max_neighbors": Param((Interval(3, closed="left", integer=True),), "width of the neighbour arrays",
+                               none="2 x neighbors", cli=False),
+        "weights": Param((OneOf(WEIGHTINGS),), "centroid weighting"),
+        "mu_r": Param((_POSITIVE,), "roughness weight scale, in the input's units",
+                      none="unit-free, the cloud's mean roughness"),
+        "mu_theta": Param((_POSITIVE,), "normal-difference weight scale", none="the balance rule"),
+        "percentile": Param((Interval(0, 100),), "feature threshold as a percentile of |s|",
+                            none="the rule of --sigma"),
+        "sigma": Param((_AT_LEAST_0,), "automatic threshold mean + SIGMA x std of |s|"),
+        "min_depth": Param((_AT_LEAST_0,), "threshold floor as a fraction of the radius"),
+        "boundary_angle": Param((Interval(0, 180, closed="right", unit="degrees"),), "angle criterion in degrees"),
+        "use_normals": Param((), "trust the input's normals"),
+        "toward": Param((Satisfies(_a_direction, "a non-zero direction x,y,z"),),
+                        "orientation seed direction when the file records no viewpoint",
+                        type=parse_direction, display=_show_direction),
+    }
+
     def __post_init__(self) -> None:
-        def bad(option: str, expected: str, value) -> InvalidParameterError:
-            return InvalidParameterError(f"--{option} must be {expected}, got {value!r}")
-
-        if not is_whole(self.neighbors) or self.neighbors < 3:
-            raise bad("neighbors", "an integer >= 3", self.neighbors)
-        if self.radius is not None and not (np.isfinite(self.radius) and self.radius > 0):
-            raise bad("radius", "a positive number", self.radius)
-        if self.max_neighbors is not None and self.max_neighbors < 3:
-            raise bad("max-neighbors", "an integer >= 3", self.max_neighbors)
-        if self.weights not in WEIGHTINGS:
-            raise bad("weights", "one of " + ", ".join(WEIGHTINGS), self.weights)
-        from stoneline.method.score import METHODS
-
-        if self.method not in METHODS:
-            raise bad("method", "one of " + ", ".join(METHODS), self.method)
-        for name in ("mu_r", "mu_theta"):
-            v = getattr(self, name)
-            if v is not None and not (np.isfinite(v) and v > 0):
-                raise bad(name.replace("_", "-"), "a positive number", v)
-        if self.percentile is not None and not 0.0 < self.percentile < 100.0:
-            raise bad("percentile", "in (0, 100)", self.percentile)
-        if not (np.isfinite(self.sigma) and self.sigma >= 0):
-            raise bad("sigma", "a number >= 0", self.sigma)
-        if not (np.isfinite(self.min_depth) and self.min_depth >= 0):
-            raise bad("min-depth", "a number >= 0", self.min_depth)
-        if not 0.0 < self.boundary_angle <= 180.0:
-            raise bad("boundary-angle", "in (0, 180] degrees", self.boundary_angle)
-        t = np.asarray(self.toward, dtype=float)
-        if t.shape != (3,) or not np.isfinite(t).all() or not np.linalg.norm(t) > 0:
-            raise bad("toward", "a non-zero direction x,y,z", self.toward)
+        check(self)
 
     @property
     def width(self) -> int:
@@ -190,33 +241,28 @@ class LineParams:
     refine_boundary: bool = True
     simplify: float = 0.1
 
+    #: The constraint table: validation, command-line options and help (:mod:`stoneline.constraints`).
+    constraints: ClassVar[dict] = {
+        "refine_iterations": Param((Interval(1, _max_iterations, closed="both", integer=True),),
+                                   "refinement iterations eta"),
+        "refine_radius": Param((Number(), Interval(0)), "first refinement radius, a multiple of r"),
+        "voxel": Param((Number(), Interval(0)), "sparse-point voxel, a multiple of the mean spacing"),
+        "growth_n": Param((Number(), Interval(0)), "growth radius R = n x mean spacing (Eq. 17)"),
+        "tau": Param((Number(), _ANGLE), "seed angle threshold in degrees"),
+        "grow_angle": Param((Number(), _ANGLE), "largest growth-step angle in degrees (90 = unbounded)"),
+        "absorb": Param((Number(), Satisfies(lambda v: not v > 1, "in [0, 1] (a multiple of R)"), _AT_LEAST_0),
+                        "points within this x R of a line join it"),
+        "link_gap": Param((Number(), _AT_LEAST_0), "join line ends within this x R (0 = off)"),
+        "link_angle": Param((Number(), _ANGLE), "largest end-to-gap angle when joining, in degrees"),
+        "junction": Param((Number(), _AT_LEAST_0), "join crease ends to boundaries within this x R (0 = off)"),
+        "smooth": Param((Interval(0, 1000, closed="both", integer=True),), "smoothing iterations per line"),
+        "min_length": Param((Number(), _AT_LEAST_0), "drop lines shorter than this x R (0 = keep all)"),
+        "refine_boundary": Param((), "refine the boundary points too", cli=False),
+        "simplify": Param((Number(), _AT_LEAST_0), "vertex tolerance, a multiple of the mean spacing (0 = off)"),
+    }
+
     def __post_init__(self):
-        def bad(opt, expected, got):
-            return InvalidParameterError(f"--{opt} must be {expected}, got {got!r}")
-
-        from stoneline.method.refine import MAX_ITERATIONS
-
-        if not (is_whole(self.refine_iterations) and 1 <= self.refine_iterations <= MAX_ITERATIONS):
-            raise bad("refine-iterations", f"an integer in [1, {MAX_ITERATIONS}]", self.refine_iterations)
-        if not (is_whole(self.smooth) and 0 <= self.smooth <= 1000):
-            raise bad("smooth", "an integer in [0, 1000]", self.smooth)
-        for name in ("refine_radius", "voxel", "growth_n", "tau", "grow_angle", "absorb", "link_gap", "link_angle",
-                     "junction", "min_length", "simplify"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-                raise bad(name.replace("_", "-"), "a number", v)
-        if self.absorb > 1:
-            raise bad("absorb", "in [0, 1] (a multiple of R)", self.absorb)
-        for opt, v in (("refine-radius", self.refine_radius), ("voxel", self.voxel), ("growth-n", self.growth_n)):
-            if not (np.isfinite(v) and v > 0):
-                raise bad(opt, "a number > 0", v)
-        for opt, v in (("absorb", self.absorb), ("link-gap", self.link_gap), ("junction", self.junction),
-                       ("min-length", self.min_length), ("simplify", self.simplify)):
-            if not (np.isfinite(v) and v >= 0):
-                raise bad(opt, "a number >= 0", v)
-        for opt, v in (("tau", self.tau), ("grow-angle", self.grow_angle), ("link-angle", self.link_angle)):
-            if not (np.isfinite(v) and 0 < v <= 90):
-                raise bad(opt, "in (0, 90] degrees", v)
+        check(self)
 
 
 #: Line stages as the paper describes them: no absorption, linking,

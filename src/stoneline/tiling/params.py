@@ -3,10 +3,60 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
+from stoneline.constraints import (
+    AnyOf,
+    Excludes,
+    Interval,
+    OneOf,
+    Param,
+    Requires,
+    Satisfies,
+    check,
+)
 from stoneline.errors import InvalidParameterError
+
+__all__ = ["TileParams", "parse_memory", "parse_tiles"]
+
+
+def parse_memory(text: str) -> float:
+    """Bytes from '8G', '512M', '1.5GB', '2e9' (K, M, G, T are powers of 1024); the text of ``--max-memory``."""
+    t = str(text).strip().upper().removesuffix("B").removesuffix("I")
+    mult = {"K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}.get(t[-1:], 1)
+    try:
+        v = float(t[:-1] if mult != 1 else t) * mult
+    except ValueError:
+        raise InvalidParameterError(f"--max-memory: expected a size like 8G or 512M, got {text!r}") from None
+    if not (np.isfinite(v) and v > 0):
+        raise InvalidParameterError(f"--max-memory must be > 0, got {text!r}")
+    return v
+
+
+_TILES = AnyOf((OneOf(("auto",)), Interval(1, closed="left", integer=True)), says="'auto' or a whole number >= 1")
+
+
+def parse_tiles(text: str):
+    """``auto`` or a whole number; the text of ``--tiles``."""
+    if text == "auto":
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise InvalidParameterError(f"--tiles must be {_TILES.expected}, got {text!r}") from None
+
+
+def _tiles_help() -> str:
+    from stoneline.tiling.driver import MAX_TILE_POINTS
+
+    return (f"split the cloud into spatial tiles run as dask tasks (auto: tiles of at most {MAX_TILE_POINTS / 1e6:g}M "
+            "points, fitted to --max-memory)")
+
+
+def _an_address(s) -> bool:
+    return isinstance(s, str) and "://" in s
 
 
 @dataclass(frozen=True)
@@ -35,25 +85,21 @@ class TileParams:
     workers: int | None = None
     max_memory: float | None = None
 
-    def __post_init__(self):
-        from stoneline.method.params import is_whole
+    #: The constraint table: validation, command-line options and help (:mod:`stoneline.constraints`).
+    constraints: ClassVar[dict] = {
+        "tiles": Param((_TILES,), _tiles_help, none="one piece, in this process", metavar="auto|N",
+                       parse=parse_tiles),
+        "scheduler": Param((Requires("tiles"), AnyOf((OneOf(("inline",)), Satisfies(_an_address)),
+                                                     says="an address like tcp://HOST:PORT (or 'inline')")),
+                           "run the tiles on this dask scheduler ('inline' = one after the other in this process)",
+                           none="a local cluster", metavar="tcp://HOST:PORT"),
+        "workers": Param((Requires("tiles"), Interval(1, closed="left", integer=True, says="a whole number >= 1"),
+                          Excludes("scheduler", "sizes the local cluster; an existing --scheduler has its own workers")),
+                         "workers of the local cluster", none="the cores, at most 4"),
+        "max_memory": Param((Interval(0, says="a size > 0"),),
+                            "memory the run may use, e.g. 6G; a cloud that needs more is refused before it is read",
+                            none="80% of the free memory", metavar="SIZE", parse=parse_memory),
+    }
 
-        t = self.tiles
-        if t is not None and t != "auto" and not (is_whole(t) and t >= 1):
-            raise InvalidParameterError(f"--tiles must be 'auto' or a whole number >= 1, got {t!r}")
-        if t is None:
-            given = [o for o, v in (("--scheduler", self.scheduler), ("--workers", self.workers)) if v is not None]
-            if given:
-                raise InvalidParameterError(f"{given[0]} needs --tiles auto|N")
-        w = self.workers
-        if w is not None and not (is_whole(w) and w >= 1):
-            raise InvalidParameterError(f"--workers must be a whole number >= 1, got {w!r}")
-        if self.scheduler is not None and w is not None:
-            raise InvalidParameterError("--workers sizes the local cluster; an existing --scheduler has its own workers")
-        sched = self.scheduler
-        if sched is not None and sched != "inline" and (not isinstance(sched, str) or "://" not in sched):
-            raise InvalidParameterError(f"--scheduler must be an address like tcp://HOST:PORT (or 'inline'), "
-                                        f"got {sched!r}")
-        m = self.max_memory
-        if m is not None and not (isinstance(m, (int, float, np.integer, np.floating)) and np.isfinite(m) and m > 0):
-            raise InvalidParameterError(f"--max-memory must be a size > 0, got {m!r}")
+    def __post_init__(self):
+        check(self)
