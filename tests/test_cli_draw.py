@@ -129,14 +129,14 @@ def test_evaluate_lines_needs_a_tolerance_without_report(drawn, tmp_path, capsys
 def test_stage_progress_shows_on_a_terminal_only():
     import io
 
-    from stoneline.cli import _stages
+    from stoneline.cli.progress import stage_progress
 
     class Tty(io.StringIO):
         def isatty(self):
             return True
 
     for stream, quiet, shown in ((Tty(), False, True), (Tty(), True, False), (io.StringIO(), False, False)):
-        on_stage, bar = _stages(("neighbors", "refine"), quiet, stream)
+        on_stage, bar = stage_progress(("neighbors", "refine"), quiet, stream)
         with bar:
             on_stage("neighbors")
             on_stage("refine")
@@ -265,7 +265,7 @@ def test_draw_tile_options_checked(drawn, tmp_path, capsys, argv, message):
 
 
 def test_parse_memory():
-    from stoneline.cli import parse_memory
+    from stoneline.tiling.params import parse_memory
 
     assert parse_memory("6G") == 6 * 2**30
     assert parse_memory("512MiB") == 512 * 2**20

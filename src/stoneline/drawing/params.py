@@ -67,9 +67,9 @@ def parse_pen(text: str) -> tuple:
 
 
 def _show_pens(weights) -> str:
-    """The printed widths with ``weights`` applied to the sheet's defaults: outline=0.35,ridge=0.25,..."""
+    """The printed widths with ``weights`` applied to the sheet's defaults: outline 0.35, ridge 0.25, ..."""
     merged = {**_default_weights(), **dict(weights)}
-    return ",".join(f"{layer.lower()}={mm:g}" for layer, mm in merged.items())
+    return ", ".join(f"{layer.lower()} {mm:g}" for layer, mm in merged.items())
 
 
 class _Axis(Rule):

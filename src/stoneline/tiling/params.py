@@ -51,8 +51,8 @@ def parse_tiles(text: str):
 def _tiles_help() -> str:
     from stoneline.tiling.driver import MAX_TILE_POINTS
 
-    return (f"split the cloud into spatial tiles run as dask tasks (auto: tiles of at most {MAX_TILE_POINTS / 1e6:g}M "
-            "points, fitted to --max-memory)")
+    return (f"split the cloud into spatial tiles run as dask tasks; auto: tiles of at most {MAX_TILE_POINTS / 1e6:g}M "
+            "points, fitted to --max-memory")
 
 
 def _an_address(s) -> bool:
@@ -91,7 +91,7 @@ class TileParams:
                        parse=parse_tiles),
         "scheduler": Param((Requires("tiles"), AnyOf((OneOf(("inline",)), Satisfies(_an_address)),
                                                      says="an address like tcp://HOST:PORT (or 'inline')")),
-                           "run the tiles on this dask scheduler ('inline' = one after the other in this process)",
+                           "run the tiles on this dask scheduler, or 'inline': one after the other in this process",
                            none="a local cluster", metavar="tcp://HOST:PORT"),
         "workers": Param((Requires("tiles"), Interval(1, closed="left", integer=True, says="a whole number >= 1"),
                           Excludes("scheduler", "sizes the local cluster; an existing --scheduler has its own workers")),

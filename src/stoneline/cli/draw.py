@@ -1,0 +1,207 @@
+"""``stoneline draw``: the whole method, from a scan to its 3D lines, its drawing and its report."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from stoneline.cli.common import check_outdir, load, naming, no_glyph_warnings
+from stoneline.cli.detect import INPUTS
+from stoneline.cli.main import EXIT_OK
+from stoneline.cli.options import (
+    add_detect_options,
+    add_drawing_options,
+    add_line_options,
+    add_tile_options,
+    detect_params,
+    drawing_params,
+    line_params,
+    tile_params,
+)
+from stoneline.cli.progress import stage_progress, tile_progress
+from stoneline.errors import InvalidParameterError
+
+__all__ = ["DRAW_FILES", "add_parser", "command", "run_draw"]
+
+#: Files ``draw`` writes into its output directory (and only these).
+DRAW_FILES = ("features.ply", "lines.ply", "lines.obj", "lines_3d.dxf", "preview.png",
+              "drawing.svg", "drawing.pdf", "drawing.dxf", "drawing.png", "viewer.html", "report.json")
+
+
+def add_parser(sub) -> None:
+    w = sub.add_parser("draw", help="the whole method: feature points and 3D feature lines",
+                       description="Detect feature points, refine them, grow ridge, valley and boundary lines; "
+                                   "write " + ", ".join(DRAW_FILES) + " into OUTDIR.")
+    w.add_argument("input", type=Path, help=INPUTS)
+    w.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR", help="output directory")
+    w.add_argument("-q", "--quiet", action="store_true")
+    add_detect_options(w)
+    add_line_options(w)
+    add_drawing_options(w)
+    add_tile_options(w)
+    w.set_defaults(func=command)
+
+
+def command(args) -> int:
+    dparams, lparams, gparams, tparams = detect_params(args), line_params(args), drawing_params(args), tile_params(args)
+    check_outdir(args.output, [args.input], DRAW_FILES)
+    run_draw(args.input, args.output, dparams, lparams, args.sample, quiet=args.quiet, gparams=gparams,
+             tparams=tparams)
+    return EXIT_OK
+
+
+@dataclass
+class _Run:
+    """What the method and the sheet gave, tiled or not: all that the files are written from."""
+
+    detection: object
+    lines: object
+    result: object  # the DrawResult the sheet was made from
+    cloud: object  # the points the preview and the viewer show (the whole cloud, or the tiled run's sample)
+    count: int  # input points
+    seconds: dict  # read and drawing, then every stage's (see _write)
+    sheet: object
+    drawing_info: dict
+    provenance: dict
+    write_features: Callable  # path -> None: the labelled-points PLY
+    tiles: dict | None = None  # the tiled run's record, None untiled
+
+
+def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | None, quiet: bool = False,
+             gparams=None, tparams=None) -> dict:
+    """Read, run the whole method, write the 3D line files, the drawing and the report; return the report.
+
+    The files of :data:`DRAW_FILES` are written together (staged, then
+    moved into ``outdir``): a failure leaves ``outdir`` as it was.
+    ``tparams`` (:class:`~stoneline.tiling.params.TileParams`) with ``tiles`` set
+    runs the method over tiles (:func:`stoneline.tiling.driver.draw_tiled`);
+    untiled, a cloud larger than its ``max_memory`` is refused before it
+    is read.
+    """
+    from stoneline.drawing.params import DrawingParams
+    from stoneline.tiling.params import TileParams
+
+    gparams = gparams or DrawingParams()
+    tparams = tparams or TileParams()
+    t0 = time.perf_counter()
+    if tparams.tiles is None:
+        run = _untiled(input_path, dparams, lparams, gparams, sample, tparams.max_memory, quiet, t0)
+    else:
+        run = _tiled(input_path, dparams, lparams, gparams, tparams, sample, quiet)
+    report = _write(outdir, input_path, run, t0)
+    if run.drawing_info["units_guessed"] and not quiet:
+        print(f"stoneline: warning: units guessed as {run.drawing_info['units']} from the extent "
+              f"{run.drawing_info['extent']:.4g}; give --units mm|cm|m to confirm", file=sys.stderr)
+    if not quiet:
+        _print_summary(input_path, outdir, run, report)
+    return report
+
+
+def _untiled(input_path, dparams, lparams, gparams, sample, max_memory, quiet, t0) -> _Run:
+    """The method in memory (:func:`stoneline.method.pipeline.draw_cloud`) and the sheet."""
+    from stoneline.io.features import write_features
+    from stoneline.method.pipeline import DETECT_STAGES, LINE_STAGES, draw_cloud
+
+    cloud = load(input_path, sample, max_memory)
+    seconds = {"read": time.perf_counter() - t0}
+    on_stage, bar = stage_progress(DETECT_STAGES + LINE_STAGES + ("drawing", "write"), quiet)
+    with bar:
+        with naming(input_path):
+            result = draw_cloud(cloud, dparams, lparams, on_stage=on_stage)
+        det = result.detection
+        on_stage("drawing")
+        t = time.perf_counter()
+        sheet, drawing_info, provenance = _sheet(input_path, cloud, result, gparams)
+        seconds["drawing"] = time.perf_counter() - t
+        on_stage("write")
+    return _Run(det, result.lines, result, cloud, len(cloud), seconds, sheet, drawing_info, provenance,
+                lambda path: write_features(path, cloud, det, input_path))
+
+
+def _tiled(input_path, dparams, lparams, gparams, tparams, sample, quiet) -> _Run:
+    """The method over tiles (:func:`stoneline.tiling.driver.draw_tiled`) and the sheet."""
+    from stoneline.io.features import write_features_streamed
+    from stoneline.tiling.driver import draw_tiled
+
+    if sample is not None:
+        raise InvalidParameterError("--sample cannot be combined with --tiles (it samples the whole mesh in memory)")
+    on_progress, bar = tile_progress(quiet)
+    with bar:
+        with naming(input_path):
+            tr = draw_tiled(input_path, dparams, lparams, tparams, on_progress=on_progress)
+        on_progress("drawing", 0, 1)
+        det = tr.detection
+        seconds = {"read": 0.0}
+        t = time.perf_counter()
+        sheet, drawing_info, provenance = _sheet(input_path, tr.draw_cloud, tr.drawing, gparams)
+        seconds["drawing"] = time.perf_counter() - t
+        on_progress("write", 0, 1)
+    return _Run(det, tr.lines, tr.drawing, tr.draw_cloud, tr.count, seconds, sheet, drawing_info, provenance,
+                lambda path: write_features_streamed(path, input_path, det), tiles=det.info["tiles"])
+
+
+def _sheet(input_path: Path, cloud, result, gparams):
+    """The drawing sheet, its info, and the provenance written into every drawing file."""
+    from stoneline.drawing.make import make_sheet
+    from stoneline.report import provenance
+
+    meta = provenance(input_path, result, gparams)
+    sheet, info = make_sheet(cloud, result, gparams, title=input_path.name, metadata=meta)
+    return sheet, info, meta
+
+
+def _write(outdir: Path, input_path: Path, run: _Run, t0: float) -> dict:
+    """Write the files of :data:`DRAW_FILES` into ``outdir``, together; return the report."""
+    from stoneline.drawing.html import write_viewer
+    from stoneline.drawing.png import png_dpi
+    from stoneline.drawing.preview import plot_lines
+    from stoneline.drawing.render import write_dxf, write_pdf, write_png, write_svg
+    from stoneline.io import staged_outputs, write_lines_dxf3d, write_lines_obj, write_lines_ply
+    from stoneline.report import draw_report, line_comments
+
+    t = time.perf_counter()
+    cloud, lines, sheet = run.cloud, run.lines.polylines, run.sheet
+    offset = np.asarray(cloud.offset, dtype=np.float64)
+    head = line_comments(input_path)
+    used = run.result.detection.used if run.result.detection.used is not None else slice(None)
+    with staged_outputs(outdir, DRAW_FILES) as stage, no_glyph_warnings():
+        run.write_features(stage / "features.ply")
+        write_lines_ply(stage / "lines.ply", lines, offset=offset, comments=head)
+        write_lines_obj(stage / "lines.obj", lines, offset=offset, comments=head)
+        write_lines_dxf3d(stage / "lines_3d.dxf", lines, offset=offset, comments=head)
+        plot_lines(cloud.xyz[used], lines, stage / "preview.png", title=input_path.name)
+        write_svg(sheet, stage / "drawing.svg")
+        write_pdf(sheet, stage / "drawing.pdf")
+        write_dxf(sheet, stage / "drawing.dxf", show_hidden=True)  # CAD users switch layers themselves
+        dpi = png_dpi(sheet.width, sheet.height)
+        write_png(sheet, stage / "drawing.png", dpi=dpi)
+        run.drawing_info["png_dpi"] = dpi
+        colors = cloud.colors[used] if cloud.colors is not None else None
+        write_viewer(stage / "viewer.html", cloud.xyz[used], lines, colors=colors,
+                     title=input_path.name, metadata=run.provenance)
+        run.seconds = {**run.seconds, "write": time.perf_counter() - t, **run.detection.info["seconds"],
+                       **run.lines.info["seconds"], "total": time.perf_counter() - t0}
+        report = draw_report(input_path, run.count, offset, run.detection, run.lines, run.seconds, DRAW_FILES)
+        report["drawing"] = run.drawing_info
+        if run.tiles is not None:
+            report["tiles"] = run.tiles
+        (stage / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    return report
+
+
+def _print_summary(input_path: Path, outdir: Path, run: _Run, report: dict) -> None:
+    from stoneline.drawing.layout import scale_text
+
+    c, n_lines, sheet = report["counts"]["points"], run.lines.info["lines"], run.sheet
+    tiled = "" if run.tiles is None else f" in {run.tiles['count']} tiles"
+    print(f"{input_path.name}: {run.count} points{tiled}, ridge {c['ridge']}, valley {c['valley']}, "
+          f"boundary {c['boundary']} -> lines: {n_lines['ridge']} ridge, {n_lines['valley']} valley, "
+          f"{n_lines['boundary']} boundary; drawing at {scale_text(sheet.scale)} on "
+          f"{sheet.width:.0f} x {sheet.height:.0f} mm, {run.seconds['total']:.2f} s")
+    print(f"  wrote {', '.join(DRAW_FILES)} to {outdir}")

@@ -1,0 +1,62 @@
+"""The labelled-points PLY (``detect``'s output, ``draw``'s features.ply): columns, comments, writers.
+
+One vertex per input point, in input order: global ``x, y, z`` (float64),
+``nx, ny, nz`` and ``score`` (float32), ``label`` (uint8, the codes of
+:mod:`stoneline.labels`) and its ``red, green, blue``; the header comments
+record the version, the input, the label codes, the radius and threshold and
+the detection parameters.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from stoneline import __version__
+from stoneline.labels import codes_text, label_colors
+from stoneline.report import ascii_text
+
+__all__ = ["feature_columns", "feature_comments", "write_features", "write_features_streamed"]
+
+
+def feature_columns(xyz, labels, normals, score) -> dict:
+    """Vertex columns of the labelled-points PLY for global ``xyz`` ((n, 3) float) and their results."""
+    rgb = label_colors(labels)
+    return {
+        "x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2],
+        "nx": normals[:, 0].astype(np.float32), "ny": normals[:, 1].astype(np.float32),
+        "nz": normals[:, 2].astype(np.float32),
+        "score": score.astype(np.float32), "label": labels,
+        "red": rgb[:, 0], "green": rgb[:, 1], "blue": rgb[:, 2],
+    }
+
+
+def feature_comments(det, input_path: Path) -> list:
+    """Header comments of the labelled-points PLY of detection ``det`` of ``input_path``."""
+    return [
+        f"stoneline {__version__} detect",
+        f"input {ascii_text(Path(input_path).name)}",
+        "labels " + codes_text(),
+        f"radius {det.radius:.9g} threshold {det.threshold:.9g}",
+        "params " + json.dumps(det.info["params"], separators=(",", ":")),
+    ]
+
+
+def write_features(path: Path, cloud, det, input_path: Path) -> None:
+    """The labelled-points PLY of ``cloud`` (held in memory) and its detection ``det``."""
+    from stoneline.io import write_ply
+
+    vertex = feature_columns(cloud.global_xyz(), det.labels, det.normals, det.score)
+    write_ply(path, vertex, comments=feature_comments(det, input_path))
+
+
+def write_features_streamed(path: Path, input_path: Path, det) -> None:
+    """The labelled-points PLY of a tiled run: the input read again chunk by chunk, in file order."""
+    from stoneline.io import iter_chunks, open_source, write_ply_chunks
+
+    source = open_source(input_path)
+    chunks = (feature_columns(xyz, det.labels[a:a + len(xyz)], det.normals[a:a + len(xyz)], det.score[a:a + len(xyz)])
+              for a, xyz, _ in iter_chunks(source))
+    write_ply_chunks(path, source.count, chunks, comments=feature_comments(det, input_path))
