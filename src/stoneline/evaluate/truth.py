@@ -14,14 +14,13 @@ import math
 from pathlib import Path
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components, depth_first_order
 from scipy.spatial import cKDTree
 
 from stoneline.cloud import PointCloud
 from stoneline.errors import InvalidInputError, InvalidParameterError
 from stoneline.evaluate._checks import as_1d, as_points, check_angle, check_same_length, check_tol
 from stoneline.evaluate._nearest import MAX_SEGMENT_SAMPLES, exact_nearest
+from stoneline.geometry.chains import chain_edges
 from stoneline.labels import RIDGE, VALLEY
 from stoneline.method.curves import Polyline
 from stoneline.method.neighbors import mean_spacing as _mean_spacing
@@ -466,12 +465,17 @@ def _chain_edges(v, edges, kind, corner_deg) -> list[Polyline]:
 
     The rules and the order are those of :func:`truth_curves_from_mesh`.
     """
-    ne = edges.shape[0]
-    if ne == 0:
+    if edges.shape[0] == 0:
         return []
-    nv = v.shape[0]
+    stop = ~_passes(v, edges, kind, corner_deg)
+    chains = chain_edges(edges[:, 0], edges[:, 1], kind.astype(np.int64), v.shape[0], stop=stop, directed=False)
+    chains.sort(key=lambda c: (int(c[0][0]), int(c[0][1])))
+    return [Polyline(points=v[idx].copy(), kind=k, closed=loop) for idx, loop, k in chains]
 
-    # Pass-through vertices: degree 2, one kind, small turn.
+
+def _passes(v, edges, kind, corner_deg) -> np.ndarray:
+    """(nv,) bool: the vertices a chain passes through (two edges, one kind, a turn of at most ``corner_deg``)."""
+    nv = v.shape[0]
     ends = edges.reshape(-1)                      # half h: edge h // 2, end h % 2
     deg = np.bincount(ends, minlength=nv)
     by_vertex = np.argsort(ends, kind="stable")
@@ -491,63 +495,7 @@ def _chain_edges(v, edges, kind, corner_deg) -> list[Polyline]:
         through &= cos_turn >= math.cos(math.radians(corner_deg))
     passes = np.zeros(nv, dtype=bool)
     passes[d2v[through]] = True
-
-    # Cut graph: a pass-through vertex is one node; an ending vertex gets one
-    # node per incident edge end (node nv + half-edge index).  Every node then
-    # has degree <= 2 and each component is one chain.
-    node = np.where(passes[ends], ends, nv + np.arange(2 * ne))
-    orig = np.concatenate([np.arange(nv), ends])   # node -> vertex
-    nn = nv + 2 * ne
-    na, nb = node[0::2], node[1::2]
-    adj = csr_matrix(
-        (np.ones(2 * ne, dtype=np.int8), (np.r_[na, nb], np.r_[nb, na])), shape=(nn, nn)
-    )
-    used = np.zeros(nn, dtype=bool)
-    used[node] = True
-    _, comp = connected_components(adj, directed=False)
-    ndeg = np.diff(adj.indptr)
-    # Start of each chain: an end node (degree 1) with the lowest vertex, or
-    # for a loop its lowest vertex.
-    cand = np.flatnonzero(used)
-    o = np.lexsort((cand, orig[cand], ndeg[cand] != 1, comp[cand]))
-    cand = cand[o]
-    is_first = np.r_[True, comp[cand][1:] != comp[cand][:-1]]
-    starts = cand[is_first]
-    n_curves = starts.size
-
-    # One depth-first walk from a virtual root linked to every start visits
-    # the chains one after the other, each in order.
-    root = nn
-    rows = np.r_[np.full(n_curves, root), starts]
-    cols = np.r_[starts, np.full(n_curves, root)]
-    adj = adj.tocoo()
-    big = csr_matrix(
-        (np.ones(adj.nnz + 2 * n_curves, dtype=np.int8),
-         (np.r_[adj.row, rows], np.r_[adj.col, cols])),
-        shape=(nn + 1, nn + 1),
-    )
-    big.sort_indices()
-    walk = depth_first_order(big, root, directed=True, return_predecessors=False)[1:]
-    walk = walk[np.argsort(comp[walk], kind="stable")]
-    wc = comp[walk]
-    cuts = np.flatnonzero(np.r_[True, wc[1:] != wc[:-1], True])
-    edge_comp = comp[na]
-    comp_kind = np.zeros(nn, dtype=np.int64)
-    comp_kind[edge_comp] = kind
-
-    curves = []
-    for s0, s1 in zip(cuts[:-1], cuts[1:]):
-        idx = orig[walk[s0:s1]]
-        c = wc[s0]
-        is_loop = not (ndeg[walk[s0]] == 1)
-        if not is_loop and idx[0] == idx[-1]:
-            idx, is_loop = idx[:-1], True
-        curves.append((int(idx[0]), int(idx[1]), idx, int(comp_kind[c]), is_loop))
-    curves.sort(key=lambda t: (t[0], t[1]))
-    return [
-        Polyline(points=v[idx].copy(), kind=k, closed=loop)
-        for _, _, idx, k, loop in curves
-    ]
+    return passes
 
 
 # --------------------------------------------------------------------------

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from stoneline.errors import InvalidParameterError
+from stoneline.geometry.chains import chain_edges
 from stoneline.io._registry import _check_path, fail
 from stoneline.io.writers import atomic_output, write_ply
 from stoneline.labels import KIND_ACI, KIND_LAYERS, KIND_NAMES
@@ -289,117 +290,10 @@ def read_lines_ply(path: str | os.PathLike) -> list[Polyline]:
     xyz = np.stack([np.asarray(cols[c], dtype=np.float64) for c in "xyz"], axis=1)
     kind = np.zeros(len(a), np.int64) if kind is None else kind.astype(np.int64)
     pid = np.zeros(len(a), np.int64) if pid is None else pid.astype(np.int64)
-    chains = _chains(a, b, pid, kind, nv)
-    out = []
-    for verts, closed, k in chains:
-        out.append(Polyline(points=xyz[verts], kind=k, closed=closed))
-    return out
-
-
-def _chains(a: np.ndarray, b: np.ndarray, pid: np.ndarray, kind: np.ndarray,
-            nv: int) -> list[tuple[np.ndarray, bool, int]]:
-    """Decompose directed edges into ordered simple chains.
-
-    Parameters
-    ----------
-    a, b : (e,) int64 ndarray
-        Edge ends (``a -> b``), vertex indices in ``0 .. nv-1``.
-    pid, kind : (e,) int64 ndarray
-        Edges of different ``(pid, kind)`` never join.
-    nv : int
-        Number of vertices.
-
-    Returns
-    -------
-    chains : list of (vertices (m,) int64 ndarray, closed bool, kind int)
-        Ordered by ``pid``, then by the first edge (in file order) of each
-        chain.  Chains are split at vertices of degree != 2 (within their
-        group); a chain whose ends are the same vertex is returned closed.
-    """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components, depth_first_order
-
-    eidx = np.arange(len(a), dtype=np.int64)
-    keep = a != b  # self-loops
-    a, b, pid, kind, eidx = a[keep], b[keep], pid[keep], kind[keep], eidx[keep]
-    if len(a) == 0:
-        return []
     groups, g = np.unique(np.stack([pid, kind], axis=1), axis=0, return_inverse=True)
-    g = g.reshape(-1).astype(np.int64)
-    # repeated (undirected) edges within a group: keep the first
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    _, first = np.unique(np.stack([g, lo, hi], axis=1), axis=0, return_index=True)
-    first.sort()
-    a, b, g, eidx = a[first], b[first], g[first], eidx[first]
-    e = len(a)
-
-    # nodes: (group, vertex) pairs; those of degree != 2 split into one per edge end
-    ends_v = np.concatenate([a, b])
-    ends_g = np.concatenate([g, g])
-    keys, key_of_end, deg = np.unique(ends_g * nv + ends_v, return_inverse=True, return_counts=True)
-    key_of_end = key_of_end.reshape(-1)
-    node_of_end = np.where(deg[key_of_end] == 2, key_of_end, len(keys) + np.arange(2 * e))
-    used, node_of_end = np.unique(node_of_end, return_inverse=True)
-    node_of_end = node_of_end.reshape(-1)
-    n = len(used)
-    node_vertex = np.empty(n, np.int64)
-    node_vertex[node_of_end] = ends_v
-    n0, n1 = node_of_end[:e], node_of_end[e:]
-    ndeg = np.bincount(n0, minlength=n) + np.bincount(n1, minlength=n)  # 1 or 2
-
-    def graph(u, v, size):
-        w = np.ones(len(u), np.int8)
-        return coo_matrix((w, (u, v)), shape=(size, size)).tocsr()
-
-    ncomp, comp = connected_components(graph(n0, n1, n), directed=False)
-    comp_e = comp[n0]
-    is_cycle = np.bincount(comp[ndeg == 1], minlength=ncomp) == 0
-    # start node: paths from the end with an outgoing edge, loops from the
-    # lowest vertex index; ties by vertex index, then node
-    is_tail = np.zeros(n, bool)
-    is_tail[n0] = True
-    cand = np.flatnonzero((ndeg == 1) | is_cycle[comp])
-    prio = np.where(is_cycle[comp[cand]], 0, ~is_tail[cand]).astype(np.int8)
-    order = cand[np.lexsort((cand, node_vertex[cand], prio, comp[cand]))]
-    _, firsts = np.unique(comp[order], return_index=True)
-    start = order[firsts]  # (ncomp,)
-    # end node: the other degree-1 node of a path ...
-    ends = np.flatnonzero((ndeg == 1) & (np.arange(n) != start[comp]))
-    end = np.full(ncomp, -1, np.int64)
-    end[comp[ends]] = ends
-    # ... and loops are cut at the edge entering their start (else one leaving it)
-    cut = np.zeros(e, bool)
-    if is_cycle.any():
-        at_start = is_cycle[comp_e] & ((n1 == start[comp_e]) | (n0 == start[comp_e]))
-        ce = np.flatnonzero(at_start)
-        cprio = (n1[ce] != start[comp_e[ce]]).astype(np.int8)
-        ce = ce[np.lexsort((ce, cprio, comp_e[ce]))]
-        _, firsts = np.unique(comp_e[ce], return_index=True)
-        chosen = ce[firsts]
-        cut[chosen] = True
-        end[comp_e[chosen]] = np.where(n1[chosen] == start[comp_e[chosen]], n0[chosen], n1[chosen])
-    # order of the chains: by polyline id, then first edge in the file
-    min_edge = np.full(ncomp, np.iinfo(np.int64).max)
-    np.minimum.at(min_edge, comp_e, eidx)
-    comp_group = np.empty(ncomp, np.int64)
-    comp_group[comp_e] = g
-    corder = np.lexsort((min_edge, groups[comp_group, 0]))
-    # link the chains end-to-start into one long path and walk it once
-    u = np.concatenate([n0[~cut], end[corder[:-1]]])
-    v = np.concatenate([n1[~cut], start[corder[1:]]])
-    walk = depth_first_order(graph(u, v, n), int(start[corder[0]]), directed=False,
-                             return_predecessors=False)
-    if len(walk) != n:  # cannot happen for a consistent decomposition
-        raise RuntimeError("read_lines_ply: internal error while chaining edges")
-    cuts = np.flatnonzero(np.diff(comp[walk])) + 1
-    out = []
-    for c, nodes in zip(corder, np.split(walk, cuts)):
-        verts = node_vertex[nodes]
-        closed = bool(is_cycle[c])
-        if not closed and len(verts) > 3 and verts[0] == verts[-1]:
-            verts, closed = verts[:-1], True
-        out.append((verts, closed, int(groups[comp_group[c], 1])))
-    return out
+    chains = chain_edges(a, b, g.reshape(-1), nv)
+    chains.sort(key=lambda c: groups[c[2], 0])  # by polyline id, then first edge in the file
+    return [Polyline(points=xyz[verts], kind=int(groups[gi, 1]), closed=closed) for verts, closed, gi in chains]
 
 
 # --------------------------------------------------------------------- OBJ

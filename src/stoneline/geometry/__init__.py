@@ -1,0 +1,1 @@
+"""Geometry kernels shared by the readers, the method and the evaluation (arrays in, arrays out)."""
