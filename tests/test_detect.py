@@ -7,14 +7,9 @@ import pytest
 from conftest import cube, open_square, plane, pocket_box, sphere
 
 from stoneline.errors import InvalidParameterError
+from stoneline.labels import BOUNDARY, NONE, RIDGE, VALLEY
 from stoneline.method.params import PRESETS, DetectParams
 from stoneline.method.run import detect_points
-from stoneline.method.score.wcp import (
-    BOUNDARY,
-    NONE,
-    RIDGE,
-    VALLEY,
-)
 
 
 def test_plane_has_no_features_and_constant_normals(rng):
