@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stoneline.method.score.wcp import NONE, RIDGE, VALLEY
+from stoneline.labels import NONE, RIDGE, VALLEY
 from stoneline.method.threshold import labels_above, merge_stats, percentile_of, score_stats, threshold
 
 

@@ -8,9 +8,9 @@ import pytest
 from stoneline.cloud import PointCloud
 from stoneline.evaluate import curve_scores
 from stoneline.io import read_cloud, sample_surface
+from stoneline.labels import VALLEY
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.run import draw_cloud
-from stoneline.method.score import wcp as detect
 from stoneline.tiling.driver import draw_tiled
 from stoneline.tiling.params import TileParams
 
@@ -67,7 +67,7 @@ def test_groove_across_three_tiles_is_one_line(tmp_path, rng):
     np.save(path, groove_panel(rng))
     tr = draw_tiled(path, DetectParams(), LineParams(), TileParams(tiles=3, scheduler="inline"))
     assert tr.detection.info.tiles.count == 3
-    valleys = [pl for pl in tr.lines.polylines if pl.kind == detect.VALLEY]
+    valleys = [pl for pl in tr.lines.polylines if pl.kind == VALLEY]
     longest = max(valleys, key=lambda pl: pl.length())
     assert np.ptp(longest.points[:, 0]) > 2.8  # spans the 3 m panel
     assert np.abs(longest.points[:, 1]).max() < 0.02

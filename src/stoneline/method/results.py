@@ -13,12 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from stoneline.labels import LABEL_NAMES, LINE_KINDS
 from stoneline.method.curves import Polyline
 from stoneline.method.params import DetectParams, LineParams
-from stoneline.method.score.wcp import BOUNDARY, LABEL_NAMES, RIDGE, VALLEY  # TODO(merge): stoneline.labels
-
-#: The kinds a feature line can have, in report order.
-LINE_KINDS = (RIDGE, VALLEY, BOUNDARY)
 
 
 @dataclass(frozen=True)

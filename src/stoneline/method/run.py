@@ -14,10 +14,10 @@ import numpy as np
 
 from stoneline.cloud import PointCloud, check_extent
 from stoneline.errors import InvalidInputError, InvalidParameterError
+from stoneline.labels import LABEL_NAMES
 from stoneline.method import neighbors
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.results import Detection, DetectionInfo, DrawPoints, Lines, LinesInfo, Result
-from stoneline.method.score.wcp import LABEL_NAMES  # TODO(merge): stoneline.labels
 from stoneline.method.stages import DETECT_STAGES, LINE_STAGES, Context, passes
 
 #: What detection hands on, per point, in the piece's order.

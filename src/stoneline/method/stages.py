@@ -41,15 +41,15 @@ from typing import Callable
 import numpy as np
 
 from stoneline.errors import InvalidInputError
+from stoneline.labels import BOUNDARY, LINE_KINDS, NONE, RIDGE, VALLEY
 from stoneline.method import boundary, neighbors, normals, orientation, threshold
 from stoneline.method.curves import Polyline
 from stoneline.method.params import DetectParams, LineParams
-from stoneline.method.score import wcp  # TODO(merge): labels from stoneline.labels
+from stoneline.method.score import wcp
 
 #: The angle criterion looks this many radii far (DESIGN §2.7): 16 neighbours leave > 90 deg
 #: gaps on ~30 % of randomly sampled interior points; the ~30 within 1.5 r on ~1 %.
 BOUNDARY_REACH = 1.5
-LINE_KINDS = (wcp.RIDGE, wcp.VALLEY, wcp.BOUNDARY)
 
 
 @dataclass(frozen=True)
@@ -475,9 +475,9 @@ def final_labels(score, depth, gap, xi: float, radius: float, params: DetectPara
     labels = threshold.labels_above(score, xi)
     if depth is not None:  # a unit-free score: the same floor, on the plain centroid depth
         with np.errstate(invalid="ignore"):
-            labels[~(np.abs(depth) >= params.min_depth * radius)] = wcp.NONE
+            labels[~(np.abs(depth) >= params.min_depth * radius)] = NONE
     # a crease point stays a crease point; the rest of the border is boundary
-    labels[boundary.boundary_mask(gap, params.boundary_angle) & (labels == wcp.NONE)] = wcp.BOUNDARY
+    labels[boundary.boundary_mask(gap, params.boundary_angle) & (labels == NONE)] = BOUNDARY
     return labels
 
 
@@ -495,7 +495,7 @@ def _refine(state: dict, ctx: Context) -> dict:
     from stoneline.method import refine
 
     lp = ctx.lines
-    kinds = (wcp.RIDGE, wcp.VALLEY) + ((wcp.BOUNDARY,) if lp.refine_boundary else ())
+    kinds = (RIDGE, VALLEY) + ((BOUNDARY,) if lp.refine_boundary else ())
     stats: dict = {}
     refined = refine.refine_labels(state["xyz"], state["labels"], lp.refine_radius * state["radius"],
                                    lp.refine_iterations, kinds=kinds, stats=stats)
@@ -582,7 +582,7 @@ def finish_lines(lines: list, spacing: float, params: LineParams) -> tuple[list,
     if params.simplify > 0:
         lines = [curves.simplified(pl, params.simplify * spacing) for pl in lines]
     junctions = 0
-    if params.junction > 0 and any(pl.kind == wcp.BOUNDARY for pl in lines):
+    if params.junction > 0 and any(pl.kind == BOUNDARY for pl in lines):
         # last, so that the joined end sits exactly on a vertex of the final boundary line
         before = sum(len(pl.points) for pl in lines)
         lines = curves.join_to_boundary(lines, params.junction * R)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stoneline.method.score.wcp import RIDGE, VALLEY  # TODO(merge): stoneline.labels
+from stoneline.labels import RIDGE, VALLEY
 
 #: Bins of the log2-|s| histogram, and its range.
 HIST_BINS = 1 << 18

@@ -23,10 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from stoneline.errors import InvalidInputError, ResourceError, StonelineError
+from stoneline.labels import LINE_KINDS
 from stoneline.method import neighbors
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.run import DETECT_OUTPUTS, live_keys, run_pass
-from stoneline.method.stages import LINE_KINDS, STAGES, Context, Piece, passes
+from stoneline.method.stages import STAGES, Context, Piece, passes
 from stoneline.tiling.plan import TilePlan, row_sample
 
 #: Points read per chunk while scanning and reading tiles.

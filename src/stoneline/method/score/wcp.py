@@ -1,4 +1,4 @@
-"""Weighted centroid projection: the paper's feature-point score and labels.
+"""Weighted centroid projection: the paper's feature-point score (the labels above a threshold: method.threshold).
 
 DESIGN §2.3-2.6, Eqs. (3)-(12), (15)-(16).  With outward normals n_i and a
 (weighted) neighbourhood centroid c_i, the score is s_i = (c_i - p_i) . n_i:
@@ -11,7 +11,6 @@ import numba as nb
 import numpy as np
 
 from stoneline.errors import InvalidParameterError
-from stoneline.labels import BOUNDARY, LABEL_NAMES, NONE, RIDGE, VALLEY  # noqa: F401 - wcp.NONE ... in pipeline, tiling
 
 
 def roughness(points: np.ndarray, normals: np.ndarray, centroids: np.ndarray) -> np.ndarray:
