@@ -97,6 +97,23 @@ def solve_orientation(parts: list) -> tuple[list, int]:
         n_nodes += s.components
     if n_nodes == 0:
         return [{} for _ in parts], 0
+    ea, eb, votes = _votes(parts, base, n_nodes)
+    # strongest agreement first: a minimum spanning tree on 1 / (1 + |votes|)
+    g = coo_matrix((1.0 / (1.0 + np.abs(votes)), (ea, eb)), shape=(n_nodes, n_nodes)).tocsr()
+    mst = minimum_spanning_tree(g)
+    mst = mst + mst.T
+    _, label = connected_components(mst, directed=False)
+    best = _cloud_seeds(parts, base, label)
+    flip = _spread(mst, ea, eb, np.where(votes >= 0, 1.0, -1.0), best, n_nodes)
+    out = []
+    for t, s in enumerate(parts):
+        top = (base[t + 1] if t + 1 < len(base) else n_nodes) - base[t]
+        out.append({c: float(flip[base[t] + c]) for c in range(top)})
+    return out, len(best)
+
+
+def _votes(parts: list, base: list, n_nodes: int):
+    """Edges between tile components, and their votes: + where a point read by both faces the same way."""
     ids = np.concatenate([s.ids for s in parts])
     node = np.concatenate([base[t] + s.comp.astype(np.int64) for t, s in enumerate(parts)])
     core = np.concatenate([s.core for s in parts])
@@ -119,22 +136,26 @@ def solve_orientation(parts: list) -> tuple[list, int]:
     votes = np.bincount(inv, weights=vote, minlength=len(upair))
     ea, eb = upair // n_nodes, upair % n_nodes
     keep = ea != eb
-    ea, eb, votes = ea[keep], eb[keep], votes[keep]
-    agree = np.where(votes >= 0, 1.0, -1.0)
-    # strongest agreement first: a minimum spanning tree on 1 / (1 + |votes|)
-    g = coo_matrix((1.0 / (1.0 + np.abs(votes)), (ea, eb)), shape=(n_nodes, n_nodes)).tocsr()
-    mst = minimum_spanning_tree(g)
-    mst = mst + mst.T
-    n_comp, label = connected_components(mst, directed=False)
-    # seed per cloud component: the highest owned point of its nodes
+    return ea[keep], eb[keep], votes[keep]
+
+
+def _cloud_seeds(parts: list, base: list, label: np.ndarray) -> dict:
+    """Per cloud component: (height, node, facing) of the highest owned point of its nodes."""
     best = {}
     for t, s in enumerate(parts):
         for c, (height, facing) in s.seeds.items():
             k = int(label[base[t] + c])
             if k not in best or height > best[k][0]:
                 best[k] = (height, base[t] + c, facing)
-    # one breadth-first pass from a virtual root above every seed; a node's flip is its parent's
-    # times their agreement, a seed's is how its highest point faces
+    return best
+
+
+def _spread(mst, ea, eb, agree, best: dict, n_nodes: int) -> np.ndarray:
+    """Each node's flip: one breadth-first pass from a virtual root above every seed.
+
+    A seed's flip is how its highest point faces; any other node's is its
+    parent's times their agreement.
+    """
     seeds = np.array([v[1] for v in best.values()], dtype=np.int64)
     facing = np.array([-1.0 if v[2] < 0 else 1.0 for v in best.values()])
     root = n_nodes
@@ -151,11 +172,6 @@ def solve_orientation(parts: list) -> tuple[list, int]:
     step = np.asarray(agree_m[parent[inner], inner]).ravel() if len(inner) else np.zeros(0)
     step_of = np.ones(n_nodes + 1)
     step_of[inner] = step
-    for i in inner:  # parents come first in breadth-first order
+    for i in inner:  # parents come first in breadth-first order (one step per tile component, not per point)
         flip[i] = flip[parent[i]] * step_of[i]
-    used_components = len(best)
-    out = []
-    for t, s in enumerate(parts):
-        top = (base[t + 1] if t + 1 < len(base) else n_nodes) - base[t]
-        out.append({c: float(flip[base[t] + c]) for c in range(top)})
-    return out, used_components
+    return flip

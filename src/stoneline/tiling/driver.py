@@ -206,42 +206,50 @@ def draw_tiled(path, dparams: DetectParams, lparams: LineParams, tparams: TilePa
     t0 = time.perf_counter()
     progress = on_progress or (lambda *a: None)
     source = open_source(path)
-    progress("scan", 0, 1)
-    # the whole cloud up to EXACT_RADIUS_POINTS (the radius is then exactly the untiled one), else a
-    # sample that still leaves a few neighbours to count; it also gives the density for the plan
-    n = max(source.count, 1)
-    keep = 1.0 if n <= EXACT_RADIUS_POINTS else \
-        min(1.0, max(EXACT_RADIUS_POINTS, 2.5 * n / max(dparams.neighbors - 1, 1)) / n)
-    sc, sample = scan(source, keep=keep)
-    progress("scan", 1, 1)
-    own = executor is None
-    executor = executor or _executor(tparams)
     store = tempfile.mkdtemp(prefix="stoneline-tiles-")
-    sec = {"scan": time.perf_counter() - t0}
+    own = executor is None
     try:
+        progress("scan", 0, 1)
+        # the whole cloud up to EXACT_RADIUS_POINTS (the radius is then exactly the untiled one), else a
+        # sample that still leaves a few neighbours to count; it also gives the density for the plan
+        n = max(source.count, 1)
+        keep = 1.0 if n <= EXACT_RADIUS_POINTS else \
+            min(1.0, max(EXACT_RADIUS_POINTS, 2.5 * n / max(dparams.neighbors - 1, 1)) / n)
+        os.mkdir(os.path.join(store, "points"))
+        sc, sample = scan(source, keep=keep, copy=os.path.join(store, "points"))
+        progress("scan", 1, 1)
+        sec = {"scan": time.perf_counter() - t0}
+        t = time.perf_counter()
+        executor = executor or _executor(tparams)
+        sec["start workers"] = time.perf_counter() - t
         n_workers = getattr(executor, "workers", 1)
         radius, exact, plan = _plan(source, sc, sample, keep, dparams, lparams, tparams, n_workers)
         del sample
-        # a local cluster shares this machine's cores; workers elsewhere keep numba's default (0)
-        local = tparams.scheduler is None or tparams.scheduler == "inline"
-        threads = max(1, (os.cpu_count() or 1) // n_workers) if local else 0
-        owned = sum(t.count for t in plan.tiles)
-        draw_rate = min(1.0, DRAW_POINTS / max(owned, 1))
-        viewpoint = _viewpoint(source, sc)
-        jobs = [TileJob(source, sc, plan, i, dparams, lparams, viewpoint, threads, store, draw_rate)
-                for i in range(len(plan.tiles))]
-        ctx = Context(detect=dparams, lines=lparams, radius=radius, viewpoint=viewpoint, summaries={"radius": radius})
+        ctx = Context(detect=dparams, lines=lparams, radius=radius, viewpoint=_viewpoint(source, sc),
+                      summaries={"radius": radius})
+        jobs = _jobs(source, sc, plan, ctx, tparams, n_workers, store)
         rows = _Rows(sc.count, store)
         t = time.perf_counter()
-        draws = _run_passes(executor, jobs, ctx, rows, progress, path)
+        draws = _run_passes(executor, jobs, ctx, rows, progress, path)  # no scatter: a task must outlive its worker
         sec["tiles"] = time.perf_counter() - t
     finally:
         if isinstance(executor, DaskExecutor):  # states on other machines
             executor.run_everywhere(shutil.rmtree, store, True)
         shutil.rmtree(store, ignore_errors=True)
-        if own:
+        if own and executor is not None:
             executor.close()
-    return _result(sc, plan, ctx, rows, draws, n_workers, exact, draw_rate, sec, t0)
+    return _result(sc, plan, ctx, rows, draws, n_workers, exact, jobs[0].draw_rate if jobs else 1.0, sec, t0)
+
+
+def _jobs(source, sc: Scan, plan, ctx: Context, tparams: TileParams, n_workers: int, store: str) -> list:
+    """One :class:`~stoneline.tiling.passes.TileJob` per tile."""
+    # a local cluster shares this machine's cores; workers elsewhere keep numba's default (0)
+    local = tparams.scheduler is None or tparams.scheduler == "inline"
+    threads = max(1, (os.cpu_count() or 1) // n_workers) if local else 0
+    owned = sum(t.count for t in plan.tiles)
+    draw_rate = min(1.0, DRAW_POINTS / max(owned, 1))
+    return [TileJob(source, sc, plan, i, ctx.detect, ctx.lines, ctx.viewpoint, threads, store, draw_rate)
+            for i in range(len(plan.tiles))]
 
 
 def _result(sc: Scan, plan, ctx: Context, rows: _Rows, draws: list, n_workers: int, exact: bool,
@@ -258,6 +266,7 @@ def _result(sc: Scan, plan, ctx: Context, rows: _Rows, draws: list, n_workers: i
     sec["lines"] = time.perf_counter() - t
     tiling = TilingInfo(count=len(plan.tiles), workers=n_workers, halo=plan.halo, largest_tile=max(
         (t.count for t in plan.tiles), default=0), points_read=nc.read, radius_exact=exact, drawing_sample=draw_rate)
+    sec.update({f"tiles: {k}": v for k, v in ctx.summaries.get("seconds", {}).items()})
     info = detection_info(ctx, ctx.detect, sec, dropped_nonfinite=sc.count - sc.finite, tiles=tiling)
     det = Detection(labels=rows.labels, score=rows.score, normals=rows.normals, radius=ctx.summaries["radius"],
                     threshold=ctx.summaries["threshold"].xi, info=info)

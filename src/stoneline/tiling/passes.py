@@ -27,7 +27,7 @@ from stoneline.labels import LINE_KINDS
 from stoneline.method import neighbors
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.run import DETECT_OUTPUTS, live_keys, run_pass
-from stoneline.method.stages import STAGES, Context, Piece, passes
+from stoneline.method.stages import STAGES, Context, Piece, Summary, passes
 from stoneline.tiling.plan import TilePlan, row_sample
 
 #: Points read per chunk while scanning and reading tiles.
@@ -47,6 +47,7 @@ class Scan:
     hi: np.ndarray
     chunks: tuple  # (start, stop, lo, hi) per chunk, global coordinates; lo > hi for an all-NaN chunk
     offset: np.ndarray
+    copy: str | None = None  # a directory holding the decoded points (xyz.npy, colors.npy), on the driver's disk
 
 
 @dataclass(frozen=True)
@@ -80,11 +81,12 @@ def read_tile(source, sc: Scan, plan: TilePlan, t: int) -> dict:
 
     tile = plan.tiles[t]
     glo, ghi = tile.lo - plan.halo + sc.offset, tile.hi + plan.halo + sc.offset
+    rows_of = _decoded_rows(sc) or (lambda start, stop: read_rows(source, start, stop))
     parts, ids, cols = [], [], []
     for start, stop, a, b in sc.chunks:
         if np.any(a > ghi) or np.any(b < glo):
             continue
-        xyz, rgb = read_rows(source, start, stop)
+        xyz, rgb = rows_of(start, stop)
         xyz = xyz - sc.offset
         rows = np.flatnonzero(tile.in_box(xyz, plan.halo))
         parts.append(xyz[rows])
@@ -96,6 +98,47 @@ def read_tile(source, sc: Scan, plan: TilePlan, t: int) -> dict:
     xyz = np.concatenate(parts)
     return {"xyz": xyz, "ids": np.concatenate(ids).astype(np.int64), "core": plan.owner_of(xyz) == t,
             "colors": np.concatenate(cols) if len(cols) == len(parts) and cols else None}
+
+
+def _decoded_rows(sc: Scan):
+    """Rows from the scan's copy of the decoded points, when this machine has it (else None: read the input)."""
+    if sc.copy is None or not (Path(sc.copy) / "xyz.npy").exists():
+        return None
+    xyz = np.load(Path(sc.copy) / "xyz.npy", mmap_mode="r")
+    colors = np.load(Path(sc.copy) / "colors.npy", mmap_mode="r") if (Path(sc.copy) / "colors.npy").exists() else None
+    return lambda start, stop: (np.asarray(xyz[start:stop]), None if colors is None else np.asarray(colors[start:stop]))
+
+
+class _Copy:
+    """The decoded points written chunk by chunk as memory-mapped .npy files (a full disk: no copy)."""
+
+    def __init__(self, where: str | None, count: int):
+        self.where, self.count, self.xyz, self.colors = where, count, None, None
+        if where is not None:
+            try:
+                self.xyz = np.lib.format.open_memmap(Path(where) / "xyz.npy", mode="w+", dtype=np.float64,
+                                                     shape=(count, 3))
+            except OSError:
+                self.where = None
+
+    def put(self, start: int, xyz: np.ndarray, rgb) -> None:
+        if self.where is None:
+            return
+        try:
+            self.xyz[start:start + len(xyz)] = xyz
+            if rgb is not None:
+                if self.colors is None:
+                    self.colors = np.lib.format.open_memmap(Path(self.where) / "colors.npy", mode="w+",
+                                                            dtype=rgb.dtype, shape=(self.count, rgb.shape[1]))
+                self.colors[start:start + len(xyz)] = rgb
+        except OSError:
+            self.where = None
+
+    def done(self) -> str | None:
+        for a in (self.xyz, self.colors):
+            if a is not None:
+                a.flush()
+        return self.where
 
 
 def context(job: TileJob, summaries: dict) -> Context:
@@ -180,7 +223,8 @@ def tile_pass(job: TileJob, k: int, summaries: dict):
     """Pass ``k`` on one tile: the parts of the summaries it feeds, and after the last pass the results.
 
     Returns ``(parts, outputs)``: ``parts`` a list of ``(Summary, part)`` in
-    stage order, ``outputs`` None before the last pass.  A tile whose box
+    stage order, then the seconds of its stages; ``outputs`` None before the
+    last pass.  A tile whose box
     holds no point (a plan from a sample) gives the parts of an empty piece.
 
     Raises
@@ -194,8 +238,10 @@ def tile_pass(job: TileJob, k: int, summaries: dict):
         ctx = context(job, summaries)
         last = k == len(TILE_PASSES) - 1
         if not len(state["ids"]):
-            return _empty_parts(k, ctx), (_empty_outputs(job) if last else None)
-        state, parts = run_pass(TILE_PASSES[k], state, ctx, keep=_later(k))
+            return _empty_parts(k, ctx) + [(_SECONDS, {})], (_empty_outputs(job) if last else None)
+        seconds: dict = {}
+        state, parts = run_pass(TILE_PASSES[k], state, ctx, keep=_later(k), seconds=seconds)
+        parts.append((_SECONDS, seconds))
         if not last:
             _save(job, k, state)
             return parts, None
@@ -209,6 +255,18 @@ def tile_pass(job: TileJob, k: int, summaries: dict):
         raise InvalidInputError(f"tile {job.tile}: cannot read the input ({exc})") from None
     except (ValueError, FloatingPointError, IndexError) as exc:
         raise InvalidInputError(f"tile {job.tile}: {type(exc).__name__}: {exc}") from None
+
+
+def _sum_seconds(parts: list, ctx: Context) -> dict:
+    out: dict = dict(ctx.summaries.get("seconds", {}))
+    for p in parts:
+        for k, v in p.items():
+            out[k] = out.get(k, 0.0) + v
+    return out
+
+
+#: The seconds each stage took, summed over the tiles (CPU seconds of the workers, not wall time).
+_SECONDS = Summary("seconds", (), lambda state, ctx: {}, _sum_seconds)
 
 
 def _in_tile(job: TileJob, text: str) -> str:
@@ -242,11 +300,15 @@ def _threads(n):
         numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
 
 
-def scan(source, chunk: int = CHUNK, keep: float = 0.0, seed: int = 0) -> tuple[Scan, np.ndarray]:
+def scan(source, chunk: int = CHUNK, keep: float = 0.0, seed: int = 0, copy: str | None = None
+         ) -> tuple[Scan, np.ndarray]:
     """One pass over a source: count, bounds and per-chunk boxes of the finite points, and a sample.
 
     The sample is every finite point with ``keep`` >= 1, else the rows of
     :func:`stoneline.tiling.plan.row_sample` at rate ``keep`` (local coordinates).
+    With ``copy`` (a directory), the decoded points are also written there,
+    so that the tiles on this machine read them instead of decoding the
+    input again (LAZ: ~0.5 s per million points; text, E57: the whole file).
     """
     from stoneline.cloud import check_extent, choose_offset
     from stoneline.io.stream import iter_chunks
@@ -255,7 +317,9 @@ def scan(source, chunk: int = CHUNK, keep: float = 0.0, seed: int = 0) -> tuple[
     hi = np.full(3, -np.inf)
     finite = 0
     boxes, sample = [], []
-    for start, xyz, _ in iter_chunks(source, chunk):
+    decoded = _Copy(copy, source.count)
+    for start, xyz, rgb in iter_chunks(source, chunk):
+        decoded.put(start, xyz, rgb)
         ok = np.isfinite(xyz).all(axis=1)
         finite += int(ok.sum())
         if ok.any():
@@ -274,4 +338,5 @@ def scan(source, chunk: int = CHUNK, keep: float = 0.0, seed: int = 0) -> tuple[
     check_extent(lo, hi)
     offset = choose_offset(np.vstack([lo, hi]))
     sample = np.concatenate(sample) - offset if sample else np.zeros((0, 3))
-    return Scan(count=source.count, finite=finite, lo=lo, hi=hi, chunks=tuple(boxes), offset=offset), sample
+    return Scan(count=source.count, finite=finite, lo=lo, hi=hi, chunks=tuple(boxes), offset=offset,
+                copy=decoded.done()), sample

@@ -111,51 +111,7 @@ def plan_tiles(counts: np.ndarray, origin, cell: float, halo: float, *, n_tiles:
     if max_points is not None and max_points < 1:
         raise InvalidParameterError(f"plan_tiles: max_points must be >= 1, got {max_points}")
     dims = np.array(counts.shape)
-    # prefix sums give any box's count in O(1)
-    P = np.zeros(tuple(dims + 1), dtype=np.int64)
-    P[1:, 1:, 1:] = counts.cumsum(0).cumsum(1).cumsum(2)
-
-    def total(a, b):
-        (x0, y0, z0), (x1, y1, z1) = a, b
-        return int(P[x1, y1, z1] - P[x0, y1, z1] - P[x1, y0, z1] - P[x1, y1, z0]
-                   + P[x0, y0, z1] + P[x0, y1, z0] + P[x1, y0, z0] - P[x0, y0, z0])
-
-    boxes = [(-total((0, 0, 0), tuple(dims)), 0, (0, 0, 0), tuple(int(d) for d in dims))]
-    done = []
-    serial = 1
-
-    def want_more():
-        if n_tiles is not None:
-            return len(boxes) + len(done) < n_tiles
-        return True
-
-    while boxes and want_more():
-        neg, _, a, b = heapq.heappop(boxes)
-        c = -neg
-        if max_points is not None and c <= max_points:
-            done.append((a, b, c))
-            continue
-        size = np.subtract(b, a)
-        cut = None
-        for axis in np.argsort(-size, kind="stable"):  # longest side first
-            if size[axis] < 2:
-                continue
-            # the cut nearest the median along this axis
-            sums = np.array([total(a, tuple(b[:axis]) + (a[axis] + k,) + tuple(b[axis + 1:]))
-                             for k in range(1, size[axis])])
-            k = int(np.argmin(np.abs(sums - c / 2.0))) + 1
-            cut = (axis, a[axis] + k)
-            break
-        if cut is None:  # a single cell: cannot be cut
-            done.append((a, b, c))
-            continue
-        axis, at = cut
-        b1 = tuple(at if i == axis else b[i] for i in range(3))
-        a2 = tuple(at if i == axis else a[i] for i in range(3))
-        for lo_, hi_ in ((a, b1), (a2, b)):
-            heapq.heappush(boxes, (-total(lo_, hi_), serial, lo_, hi_))
-            serial += 1
-    done.extend((a, b, -neg) for neg, _, a, b in boxes)
+    done = _median_cuts(_BoxCounts(counts), dims, n_tiles, max_points)
     done = sorted((d for d in done if d[2] > 0 or keep_empty), key=lambda d: (d[0], d[1]))
     origin = np.asarray(origin, dtype=np.float64)
     owner = np.full(tuple(dims), -1, dtype=np.int32)
@@ -164,6 +120,53 @@ def plan_tiles(counts: np.ndarray, origin, cell: float, halo: float, *, n_tiles:
         owner[a[0]:b[0], a[1]:b[1], a[2]:b[2]] = t
         tiles.append(Tile(index=t, lo=origin + np.array(a) * cell, hi=origin + np.array(b) * cell, count=int(c)))
     return TilePlan(origin=origin, cell=float(cell), dims=dims, owner=owner.ravel(), tiles=tiles, halo=float(halo))
+
+
+class _BoxCounts:
+    """Points in any box of planning cells in O(1), from 3D prefix sums."""
+
+    def __init__(self, counts: np.ndarray):
+        self.P = np.zeros(tuple(np.array(counts.shape) + 1), dtype=np.int64)
+        self.P[1:, 1:, 1:] = counts.cumsum(0).cumsum(1).cumsum(2)
+
+    def __call__(self, a, b) -> int:
+        P = self.P
+        (x0, y0, z0), (x1, y1, z1) = a, b
+        return int(P[x1, y1, z1] - P[x0, y1, z1] - P[x1, y0, z1] - P[x1, y1, z0]
+                   + P[x0, y0, z1] + P[x0, y1, z0] + P[x1, y0, z0] - P[x0, y0, z0])
+
+
+def _median_cut(total, a, b, c):
+    """(axis, index) of the cut nearest the median of box [a, b) along its longest cuttable side, or None."""
+    size = np.subtract(b, a)
+    for axis in np.argsort(-size, kind="stable"):  # longest side first
+        if size[axis] < 2:
+            continue
+        sums = np.array([total(a, tuple(b[:axis]) + (a[axis] + k,) + tuple(b[axis + 1:]))
+                         for k in range(1, size[axis])])
+        return axis, a[axis] + int(np.argmin(np.abs(sums - c / 2.0))) + 1
+    return None
+
+
+def _median_cuts(total, dims, n_tiles, max_points) -> list:
+    """Boxes (lo, hi, count) from cutting the fullest box at its median until ``n_tiles`` or ``max_points``."""
+    boxes = [(-total((0, 0, 0), tuple(dims)), 0, (0, 0, 0), tuple(int(d) for d in dims))]
+    done = []
+    serial = 1
+    while boxes and (n_tiles is None or len(boxes) + len(done) < n_tiles):
+        neg, _, a, b = heapq.heappop(boxes)
+        c = -neg
+        cut = None if max_points is not None and c <= max_points else _median_cut(total, a, b, c)
+        if cut is None:  # small enough, or a single cell that cannot be cut
+            done.append((a, b, c))
+            continue
+        axis, at = cut
+        b1 = tuple(at if i == axis else b[i] for i in range(3))
+        a2 = tuple(at if i == axis else a[i] for i in range(3))
+        for lo_, hi_ in ((a, b1), (a2, b)):
+            heapq.heappush(boxes, (-total(lo_, hi_), serial, lo_, hi_))
+            serial += 1
+    return done + [(a, b, -neg) for neg, _, a, b in boxes]
 
 
 def row_sample(rows: np.ndarray, rate: float, seed: int = 0) -> np.ndarray:
