@@ -188,6 +188,15 @@ def test_a_given_scale_may_use_portrait_and_strays_do_not_move_the_scale(rng):
     assert with_strays.scale == auto.scale
 
 
+def test_an_enlargement_reads_2_to_1_on_the_sheet_and_in_the_svg_metadata(rng, tmp_path):
+    pts = cube(rng, 20000) * 20  # a 40 mm cube, drawn at twice its size
+    sheet = compose_sheet(pts, [], object_frame(pts, **FRONT), views=("front",), units="mm",
+                          spacing=mean_spacing(pts), scale=parse_scale("2:1"), paper="A4")
+    assert sheet.scale == 0.5 and any(lab.text == "Scale 2:1" for lab in sheet.labels)
+    write_svg(sheet, tmp_path / "d.svg")
+    assert 'scale="2:1"' in (tmp_path / "d.svg").read_text()
+
+
 def test_png_resolution_is_capped_for_huge_sheets():
     from stoneline.cli import MAX_PNG_PIXELS, png_dpi
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from stoneline.drawing.render import write_dxf, write_pdf, write_png, write_svg
-from stoneline.drawing.sheet import DASHES, DEFAULT_WEIGHTS, LAYERS, Label, Sheet, Stroke
+from stoneline.drawing.sheet import DASHES, DEFAULT_WEIGHTS, LAYERS, Label, Sheet, Stroke, scale_text
 from stoneline.errors import InvalidParameterError
 
 SVG = "{http://www.w3.org/2000/svg}"
@@ -269,6 +269,20 @@ def test_dxf_layers_and_properties(tmp_path):
     assert keys == [f"stoneline{i}" for i in range(1, len(keys) + 1)] and len(keys) > 1
     assert all(len(props[k]) <= 250 for k in keys)
     assert json.loads("".join(props[k] for k in keys)) == sheet.metadata
+
+
+@pytest.mark.parametrize("scale, text", [(0.5, "2:1"), (0.1, "10:1"), (1 / 3, "3:1"), (1.0, "1:1"), (2.5, "1:2.5"),
+                                         (5.0, "1:5"), (1e6, "1:1000000")])
+def test_every_writer_writes_the_scale_as_the_sheet_does(tmp_path, scale, text):
+    assert scale_text(scale) == text
+    sheet = _sheet(scale=scale)
+    write_svg(sheet, tmp_path / "a.svg")
+    run = ET.parse(tmp_path / "a.svg").getroot().find(f"{SVG}metadata/{RUN}run")
+    assert run.get("scale") == text
+    write_pdf(sheet, tmp_path / "a.pdf")
+    assert f"(stoneline drawing, scale {text})".encode() in (tmp_path / "a.pdf").read_bytes()
+    write_dxf(sheet, tmp_path / "a.dxf")
+    assert dict(ezdxf.readfile(tmp_path / "a.dxf").header.custom_vars)["scale"] == text
 
 
 def test_dxf_short_metadata_single_property(tmp_path):

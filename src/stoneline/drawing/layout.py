@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from stoneline.drawing.sheet import DEFAULT_WEIGHTS, Label, Sheet, Stroke, ViewBox
+from stoneline.drawing.sheet import DEFAULT_WEIGHTS, Label, Sheet, Stroke, ViewBox, scale_text
 from stoneline.drawing.views import Frame
 from stoneline.drawing.visibility import depth_buffer, outline_contours, split_visible_lines
 from stoneline.errors import InvalidParameterError
@@ -54,13 +54,6 @@ def parse_scale(text: str) -> float:
     if not (a > 0 and b > 0 and math.isfinite(a) and math.isfinite(b)):
         raise InvalidParameterError(f"--scale must look like 1:5 or 2:1, got {text!r}")
     return b / a
-
-
-def scale_text(n: float) -> str:
-    """5.0 → ``1:5``; 0.5 → ``2:1``."""
-    if n >= 1:
-        return f"1:{n:g}"
-    return f"{1 / n:g}:1"
 
 
 @dataclass

@@ -29,7 +29,7 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
-from stoneline.drawing.sheet import DASHES, LAYER_ACI, LAYER_COLORS, LAYERS, Label, Sheet, Stroke
+from stoneline.drawing.sheet import DASHES, LAYER_ACI, LAYER_COLORS, LAYERS, Label, Sheet, Stroke, scale_text
 from stoneline.errors import InvalidParameterError
 from stoneline.io.writers import atomic_output
 
@@ -159,12 +159,6 @@ def _write_error(path: Path, exc: OSError) -> InvalidParameterError:
     return InvalidParameterError(f"{path}: cannot write output ({exc.strerror or exc})")
 
 
-def _scale_text(scale: float) -> str:
-    """``"1:N"`` with N as an integer when it is one."""
-    s = float(scale)
-    return f"1:{int(s)}" if s.is_integer() else f"1:{s:.6g}"
-
-
 # --------------------------------------------------------------------- SVG
 
 _TRIM_FRAC = re.compile(r"(\.\d*[1-9])0+(?=\D|$)")
@@ -242,7 +236,7 @@ def write_svg(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
         f'xmlns:sodipodi="{_SODIPODI}" xmlns:stoneline="{SVG_NS_STONELINE}" version="1.1" '
         f'width="{W}mm" height="{H}mm" viewBox="0 0 {W} {H}">\n',
         '<sodipodi:namedview id="namedview" pagecolor="#ffffff" inkscape:document-units="mm"/>\n',
-        f'<metadata id="metadata"><stoneline:run scale="{_scale_text(sheet.scale)}">'
+        f'<metadata id="metadata"><stoneline:run scale="{scale_text(sheet.scale)}">'
         f'{escape(meta)}</stoneline:run></metadata>\n',
     ]
     by_layer = {layer: [] for layer in LAYERS}
@@ -311,7 +305,7 @@ def _render(func: str, sheet: Sheet, path, fmt: str, dpi: float, show_hidden: bo
     from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
 
-    title = f"stoneline drawing, scale {_scale_text(sheet.scale)}"
+    title = f"stoneline drawing, scale {scale_text(sheet.scale)}"
     if fmt == "pdf":
         # CreationDate None: no timestamp, so the same sheet gives the same bytes.
         metadata = {"CreationDate": None, "Creator": "stoneline", "Title": title, "Subject": meta}
@@ -482,9 +476,11 @@ def write_dxf(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
     by layer in :data:`LAYERS` order and in sheet order within a layer;
     every label one ``TEXT`` (height ``size * scale``, alignment LEFT,
     CENTER or RIGHT on the baseline by anchor).  Custom drawing properties:
-    ``scale`` = ``"1:N"`` and ``sheet.metadata`` as JSON in ``stoneline``,
-    or in ``stoneline1``, ``stoneline2``, ... (pieces of <= 250 characters
-    to be joined) when it is longer.
+    ``scale`` (``"1:N"``, or ``"N:1"`` for an enlargement, as
+    :func:`~stoneline.drawing.sheet.scale_text` writes it) and
+    ``sheet.metadata`` as JSON in ``stoneline``, or in ``stoneline1``,
+    ``stoneline2``, ... (pieces of <= 250 characters to be joined) when it
+    is longer.
 
     Parameters
     ----------
@@ -544,7 +540,7 @@ def write_dxf(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
                                          lineweight=_lineweight(sheet.weights[layer]))
                     if layer == "HIDDEN" and not show_hidden:
                         lay.off()
-                doc.header.custom_vars.append("scale", _scale_text(s))
+                doc.header.custom_vars.append("scale", scale_text(s))
                 pieces = _chunks(meta)
                 if len(pieces) <= 1:
                     doc.header.custom_vars.append("stoneline", meta)

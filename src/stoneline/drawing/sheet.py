@@ -46,6 +46,22 @@ LAYER_ACI = {"OUTLINE": 7, **{KIND_LAYERS[k]: KIND_ACI[k] for k in LINE_KINDS}, 
 DASHES = {"HIDDEN": (1.5, 1.0)}
 
 
+def scale_text(n: float) -> str:
+    """The scale ``n`` (object length per paper length) as drawings write it.
+
+    A reduction is ``1:N`` (5.0 → ``1:5``), an enlargement ``N:1`` (0.5 →
+    ``2:1``); N is written as an integer when it is one (``1:1000000``), else
+    with six significant digits (2.5 → ``1:2.5``).  The sheet's label and the
+    SVG, PDF and DXF metadata all use this.
+    """
+    n = float(n)
+    return f"1:{_number(n)}" if n >= 1 else f"{_number(1.0 / n)}:1"
+
+
+def _number(x: float) -> str:
+    return f"{int(x)}" if x.is_integer() else f"{x:.6g}"
+
+
 @dataclass(frozen=True)
 class Stroke:
     """A polyline on the sheet.
