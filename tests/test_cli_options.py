@@ -109,3 +109,29 @@ def test_given_values_reach_the_dataclasses():
     assert g == DrawingParams(views=("top", "front"), up="y", front="x", units="cm", scale=5.0, paper="A3",
                               weights=(("OUTLINE", 0.5),))
     assert t == TileParams(tiles=3, scheduler="inline", max_memory=2 * 2**30)
+
+
+def test_help_and_version_build_no_options_and_import_no_method(tmp_path):
+    """``stoneline --help`` lists the commands without their options, so it imports none of the method."""
+    import subprocess
+    import sys
+
+    code = ("import contextlib, io, sys\n"
+            "from stoneline.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()) as out:\n"
+            "    assert main(['--help']) == 0 and main(['--version']) == 0\n"
+            "assert 'detect' in out.getvalue() and 'evaluate' in out.getvalue()\n"
+            "heavy = [m for m in ('numba', 'scipy', 'stoneline.method.params', 'stoneline.cli.options') "
+            "if m in sys.modules]\n"
+            "assert not heavy, heavy\n")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=tmp_path)
+
+
+def test_a_command_gets_its_options_and_the_others_only_their_names():
+    from stoneline.cli.main import COMMANDS
+
+    parser = build_parser(("detect",))
+    subs = next(a for a in parser._actions if a.dest == "command").choices
+    assert list(subs) == list(COMMANDS)
+    assert any("--neighbors" in a.option_strings for a in subs["detect"]._actions)
+    assert not any("--neighbors" in a.option_strings for a in subs["draw"]._actions)

@@ -2,7 +2,7 @@
 
 One module per command (:mod:`~stoneline.cli.detect`, :mod:`~stoneline.cli.draw`,
 :mod:`~stoneline.cli.evaluate`, :mod:`~stoneline.cli.benchmark`,
-:mod:`~stoneline.cli.demo`), each with its ``add_parser`` and ``command``;
+:mod:`~stoneline.cli.demo`), each with its ``HELP``, ``add_arguments`` and ``command``;
 :mod:`~stoneline.cli.main` holds the parser, :func:`main`, the exit codes and
 the error mapping; :mod:`~stoneline.cli.options` generates the parameter
 options from the dataclasses' constraint tables.  What the commands write
@@ -16,11 +16,21 @@ failure prints one line and leaves no output file.
 
 from __future__ import annotations
 
-from stoneline.cli.benchmark import BENCHMARK_FILES
-from stoneline.cli.detect import run_detect
-from stoneline.cli.draw import DRAW_FILES, run_draw
+import importlib
+
 from stoneline.cli.main import EXIT_INPUT, EXIT_INTERNAL, EXIT_MEMORY, EXIT_OK, EXIT_USAGE, _entry, build_parser, main
-from stoneline.drawing.png import MAX_PNG_PIXELS, png_dpi  # noqa: F401 - tests/test_drawing.py imports them from here
 
 __all__ = ["BENCHMARK_FILES", "DRAW_FILES", "EXIT_INPUT", "EXIT_INTERNAL", "EXIT_MEMORY", "EXIT_OK", "EXIT_USAGE",
            "_entry", "build_parser", "main", "run_detect", "run_draw"]
+
+#: Names importable from here, from the module that defines them (read on first use: ``stoneline --help``
+#: imports no method code).  MAX_PNG_PIXELS and png_dpi: tests/test_drawing.py imports them from here.
+_FROM = {"BENCHMARK_FILES": "stoneline.evaluate.benchmark", "DRAW_FILES": "stoneline.cli.draw",
+         "run_draw": "stoneline.cli.draw", "run_detect": "stoneline.cli.detect",
+         "MAX_PNG_PIXELS": "stoneline.drawing.png", "png_dpi": "stoneline.drawing.png"}
+
+
+def __getattr__(name: str):
+    if name in _FROM:
+        return getattr(importlib.import_module(_FROM[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -8,22 +8,23 @@ from pathlib import Path
 
 from stoneline.cli.common import check_sample, same_file
 from stoneline.cli.main import EXIT_OK
-from stoneline.cli.options import add_detect_options, detect_params
 from stoneline.errors import InvalidInputError, InvalidParameterError
-from stoneline.evaluate.benchmark import BENCHMARK_FILES
 
-__all__ = ["BENCHMARK_FILES", "add_parser", "command"]
+__all__ = ["HELP", "add_arguments", "command"]
+
+HELP = "compare the methods on files with truth (the paper's Tables 1-2)"
 
 #: Points a mesh is sampled to when --sample is not given.
 DEFAULT_SAMPLE = 200_000
 
 
-def add_parser(sub) -> None:
+def add_arguments(b) -> None:
+    from stoneline.cli.options import add_detect_options
+    from stoneline.evaluate.benchmark import BENCHMARK_FILES
     from stoneline.method.score import METHODS
 
-    b = sub.add_parser("benchmark", help="compare the methods on files with truth (the paper's Tables 1-2)",
-                       description="Run every method on every file with a truth; print and write the tables "
-                                   "(" + ", ".join(BENCHMARK_FILES) + ") and a picture per file into OUTDIR.")
+    b.description = ("Run every method on every file with a truth; print and write the tables "
+                     "(" + ", ".join(BENCHMARK_FILES) + ") and a picture per file into OUTDIR.")
     b.add_argument("files", nargs="*", type=Path, metavar="FILES",
                    help="labelled PLY (label property or ground-truth colours) or meshes "
                         "(default: ../shared/data/gt and fandisk, when present)")
@@ -39,11 +40,11 @@ def add_parser(sub) -> None:
     b.add_argument("--report", type=Path, help="also write the markdown tables to this file")
     b.add_argument("-q", "--quiet", action="store_true")
     add_detect_options(b)
-    b.set_defaults(func=command)
 
 
 def command(args) -> int:
     """Every method on every file with truth; optional robustness and sensitivity runs."""
+    from stoneline.cli.options import detect_params
     from stoneline.cli.progress import run_progress
     from stoneline.evaluate import benchmark as bm
 
@@ -68,7 +69,7 @@ def command(args) -> int:
     bm.write_results(args.output, md, result, pictures, methods, files, base, report=args.report)
     if not args.quiet:
         print(md)
-        print(f"wrote {', '.join(BENCHMARK_FILES)} and pictures to {args.output}")
+        print(f"wrote {', '.join(bm.BENCHMARK_FILES)} and pictures to {args.output}")
     return EXIT_OK
 
 
@@ -114,6 +115,8 @@ def _density(args) -> list:
 
 
 def _check_outdir(out: Path, inputs: list[Path]) -> None:
+    from stoneline.evaluate.benchmark import BENCHMARK_FILES
+
     if out.exists() and not out.is_dir():
         raise InvalidParameterError(f"-o/--output {str(out)!r} exists and is not a directory")
     if not out.absolute().parent.is_dir():

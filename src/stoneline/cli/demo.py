@@ -5,24 +5,25 @@ from __future__ import annotations
 from pathlib import Path
 
 from stoneline.cli.main import EXIT_OK
-from stoneline.cli.options import add_detect_options, add_drawing_options, add_line_options
 
-__all__ = ["SCAN", "add_parser", "command"]
+__all__ = ["HELP", "SCAN", "add_arguments", "command"]
+
+HELP = "run draw on the bundled lion scan"
 
 #: The bundled scan (package data) and its unit (NOTICE.md).
 SCAN, SCAN_UNITS = "lion_takanawa_94k.ply", "m"
 
 
-def add_parser(sub) -> None:
-    m = sub.add_parser("demo", help="run draw on the bundled lion scan",
-                       description="Run 'draw' on the bundled scan of a stone guardian lion (94k points).")
+def add_arguments(m) -> None:
+    from stoneline.cli.options import add_detect_options, add_drawing_options, add_line_options
+
+    m.description = "Run 'draw' on the bundled scan of a stone guardian lion (94k points)."
     m.add_argument("-o", "--output", type=Path, default=Path("stoneline-demo"), metavar="OUTDIR",
                    help="output directory (default %(default)s)")
     m.add_argument("-q", "--quiet", action="store_true")
     add_detect_options(m)
     add_line_options(m)
     add_drawing_options(m)
-    m.set_defaults(func=command)
 
 
 def command(args) -> int:

@@ -9,27 +9,30 @@ import numpy as np
 
 from stoneline.cli.common import check_output, load, naming, no_glyph_warnings
 from stoneline.cli.main import EXIT_OK
-from stoneline.cli.options import add_detect_options, add_memory_option, detect_params, tile_params
 from stoneline.cli.progress import stage_progress
 
-__all__ = ["add_parser", "command", "run_detect", "summary"]
+__all__ = ["HELP", "add_arguments", "command", "run_detect", "summary"]
+
+HELP = "label ridge, valley and boundary points of a scan"
 
 #: The input formats, for the help.
 INPUTS = "scan: ply pcd xyz txt pts csv npy las laz e57 obj stl off"
 
 
-def add_parser(sub) -> None:
-    d = sub.add_parser("detect", help="label ridge, valley and boundary points of a scan",
-                       description="Label ridge, valley and boundary points; write a binary PLY in input order.")
+def add_arguments(d) -> None:
+    from stoneline.cli.options import add_detect_options, add_memory_option
+
+    d.description = "Label ridge, valley and boundary points; write a binary PLY in input order."
     d.add_argument("input", type=Path, help=INPUTS)
     d.add_argument("-o", "--output", type=Path, required=True, help="output PLY")
     d.add_argument("-q", "--quiet", action="store_true")
     add_detect_options(d)
     add_memory_option(d)
-    d.set_defaults(func=command)
 
 
 def command(args) -> int:
+    from stoneline.cli.options import detect_params, tile_params
+
     params = detect_params(args)
     memory = tile_params(args).max_memory
     check_output(args.output, [args.input], ".ply")

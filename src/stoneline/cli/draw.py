@@ -14,30 +14,23 @@ import numpy as np
 from stoneline.cli.common import check_outdir, load, naming, no_glyph_warnings
 from stoneline.cli.detect import INPUTS
 from stoneline.cli.main import EXIT_OK
-from stoneline.cli.options import (
-    add_detect_options,
-    add_drawing_options,
-    add_line_options,
-    add_tile_options,
-    detect_params,
-    drawing_params,
-    line_params,
-    tile_params,
-)
 from stoneline.cli.progress import stage_progress, tile_progress
 from stoneline.errors import InvalidParameterError
 
-__all__ = ["DRAW_FILES", "add_parser", "command", "run_draw"]
+__all__ = ["DRAW_FILES", "HELP", "add_arguments", "command", "run_draw"]
+
+HELP = "the whole method: feature points and 3D feature lines"
 
 #: Files ``draw`` writes into its output directory (and only these).
 DRAW_FILES = ("features.ply", "lines.ply", "lines.obj", "lines_3d.dxf", "preview.png",
               "drawing.svg", "drawing.pdf", "drawing.dxf", "drawing.png", "viewer.html", "report.json")
 
 
-def add_parser(sub) -> None:
-    w = sub.add_parser("draw", help="the whole method: feature points and 3D feature lines",
-                       description="Detect feature points, refine them, grow ridge, valley and boundary lines; "
-                                   "write " + ", ".join(DRAW_FILES) + " into OUTDIR.")
+def add_arguments(w) -> None:
+    from stoneline.cli.options import add_detect_options, add_drawing_options, add_line_options, add_tile_options
+
+    w.description = ("Detect feature points, refine them, grow ridge, valley and boundary lines; "
+                     "write " + ", ".join(DRAW_FILES) + " into OUTDIR.")
     w.add_argument("input", type=Path, help=INPUTS)
     w.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR", help="output directory")
     w.add_argument("-q", "--quiet", action="store_true")
@@ -45,10 +38,11 @@ def add_parser(sub) -> None:
     add_line_options(w)
     add_drawing_options(w)
     add_tile_options(w)
-    w.set_defaults(func=command)
 
 
 def command(args) -> int:
+    from stoneline.cli.options import detect_params, drawing_params, line_params, tile_params
+
     dparams, lparams, gparams, tparams = detect_params(args), line_params(args), drawing_params(args), tile_params(args)
     check_outdir(args.output, [args.input], DRAW_FILES)
     run_draw(args.input, args.output, dparams, lparams, args.sample, quiet=args.quiet, gparams=gparams,

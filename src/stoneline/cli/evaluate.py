@@ -11,13 +11,14 @@ from stoneline.cli.main import EXIT_OK
 from stoneline.errors import InvalidInputError, InvalidParameterError
 from stoneline.labels import CREASES
 
-__all__ = ["add_parser", "command"]
+__all__ = ["HELP", "add_arguments", "command"]
+
+HELP = "score detected points or lines against a truth"
 
 
-def add_parser(sub) -> None:
-    e = sub.add_parser("evaluate", help="score detected points or lines against a truth",
-                       description="Points (a 'detect' PLY or draw's features.ply): precision, recall, F1. "
-                                   "Lines (draw's lines.ply): completeness, precision and pieces per truth curve.")
+def add_arguments(e) -> None:
+    e.description = ("Points (a 'detect' PLY or draw's features.ply): precision, recall, F1. "
+                     "Lines (draw's lines.ply): completeness, precision and pieces per truth curve.")
     e.add_argument("features", type=Path, metavar="RESULT", help="a 'stoneline detect' PLY, or a lines PLY from draw")
     e.add_argument("--truth", type=Path, required=True,
                    help="points: labelled PLY (label property or ground-truth colours) or a mesh with sharp edges; "
@@ -25,7 +26,6 @@ def add_parser(sub) -> None:
     e.add_argument("--tol", type=float, help="line tolerance in the input's units "
                                              "(default 3 mean spacings, from report.json beside the lines)")
     e.add_argument("--json", action="store_true", help="print the scores as JSON")
-    e.set_defaults(func=command)
 
 
 def command(args) -> int:

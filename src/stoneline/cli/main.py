@@ -8,13 +8,17 @@ failure prints one line and leaves no output file.
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 
 from stoneline import __version__
 from stoneline.errors import InvalidInputError, InvalidParameterError, ResourceError, StonelineError
 
-__all__ = ["EXIT_INPUT", "EXIT_INTERNAL", "EXIT_MEMORY", "EXIT_OK", "EXIT_USAGE", "build_parser", "main"]
+__all__ = ["COMMANDS", "EXIT_INPUT", "EXIT_INTERNAL", "EXIT_MEMORY", "EXIT_OK", "EXIT_USAGE", "build_parser", "main"]
+
+#: The commands, in the order the help lists them; each is the module ``stoneline.cli.<name>``.
+COMMANDS = ("detect", "draw", "benchmark", "evaluate", "demo")
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INPUT, EXIT_MEMORY = 0, 1, 2, 3, 4
 
@@ -30,21 +34,38 @@ class _Parser(argparse.ArgumentParser):
         raise InvalidParameterError(message)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The parser of every command; each command module adds its own (``add_parser``)."""
-    from stoneline.cli import benchmark, demo, detect, draw, evaluate
+def build_parser(commands=None) -> argparse.ArgumentParser:
+    """The parser of every command, or with the options of ``commands`` only (the others listed by name).
 
+    Each command module has its ``HELP``, ``add_arguments(parser)`` and
+    ``command(args)``; the parameter options (and the imports they need) are
+    added only for the commands that will parse, so ``--help`` and
+    ``--version`` stay quick.
+    """
     p = _Parser(prog="stoneline", description="Archaeological line drawings from 3D scans of sculptures.")
     p.add_argument("--version", action="version", version=f"stoneline {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for command in (detect, draw, benchmark, evaluate, demo):
-        command.add_parser(sub)
+    for name in COMMANDS:
+        module = importlib.import_module(f"stoneline.cli.{name}")
+        parser = sub.add_parser(name, help=module.HELP)
+        if commands is None or name in commands:
+            module.add_arguments(parser)
+            parser.set_defaults(func=module.command)
     return p
+
+
+def _named(argv: list[str]) -> tuple | None:
+    """The commands whose options parsing ``argv`` needs: the one it names, none, or all (None) for a wrong name."""
+    name = next((a for a in argv if not a.startswith("-")), None)
+    if name is None:
+        return ()
+    return (name,) if name in COMMANDS else None
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point: ``stoneline ...``; returns the exit code."""
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(_named(argv))
     try:
         args = parser.parse_args(argv)
         if args.command is None:
