@@ -190,7 +190,7 @@ def _write(outdir: Path, input_path: Path, run: _Run, t0: float) -> dict:
 
 
 def _print_summary(input_path: Path, outdir: Path, run: _Run, report: dict) -> None:
-    from stoneline.drawing.layout import scale_text
+    from stoneline.drawing.sheet import scale_text
 
     c, n_lines, sheet = report["counts"]["points"], run.lines.info["lines"], run.sheet
     tiled = "" if run.tiles is None else f" in {run.tiles['count']} tiles"
