@@ -167,12 +167,39 @@ def write_viewer(path, points, polylines, *, colors=None, title: str = "", max_p
     their precision; the centre is in the header.
     """
     from stoneline.io.lines import _check_polylines
-    from stoneline.io.writers import atomic_output
 
     pts = _check_points(points)
     n = len(pts)
     items = _check_polylines(_FUNC, polylines)
     cols = _check_colors(colors, n)
+    meta = _check_options(title, max_points, seed, metadata)
+
+    sub, sub_cols = _subsample(pts, cols, max_points, seed)
+    m = len(sub)
+    center = _center(pts)
+    sub_local = sub - center
+    line_local, layers = _line_segments(items, center)
+    data, buffers = _encode(sub_local, line_local, sub_cols)
+    point_size = _default_point_size(m)
+    header = {
+        "format": "stoneline-viewer",
+        "version": 1,
+        "title": title,
+        "center": [float(v) for v in center],
+        "radius": _radius(sub_local, line_local),
+        "points": {"total": n, "count": m, "seed": int(seed), "colors": "colors" in data},
+        "lines": layers,
+        "colors": _layer_colors(),
+        "point_size": point_size,
+        "buffers": buffers,
+        "metadata": meta,
+    }
+    rows = _panel_rows(layers, cols is not None, m, n)
+    _write_text(Path(path), _page(title, rows, point_size, meta, header, data))
+
+
+def _check_options(title, max_points, seed, metadata):
+    """The JSON-ready ``metadata`` (or None), once ``title``, ``max_points`` and ``seed`` are checked."""
     if not isinstance(title, str):
         raise InvalidParameterError(f"{_FUNC}: title must be a str, found {type(title).__name__}")
     if isinstance(max_points, (bool, np.bool_)) or not isinstance(max_points, (int, np.integer)) or max_points < 1:
@@ -181,21 +208,36 @@ def write_viewer(path, points, polylines, *, colors=None, title: str = "", max_p
         raise InvalidParameterError(f"{_FUNC}: seed must be a non-negative integer, found {seed!r}")
     if metadata is not None and not isinstance(metadata, Mapping):
         raise InvalidParameterError(f"{_FUNC}: metadata must be a dict, found {type(metadata).__name__}")
-    meta = None if metadata is None else _jsonable(metadata)
+    return None if metadata is None else _jsonable(metadata)
 
-    # -- subsample, centre (float64), then float32
-    if n > max_points:
-        keep = np.sort(np.random.default_rng(int(seed)).choice(n, int(max_points), replace=False))
-        sub = pts[keep]
-        sub_cols = None if cols is None else cols[keep]
-    else:
-        sub, sub_cols = pts, cols
-    m = len(sub)
+
+def _center(pts: np.ndarray) -> np.ndarray:
+    """The bounding-box centre of the points (float64)."""
     # column by column: the same extremes as min(axis=0), a few times faster on (n, 3)
-    center = (np.array([pts[:, k].min() for k in range(3)]) + np.array([pts[:, k].max() for k in range(3)])) / 2.0
-    sub_local = sub - center
+    return (np.array([pts[:, k].min() for k in range(3)]) + np.array([pts[:, k].max() for k in range(3)])) / 2.0
 
-    # -- line segments as vertex pairs, grouped by kind
+
+def _layer_colors() -> dict:
+    """RGB (0-255) of the points layer and of each kind of line (:data:`stoneline.labels.LABEL_COLORS`)."""
+    return {"points": [int(v) for v in LABEL_COLORS[0]],
+            **{name: [int(v) for v in LABEL_COLORS[code]] for code, name in KIND_NAMES.items()}}
+
+
+def _subsample(pts: np.ndarray, cols, max_points: int, seed: int):
+    """At most ``max_points`` of the points (and their colours), at random, in input order."""
+    n = len(pts)
+    if n <= max_points:
+        return pts, cols
+    keep = np.sort(np.random.default_rng(int(seed)).choice(n, int(max_points), replace=False))
+    return pts[keep], None if cols is None else cols[keep]
+
+
+def _line_segments(items, center: np.ndarray):
+    """The lines' segments as vertex pairs relative to ``center``, grouped by kind.
+
+    Returns ``(vertices (2 s, 3) float64, layers)``: ``layers[name]`` counts the
+    polylines, vertices and segments of a kind and gives the index of its first vertex.
+    """
     layers = {}
     seg_parts = []
     first = 0
@@ -212,51 +254,45 @@ def write_viewer(path, points, polylines, *, colors=None, title: str = "", max_p
         layers[name] = {"polylines": len(mine), "vertices": int(sum(len(p) for p, _ in mine)),
                         "segments": len(s), "first": first}
         first += 2 * len(s)
-    line_local = np.concatenate(seg_parts)
+    return np.concatenate(seg_parts), layers
+
+
+def _radius(sub_local: np.ndarray, line_local: np.ndarray) -> float:
+    """Distance from the centre to the farthest point or line vertex (1.0 if none is away from it)."""
     radius = float(np.sqrt((sub_local ** 2).sum(axis=1).max()))
     if len(line_local):
         radius = max(radius, float(np.sqrt((line_local ** 2).sum(axis=1).max())))
     if not (radius > 0 and math.isfinite(radius)):
         radius = 1.0
+    return radius
 
+
+def _encode(sub_local: np.ndarray, line_local: np.ndarray, sub_cols):
+    """The base64 buffers (``points``, ``lines``, ``colors`` when there are colours) and their header entries."""
     p32 = sub_local.astype("<f4")
     l32 = line_local.astype("<f4")
-    b64_points = _b64(p32)
-    b64_lines = _b64(l32)
-    b64_colors = None if sub_cols is None else _b64(sub_cols.astype(np.uint8))
+    data = {"points": _b64(p32), "lines": _b64(l32)}
     buffers = {
-        "points": {"dtype": "<f4", "shape": [m, 3], "bytes": p32.nbytes, "base64_chars": len(b64_points)},
-        "lines": {"dtype": "<f4", "shape": [len(l32), 3], "bytes": l32.nbytes, "base64_chars": len(b64_lines)},
+        "points": {"dtype": "<f4", "shape": [len(p32), 3], "bytes": p32.nbytes, "base64_chars": len(data["points"])},
+        "lines": {"dtype": "<f4", "shape": [len(l32), 3], "bytes": l32.nbytes, "base64_chars": len(data["lines"])},
     }
-    if b64_colors is not None:
-        buffers["colors"] = {"dtype": "u1", "shape": [m, 3], "bytes": 3 * m, "base64_chars": len(b64_colors)}
-    point_size = _default_point_size(m)
-    header = {
-        "format": "stoneline-viewer",
-        "version": 1,
-        "title": title,
-        "center": [float(v) for v in center],
-        "radius": radius,
-        "points": {"total": n, "count": m, "seed": int(seed), "colors": b64_colors is not None},
-        "lines": layers,
-        "colors": {"points": [int(v) for v in LABEL_COLORS[0]],
-                   **{name: [int(v) for v in LABEL_COLORS[code]] for code, name in KIND_NAMES.items()}},
-        "point_size": point_size,
-        "buffers": buffers,
-        "metadata": meta,
-    }
+    if sub_cols is not None:
+        data["colors"] = _b64(sub_cols.astype(np.uint8))
+        m = len(sub_cols)
+        buffers["colors"] = {"dtype": "u1", "shape": [m, 3], "bytes": 3 * m, "base64_chars": len(data["colors"])}
+    return data, buffers
 
-    # -- the page
-    shown_title = title if title.strip() else "stoneline viewer"
-    esc_title = html.escape(shown_title, quote=True)
 
-    def swatch(rgb) -> str:
-        return f'<span class="sw" style="background:rgb({int(rgb[0])},{int(rgb[1])},{int(rgb[2])})"></span>'
+def _swatch(rgb) -> str:
+    return f'<span class="sw" style="background:rgb({int(rgb[0])},{int(rgb[1])},{int(rgb[2])})"></span>'
 
+
+def _panel_rows(layers: dict, has_colors: bool, m: int, n: int) -> list[str]:
+    """The panel's rows: a checkbox, swatch and count for the points and for each kind of line."""
     pts_count = f"{m:,}" if m == n else f"{m:,} of {n:,}"
     rows = [
         f'<div class="row"><label><input type="checkbox" id="show-points" checked>'
-        f'{swatch(LABEL_COLORS[0]) if cols is None else _RGB_SWATCH}points</label>'
+        f'{_RGB_SWATCH if has_colors else _swatch(LABEL_COLORS[0])}points</label>'
         f'<span class="n" id="count-points">{pts_count}</span></div>'
     ]
     for code, name in KIND_NAMES.items():
@@ -264,14 +300,19 @@ def write_viewer(path, points, polylines, *, colors=None, title: str = "", max_p
         word = "line" if lay["polylines"] == 1 else "lines"
         rows.append(
             f'<div class="row"><label><input type="checkbox" id="show-{name}" checked>'
-            f'{swatch(LABEL_COLORS[code])}{name}</label>'
+            f'{_swatch(LABEL_COLORS[code])}{name}</label>'
             f'<span class="n" id="count-{name}">{lay["polylines"]:,} {word}, {lay["vertices"]:,} vertices</span></div>'
         )
+    return rows
+
+
+def _page(title: str, rows: list[str], point_size: float, meta, header: dict, data: dict) -> str:
+    """The HTML text: head, panel, the header and base64 buffers, the script."""
+    esc_title = html.escape(title if title.strip() else "stoneline viewer", quote=True)
     meta_html = ""
     if meta is not None:
         pretty = json.dumps(meta, indent=2, ensure_ascii=False)
         meta_html = f'<details id="meta"><summary>metadata</summary><pre>{html.escape(pretty, quote=False)}</pre></details>\n'
-
     parts = [
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n",
         "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; script-src 'unsafe-inline'; "
@@ -295,17 +336,20 @@ def write_viewer(path, points, polylines, *, colors=None, title: str = "", max_p
         meta_html,
         "</div>\n<div id=\"message\" hidden></div>\n",
         f"<script type=\"application/json\" id=\"stoneline-header\">{_json_for_script(header)}</script>\n",
-        f"<script type=\"application/octet-stream\" id=\"stoneline-points\">{b64_points}</script>\n",
+        f"<script type=\"application/octet-stream\" id=\"stoneline-points\">{data['points']}</script>\n",
     ]
-    if b64_colors is not None:
-        parts.append(f"<script type=\"application/octet-stream\" id=\"stoneline-colors\">{b64_colors}</script>\n")
+    if "colors" in data:
+        parts.append(f"<script type=\"application/octet-stream\" id=\"stoneline-colors\">{data['colors']}</script>\n")
     parts += [
-        f"<script type=\"application/octet-stream\" id=\"stoneline-lines\">{b64_lines}</script>\n",
+        f"<script type=\"application/octet-stream\" id=\"stoneline-lines\">{data['lines']}</script>\n",
         f"<script>{_JS}</script>\n</body>\n</html>\n",
     ]
-    text = "".join(parts)
+    return "".join(parts)
 
-    path = Path(path)
+
+def _write_text(path: Path, text: str) -> None:
+    from stoneline.io.writers import atomic_output
+
     try:
         with atomic_output(path) as tmp:
             with open(tmp, "w", encoding="utf-8", newline="\n") as fh:

@@ -225,41 +225,9 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
         raise InvalidParameterError(f"--units must be one of mm, cm, m, got {units!r}")
     if paper not in PAPERS and paper != "fit":
         raise InvalidParameterError(f"--paper must be one of {', '.join(PAPERS)}, fit, got {paper!r}")
-    to_mm = UNITS_MM[units]
-    pts = np.asarray(points, dtype=np.float64) * to_mm
-    lines_mm = [Polyline(pl.points * to_mm, pl.kind, pl.closed) for pl in polylines]
-    radius = (2.0 * spacing if local_spacing is None else np.asarray(local_spacing)) * to_mm
-    # one projection onto the frame serves every view (each view permutes and signs its columns)
-    coords = frame.coordinates(pts)
-    line_coords = [frame.coordinates(pl.points if not pl.closed else np.vstack([pl.points, pl.points[:1]]))
-                   for pl in lines_mm]
-    splat = float(np.median(radius))
-    geoms = [view_geometry(pts, lines_mm, frame, v, spacing * to_mm, radius, coords=coords, line_coords=line_coords,
-                           splat=splat) for v in views]
+    geoms = _view_geometries(points, polylines, frame, views, UNITS_MM[units], spacing, local_spacing)
     width, height, cell = _grid(geoms)
-    if paper == "fit":
-        n = float(scale) if scale is not None else 1.0
-        cw, ch = _content_size(width, height, n)
-        # never narrower than the footer needs (scale bar, scale, title)
-        W, H = max(cw + 2 * MARGIN, MIN_FIT_WIDTH), max(ch, 10.0) + 2 * MARGIN + FOOTER
-        if max(W, H) > MAX_FIT_SIDE:
-            raise InvalidParameterError(
-                f"--scale {scale_text(n)} with --paper fit needs a {W:.0f} x {H:.0f} mm sheet "
-                f"(more than {MAX_FIT_SIDE:.0f} mm a side); choose a smaller scale")
-    elif scale is None:
-        n, W, H = choose_scale(width, height, paper)
-    else:
-        n = float(scale)
-        cw, ch = _content_size(width, height, n)
-        pw, ph = PAPERS[paper]
-        fits = [(W_, H_) for W_, H_ in ((ph, pw), (pw, ph))
-                if cw <= W_ - 2 * MARGIN and ch <= H_ - 2 * MARGIN - FOOTER]
-        if fits:
-            W, H = fits[0]
-        else:
-            raise InvalidParameterError(
-                f"--scale {scale_text(n)}: the views need {cw:.0f} x {ch:.0f} mm, more than the {paper} sheet; "
-                "choose a smaller scale, a larger --paper or --paper fit")
+    n, W, H = _sheet_size(width, height, scale, paper)
     cw, ch = _content_size(width, height, n)
     x0 = (W - cw) / 2
     y0 = MARGIN + (H - 2 * MARGIN - FOOTER - ch) / 2
@@ -269,32 +237,88 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
                   metadata=dict(metadata or {}))
     for g in geoms:
         c, r = cell[g.name]
-        gw, gh = (g.bounds[2] - g.bounds[0]) / n, (g.bounds[3] - g.bounds[1]) / n
-        # centred in its column, bottom-aligned... centred in its row
-        left = col_x[c] + (width[c] / n - gw) / 2
-        top = row_y[r] + (height[r] / n - gh) / 2
-        ox = left - g.bounds[0] / n
-        oy = top + g.bounds[3] / n
+        _place_view(sheet, g, col_x[c], row_y[r], width[c] / n, height[r] / n)
+    _add_footer(sheet, title)
+    return sheet
 
-        def to_sheet(hv):
-            out = np.empty((len(hv), 2))
-            np.add(ox, hv[:, 0] / n, out=out[:, 0])
-            np.subtract(oy, hv[:, 1] / n, out=out[:, 1])
-            return out
 
-        for ln, layer in g.lines:
-            if layer == "HIDDEN":
-                sheet.strokes.append(Stroke(to_sheet(ln), layer))
-        for ln, layer in g.lines:
-            if layer != "HIDDEN":
-                sheet.strokes.append(Stroke(to_sheet(ln), layer))
-        for c_ in g.outline:
-            sheet.strokes.append(Stroke(to_sheet(c_), "OUTLINE", closed=True))
-        for c_ in g.inner:
-            sheet.strokes.append(Stroke(to_sheet(c_), "OUTLINE"))
-        sheet.views.append(ViewBox(g.name, (float(ox), float(oy)), (left, top, left + gw, top + gh)))
-        sheet.labels.append(Label(left + gw / 2, top + gh + 6.0, g.name, 3.0, "middle"))
-    # footer: scale bar (left), scale and title (right)
+def _view_geometries(points, polylines, frame: Frame, views, to_mm: float, spacing: float,
+                     local_spacing) -> list[ViewGeometry]:
+    """Each view's geometry in object millimetres."""
+    pts = np.asarray(points, dtype=np.float64) * to_mm
+    lines_mm = [Polyline(pl.points * to_mm, pl.kind, pl.closed) for pl in polylines]
+    radius = (2.0 * spacing if local_spacing is None else np.asarray(local_spacing)) * to_mm
+    # one projection onto the frame serves every view (each view permutes and signs its columns)
+    coords = frame.coordinates(pts)
+    line_coords = [frame.coordinates(pl.points if not pl.closed else np.vstack([pl.points, pl.points[:1]]))
+                   for pl in lines_mm]
+    splat = float(np.median(radius))
+    return [view_geometry(pts, lines_mm, frame, v, spacing * to_mm, radius, coords=coords, line_coords=line_coords,
+                          splat=splat) for v in views]
+
+
+def _sheet_size(width: dict, height: dict, scale: float | None, paper: str) -> tuple[float, float, float]:
+    """``(n, W, H)``: the scale denominator and the sheet's size in mm (the views fit, or an error says why not)."""
+    if paper == "fit":
+        n = float(scale) if scale is not None else 1.0
+        cw, ch = _content_size(width, height, n)
+        # never narrower than the footer needs (scale bar, scale, title)
+        W, H = max(cw + 2 * MARGIN, MIN_FIT_WIDTH), max(ch, 10.0) + 2 * MARGIN + FOOTER
+        if max(W, H) > MAX_FIT_SIDE:
+            raise InvalidParameterError(
+                f"--scale {scale_text(n)} with --paper fit needs a {W:.0f} x {H:.0f} mm sheet "
+                f"(more than {MAX_FIT_SIDE:.0f} mm a side); choose a smaller scale")
+        return n, W, H
+    if scale is None:
+        return choose_scale(width, height, paper)
+    n = float(scale)
+    cw, ch = _content_size(width, height, n)
+    pw, ph = PAPERS[paper]
+    fits = [(W_, H_) for W_, H_ in ((ph, pw), (pw, ph))
+            if cw <= W_ - 2 * MARGIN and ch <= H_ - 2 * MARGIN - FOOTER]
+    if not fits:
+        raise InvalidParameterError(
+            f"--scale {scale_text(n)}: the views need {cw:.0f} x {ch:.0f} mm, more than the {paper} sheet; "
+            "choose a smaller scale, a larger --paper or --paper fit")
+    return (n, *fits[0])
+
+
+def _place_view(sheet: Sheet, g: ViewGeometry, cell_x: float, cell_y: float, cell_w: float, cell_h: float) -> None:
+    """Add view ``g`` to the sheet, centred in its grid cell (top-left ``cell_x, cell_y``, size in mm on paper).
+
+    Strokes go hidden lines first, then visible lines, the outline and the
+    inner contours; then the view's box and its name under it.
+    """
+    n = sheet.scale
+    gw, gh = (g.bounds[2] - g.bounds[0]) / n, (g.bounds[3] - g.bounds[1]) / n
+    left = cell_x + (cell_w - gw) / 2
+    top = cell_y + (cell_h - gh) / 2
+    ox = left - g.bounds[0] / n
+    oy = top + g.bounds[3] / n
+
+    def to_sheet(hv):
+        out = np.empty((len(hv), 2))
+        np.add(ox, hv[:, 0] / n, out=out[:, 0])
+        np.subtract(oy, hv[:, 1] / n, out=out[:, 1])
+        return out
+
+    for ln, layer in g.lines:
+        if layer == "HIDDEN":
+            sheet.strokes.append(Stroke(to_sheet(ln), layer))
+    for ln, layer in g.lines:
+        if layer != "HIDDEN":
+            sheet.strokes.append(Stroke(to_sheet(ln), layer))
+    for c_ in g.outline:
+        sheet.strokes.append(Stroke(to_sheet(c_), "OUTLINE", closed=True))
+    for c_ in g.inner:
+        sheet.strokes.append(Stroke(to_sheet(c_), "OUTLINE"))
+    sheet.views.append(ViewBox(g.name, (float(ox), float(oy)), (left, top, left + gw, top + gh)))
+    sheet.labels.append(Label(left + gw / 2, top + gh + 6.0, g.name, 3.0, "middle"))
+
+
+def _add_footer(sheet: Sheet, title: str) -> None:
+    """The footer: a scale bar (left), the scale and the title (right)."""
+    W, H, n = sheet.width, sheet.height, sheet.scale
     fy = H - MARGIN - 8.0
     bar_strokes, bar_labels, _ = scale_bar(MARGIN + 2.0, fy, n, min(60.0, (W - 2 * MARGIN) / 3))
     sheet.strokes.extend(bar_strokes)
@@ -302,4 +326,3 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
     sheet.labels.append(Label(W - MARGIN, fy, f"Scale {scale_text(n)}", 3.5, "end"))
     if title:
         sheet.labels.append(Label(W - MARGIN, fy + 5.5, title, 2.5, "end"))
-    return sheet

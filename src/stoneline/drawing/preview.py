@@ -108,27 +108,64 @@ def plot_lines(points: np.ndarray, polylines, path, *, title: str = "", max_poin
         Bad ``points`` shape, a non-Polyline, an unknown view, or an
         unwritable path.
     """
-    from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
 
     from stoneline.errors import InvalidParameterError
     from stoneline.io.writers import atomic_output
-    from stoneline.method.curves import Polyline
 
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise InvalidParameterError(f"plot_lines: points must have shape (n, 3), found {pts.shape}")
-    by_name = {v[0]: v for v in VIEWS}
+    views = _check_views(views)
+    if not isinstance(max_points, (int, np.integer)) or max_points < 1:
+        raise InvalidParameterError(f"plot_lines: max_points must be a positive integer, found {max_points!r}")
+    segs, seg_kind = _finite_segments(polylines)
+    finite = np.isfinite(pts).all(axis=1)
+    if not finite.all():
+        pts = pts[finite]
+    if len(pts) > max_points:
+        keep = np.random.default_rng(0).choice(len(pts), int(max_points), replace=False)
+        pts = pts[np.sort(keep)]
+
+    fig = _figure((5 * len(views), 5.5), 110)
+    axes = fig.subplots(1, len(views), squeeze=False)
+    _draw_lines_over_points(axes[0], views, pts, segs, seg_kind)
+    handles = [
+        Line2D([], [], ls="-", lw=1.5, color=LABEL_COLORS[i] / 255.0, label=name)
+        for i, name in KIND_NAMES.items()
+    ]
+    fig.legend(handles=handles, loc="lower center", ncol=3, frameon=False)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout(rect=(0, 0.05, 1, 0.95 if title else 1))
+    try:
+        with atomic_output(path) as tmp:
+            fig.savefig(tmp, format="png")
+    except OSError as exc:
+        raise InvalidParameterError(f"{path}: cannot write output ({exc.strerror or exc})") from None
+
+
+def _check_views(views) -> tuple:
+    """``views`` as a non-empty tuple of names of :data:`VIEWS`, or an error naming plot_lines."""
+    from stoneline.errors import InvalidParameterError
+
+    names = [v[0] for v in VIEWS]
     if isinstance(views, str):
         views = (views,)
     views = tuple(views)
-    unknown = [v for v in views if v not in by_name]
+    unknown = [v for v in views if v not in names]
     if unknown or not views:
         raise InvalidParameterError(
-            f"plot_lines: views must be a non-empty selection of {', '.join(by_name)}, found {views!r}"
+            f"plot_lines: views must be a non-empty selection of {', '.join(names)}, found {views!r}"
         )
-    if not isinstance(max_points, (int, np.integer)) or max_points < 1:
-        raise InvalidParameterError(f"plot_lines: max_points must be a positive integer, found {max_points!r}")
+    return views
+
+
+def _finite_segments(polylines) -> tuple[np.ndarray, np.ndarray]:
+    """The segments ((s, 2, 3) float64) of the polylines and their kinds ((s,) int64), finite ones only."""
+    from stoneline.errors import InvalidParameterError
+    from stoneline.method.curves import Polyline
+
     starts, ends, kinds = [], [], []
     for i, pl in enumerate(polylines):
         if not isinstance(pl, Polyline):
@@ -139,29 +176,25 @@ def plot_lines(points: np.ndarray, polylines, path, *, title: str = "", max_poin
         starts.append(np.asarray(a, np.float64).reshape(-1, 3))
         ends.append(np.asarray(b, np.float64).reshape(-1, 3))
         kinds.append(np.full(len(starts[-1]), int(pl.kind), np.int64))
-    if starts:
-        segs = np.stack([np.concatenate(starts), np.concatenate(ends)], axis=1)  # (s, 2, 3)
-        seg_kind = np.concatenate(kinds)
-        ok = np.isfinite(segs).all(axis=(1, 2))
-        segs, seg_kind = segs[ok], seg_kind[ok]
-    else:
-        segs, seg_kind = np.zeros((0, 2, 3)), np.zeros(0, np.int64)
-    seg_colors = LABEL_COLORS[np.clip(seg_kind, 0, len(LABEL_COLORS) - 1)] / 255.0
+    if not starts:
+        return np.zeros((0, 2, 3)), np.zeros(0, np.int64)
+    segs = np.stack([np.concatenate(starts), np.concatenate(ends)], axis=1)  # (s, 2, 3)
+    seg_kind = np.concatenate(kinds)
+    ok = np.isfinite(segs).all(axis=(1, 2))
+    return segs[ok], seg_kind[ok]
 
-    finite = np.isfinite(pts).all(axis=1)
-    if not finite.all():
-        pts = pts[finite]
-    if len(pts) > max_points:
-        keep = np.random.default_rng(0).choice(len(pts), int(max_points), replace=False)
-        pts = pts[np.sort(keep)]
+
+def _draw_lines_over_points(axes, views, pts: np.ndarray, segs: np.ndarray, seg_kind: np.ndarray) -> None:
+    """One panel per view: the points as grey dots, the segments on top in their kind's colour."""
+    from matplotlib.collections import LineCollection
+
+    by_name = {v[0]: v for v in VIEWS}
+    seg_colors = LABEL_COLORS[np.clip(seg_kind, 0, len(LABEL_COLORS) - 1)] / 255.0
     everything = np.concatenate([pts, segs.reshape(-1, 3)])
     ext = np.ptp(everything, axis=0) if len(everything) else np.ones(3)
     size = float(np.clip(4.0e4 / max(len(pts), 1), 0.4, 6.0))
     grey = LABEL_COLORS[0] / 255.0
-
-    fig = _figure((5 * len(views), 5.5), 110)
-    axes = fig.subplots(1, len(views), squeeze=False)
-    for ax, name in zip(axes[0], views):
+    for ax, name in zip(axes, views):
         _, h, v, _, _ = by_name[name]
         if len(pts):
             ax.scatter(pts[:, h], pts[:, v], color=grey, s=size, marker="o", linewidths=0, zorder=1)
@@ -176,19 +209,6 @@ def plot_lines(points: np.ndarray, polylines, path, *, title: str = "", max_poin
         if len(everything):
             ax.set_xlim(everything[:, h].min() - pad, everything[:, h].max() + pad)
             ax.set_ylim(everything[:, v].min() - pad, everything[:, v].max() + pad)
-    handles = [
-        Line2D([], [], ls="-", lw=1.5, color=LABEL_COLORS[i] / 255.0, label=name)
-        for i, name in KIND_NAMES.items()
-    ]
-    fig.legend(handles=handles, loc="lower center", ncol=3, frameon=False)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout(rect=(0, 0.05, 1, 0.95 if title else 1))
-    try:
-        with atomic_output(path) as tmp:
-            fig.savefig(tmp, format="png")
-    except OSError as exc:
-        raise InvalidParameterError(f"{path}: cannot write output ({exc.strerror or exc})") from None
 
 
 def plot_methods(points: np.ndarray, labels_by_method: dict, path, *, title: str = "", truth=None,

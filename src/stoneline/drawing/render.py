@@ -243,28 +243,7 @@ def write_svg(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
     for p, layer, closed in strokes:
         by_layer[layer].append((p, closed))
     for layer in LAYERS:
-        attrs = (f'id="layer-{layer}" inkscape:groupmode="layer" inkscape:label="{layer}" '
-                 f'fill="none" stroke="{LAYER_COLORS[layer]}" '
-                 f'stroke-width="{_num(sheet.weights[layer], 6)}" '
-                 f'stroke-linecap="round" stroke-linejoin="round"')
-        if layer in DASHES:
-            attrs += f' stroke-dasharray="{",".join(_num(d, 6) for d in DASHES[layer])}"'
-        if layer == "HIDDEN" and not show_hidden:
-            attrs += ' style="display:none"'
-        out.append(f"<g {attrs}>\n")
-        items = by_layer[layer]
-        if items:
-            ds = _trim("\n".join(_path_d(p, closed) for p, closed in items)).split("\n")
-            out.extend(f'<path d="{d}"/>\n' for d in ds)
-        for lab in sheet.labels:
-            if lab.layer != layer:
-                continue
-            out.append(
-                f'<text x="{_num(lab.x)}" y="{_num(lab.y)}" '
-                f'font-size="{_num(float(lab.size) / CAP_RATIO)}" font-family="sans-serif" '
-                f'text-anchor="{lab.anchor}" fill="{LAYER_COLORS[layer]}" stroke="none" '
-                f'xml:space="preserve">{escape(lab.text)}</text>\n')
-        out.append("</g>\n")
+        out.extend(_svg_layer(sheet, layer, by_layer[layer], show_hidden))
     out.append("</svg>\n")
     try:
         with atomic_output(path) as tmp:
@@ -272,6 +251,32 @@ def write_svg(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
                 fh.write("".join(out))
     except OSError as exc:
         raise _write_error(path, exc) from None
+
+
+def _svg_layer(sheet: Sheet, layer: str, items: list, show_hidden: bool) -> list[str]:
+    """The ``<g>`` of one layer: its pen, then its strokes ``items`` ((p, closed) in sheet order), then its labels."""
+    attrs = (f'id="layer-{layer}" inkscape:groupmode="layer" inkscape:label="{layer}" '
+             f'fill="none" stroke="{LAYER_COLORS[layer]}" '
+             f'stroke-width="{_num(sheet.weights[layer], 6)}" '
+             f'stroke-linecap="round" stroke-linejoin="round"')
+    if layer in DASHES:
+        attrs += f' stroke-dasharray="{",".join(_num(d, 6) for d in DASHES[layer])}"'
+    if layer == "HIDDEN" and not show_hidden:
+        attrs += ' style="display:none"'
+    out = [f"<g {attrs}>\n"]
+    if items:
+        ds = _trim("\n".join(_path_d(p, closed) for p, closed in items)).split("\n")
+        out.extend(f'<path d="{d}"/>\n' for d in ds)
+    for lab in sheet.labels:
+        if lab.layer != layer:
+            continue
+        out.append(
+            f'<text x="{_num(lab.x)}" y="{_num(lab.y)}" '
+            f'font-size="{_num(float(lab.size) / CAP_RATIO)}" font-family="sans-serif" '
+            f'text-anchor="{lab.anchor}" fill="{LAYER_COLORS[layer]}" stroke="none" '
+            f'xml:space="preserve">{escape(lab.text)}</text>\n')
+    out.append("</g>\n")
+    return out
 
 
 # ----------------------------------------------------------------- PDF, PNG
@@ -501,68 +506,79 @@ def write_dxf(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
         An invalid sheet (see :func:`write_svg`) or an unwritable path.
     """
     import ezdxf
-    from ezdxf.enums import TextEntityAlignment
 
     from stoneline.io.lines import _EZDXF_LOCK, _save_dxf  # shared: the fixed-metadata switch is process-global
 
     func = "write_dxf"
     strokes, meta = _check_sheet(func, sheet)
     path = _check_path(func, path)
-    s, W, H = float(sheet.scale), float(sheet.width), float(sheet.height)
-    align = {"start": TextEntityAlignment.LEFT, "middle": TextEntityAlignment.CENTER,
-             "end": TextEntityAlignment.RIGHT}
     try:
         with _EZDXF_LOCK, atomic_output(path) as tmp:
             saved = ezdxf.options.write_fixed_meta_data_for_testing
             ezdxf.options.write_fixed_meta_data_for_testing = bool(reproducible)
             try:
-                doc = ezdxf.new("R2010", setup=False, units=4)
-                doc.header["$INSUNITS"] = 4
-                doc.header["$MEASUREMENT"] = 1
-                doc.header["$LWDISPLAY"] = 1
-                doc.header["$LTSCALE"] = 1.0
-                doc.header["$EXTMIN"] = (0.0, 0.0, 0.0)
-                doc.header["$EXTMAX"] = (W * s, H * s, 0.0)
-                doc.header["$LIMMIN"] = (0.0, 0.0)
-                doc.header["$LIMMAX"] = (W * s, H * s)
-                dashed = sorted({tuple(DASHES[layer]) for layer in LAYERS if layer in DASHES})
-                if len(dashed) > 1:  # cannot happen with the current DASHES
-                    raise RuntimeError(f"{func}: layers with different dash patterns")
-                for pattern in dashed:
-                    elems = []
-                    for k, d in enumerate(pattern):
-                        elems.append(d * s if k % 2 == 0 else -d * s)
-                    doc.linetypes.add("DASHED", [sum(pattern) * s, *elems],
-                                      description="Dashed __ __ __ __")
-                for layer in LAYERS:
-                    lay = doc.layers.add(layer, color=LAYER_ACI[layer],
-                                         linetype="DASHED" if layer in DASHES else "Continuous",
-                                         lineweight=_lineweight(sheet.weights[layer]))
-                    if layer == "HIDDEN" and not show_hidden:
-                        lay.off()
-                doc.header.custom_vars.append("scale", scale_text(s))
-                pieces = _chunks(meta)
-                if len(pieces) <= 1:
-                    doc.header.custom_vars.append("stoneline", meta)
-                else:
-                    for i, piece in enumerate(pieces, start=1):
-                        doc.header.custom_vars.append(f"stoneline{i}", piece)
-                doc.set_modelspace_vport(height=H * s * 1.05, center=(W * s / 2, H * s / 2))
-                msp = doc.modelspace()
-                for layer in LAYERS:
-                    for p, lay, closed in strokes:
-                        if lay != layer:
-                            continue
-                        _add_lwpolyline(msp, p[:, 0] * s, (H - p[:, 1]) * s, closed, layer)
-                    for lab in sheet.labels:
-                        if lab.layer != layer:
-                            continue
-                        t = msp.add_text(lab.text, height=float(lab.size) * s,
-                                         dxfattribs={"layer": layer, "style": "Standard"})
-                        t.set_placement((float(lab.x) * s, (H - float(lab.y)) * s),
-                                        align=align[lab.anchor])
+                doc = _dxf_document(func, sheet, meta, show_hidden)
+                _dxf_entities(doc.modelspace(), sheet, strokes)
                 _save_dxf(doc, tmp)
             finally:
                 ezdxf.options.write_fixed_meta_data_for_testing = saved
     except OSError as exc:
         raise _write_error(path, exc) from None
+
+
+def _dxf_document(func: str, sheet: Sheet, meta: str, show_hidden: bool):
+    """A new DXF document for the sheet: header, the DASHED linetype, the layers, the properties, the view."""
+    import ezdxf
+
+    s, W, H = float(sheet.scale), float(sheet.width), float(sheet.height)
+    doc = ezdxf.new("R2010", setup=False, units=4)
+    doc.header["$INSUNITS"] = 4
+    doc.header["$MEASUREMENT"] = 1
+    doc.header["$LWDISPLAY"] = 1
+    doc.header["$LTSCALE"] = 1.0
+    doc.header["$EXTMIN"] = (0.0, 0.0, 0.0)
+    doc.header["$EXTMAX"] = (W * s, H * s, 0.0)
+    doc.header["$LIMMIN"] = (0.0, 0.0)
+    doc.header["$LIMMAX"] = (W * s, H * s)
+    dashed = sorted({tuple(DASHES[layer]) for layer in LAYERS if layer in DASHES})
+    if len(dashed) > 1:  # cannot happen with the current DASHES
+        raise RuntimeError(f"{func}: layers with different dash patterns")
+    for pattern in dashed:
+        elems = []
+        for k, d in enumerate(pattern):
+            elems.append(d * s if k % 2 == 0 else -d * s)
+        doc.linetypes.add("DASHED", [sum(pattern) * s, *elems], description="Dashed __ __ __ __")
+    for layer in LAYERS:
+        lay = doc.layers.add(layer, color=LAYER_ACI[layer],
+                             linetype="DASHED" if layer in DASHES else "Continuous",
+                             lineweight=_lineweight(sheet.weights[layer]))
+        if layer == "HIDDEN" and not show_hidden:
+            lay.off()
+    doc.header.custom_vars.append("scale", scale_text(s))
+    pieces = _chunks(meta)
+    if len(pieces) <= 1:
+        doc.header.custom_vars.append("stoneline", meta)
+    else:
+        for i, piece in enumerate(pieces, start=1):
+            doc.header.custom_vars.append(f"stoneline{i}", piece)
+    doc.set_modelspace_vport(height=H * s * 1.05, center=(W * s / 2, H * s / 2))
+    return doc
+
+
+def _dxf_entities(msp, sheet: Sheet, strokes: list) -> None:
+    """Every stroke as an LWPOLYLINE and every label as a TEXT, layer by layer, in object mm."""
+    from ezdxf.enums import TextEntityAlignment
+
+    s, H = float(sheet.scale), float(sheet.height)
+    align = {"start": TextEntityAlignment.LEFT, "middle": TextEntityAlignment.CENTER,
+             "end": TextEntityAlignment.RIGHT}
+    for layer in LAYERS:
+        for p, lay, closed in strokes:
+            if lay != layer:
+                continue
+            _add_lwpolyline(msp, p[:, 0] * s, (H - p[:, 1]) * s, closed, layer)
+        for lab in sheet.labels:
+            if lab.layer != layer:
+                continue
+            t = msp.add_text(lab.text, height=float(lab.size) * s, dxfattribs={"layer": layer, "style": "Standard"})
+            t.set_placement((float(lab.x) * s, (H - float(lab.y)) * s), align=align[lab.anchor])

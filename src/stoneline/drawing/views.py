@@ -181,60 +181,13 @@ def object_frame(points: np.ndarray, *, up=None, front=None, normals: np.ndarray
     sample = p[:: max(1, len(p) // 200_000)] - p.mean(axis=0)  # centred
     rules = []
     if up is None:
-        if is_mesh:
-            _, vecs = np.linalg.eigh(sample.T @ sample)
-            longest = vecs[:, 2]
-            k = int(np.argmax(np.abs(longest)))
-            up = np.eye(3)[k]
-            rules.append(f"up = +{'xyz'[k]} (closest file axis to the longest principal axis)")
-        else:
-            up = np.array([0.0, 0.0, 1.0])
-            rules.append("up = +z (scan)")
+        up = _default_up(sample, is_mesh, rules)
     else:
         rules.append("up given")
     up = np.asarray(up, dtype=np.float64)
     up = up / np.linalg.norm(up)
     if front is None:
-        # principal axes of the plan, in a basis (e1, e2) of the plane perpendicular to up
-        e1 = np.cross(up, [1.0, 0.0, 0.0] if abs(up[0]) < 0.9 else [0.0, 1.0, 0.0])
-        e1 /= np.linalg.norm(e1)
-        e2 = np.cross(up, e1)
-        plan = np.c_[sample @ e1, sample @ e2]
-        w, vec = np.linalg.eigh(plan.T @ plan)
-        if w[1] <= 1.1 * w[0]:  # a near-square plan has no telling principal axes: use the file's
-            axes = [np.eye(3)[k] for k in range(3) if abs(np.eye(3)[k] @ up) < 0.5]
-            a1, a2 = axes[0] - (axes[0] @ up) * up, axes[1] - (axes[1] @ up) * up
-            a1, a2 = a1 / np.linalg.norm(a1), a2 / np.linalg.norm(a2)
-            rules.append("plan axes = the file's (near-square plan)")
-        else:
-            a1 = vec[1, 1] * e2 + vec[0, 1] * e1  # largest horizontal extent
-            a2 = np.cross(up, a1)  # the other horizontal axis: looking along it sees a1 in full
-        cell = spacing if spacing and spacing > 0 else float(np.ptp(sample, axis=0).max()) / 300
-        cell = max(cell, float(np.ptp(sample, axis=0).max()) / 1500)
-
-        def area(d):
-            h = np.cross(up, d)
-            return _occupied_area(np.c_[sample @ h, sample @ up], cell)
-
-        cand = a2 if area(a2) >= area(a1) else a1
-        s = 0.0
-        if normals is not None:
-            n = np.ascontiguousarray(normals, dtype=np.float64)
-            finite = np.isfinite(n).all(axis=1)
-            if not finite.all():
-                n = n[finite]
-            if len(n):
-                proj = n @ cand
-                if abs(proj.sum()) > 0.05 * np.abs(proj).sum():
-                    s = float(np.sign(proj.sum()))
-                    rules.append("front = the side most of the surface faces")
-        if s == 0.0:  # balanced (a closed surface): face the file's conventional front, else its +x
-            ref = np.array([0.0, -1.0, 0.0]) if abs(up[2]) >= abs(up[1]) else np.array([0.0, 0.0, 1.0])
-            if abs(cand @ ref) < 0.2:
-                ref = np.array([1.0, 0.0, 0.0]) if abs(cand[0]) >= 0.2 else np.cross(up, ref)
-            s = 1.0 if cand @ ref >= 0 else -1.0
-            rules.append(f"front = largest silhouette, sign facing {_axis_name(ref)}")
-        front = s * cand
+        front = _default_front(sample, up, normals, spacing, rules)
     else:
         rules.append("front given")
     t = np.asarray(front, dtype=np.float64)
@@ -244,3 +197,68 @@ def object_frame(points: np.ndarray, *, up=None, front=None, normals: np.ndarray
     t /= np.linalg.norm(t)
     right = np.cross(up, t)
     return Frame(right=right, up=up, toward=t, rule="; ".join(rules))
+
+
+def _default_up(sample: np.ndarray, is_mesh: bool, rules: list) -> np.ndarray:
+    """+z for a scan; for a mesh the file axis closest to its longest principal axis (rule appended to ``rules``)."""
+    if not is_mesh:
+        rules.append("up = +z (scan)")
+        return np.array([0.0, 0.0, 1.0])
+    _, vecs = np.linalg.eigh(sample.T @ sample)
+    longest = vecs[:, 2]
+    k = int(np.argmax(np.abs(longest)))
+    rules.append(f"up = +{'xyz'[k]} (closest file axis to the longest principal axis)")
+    return np.eye(3)[k]
+
+
+def _default_front(sample: np.ndarray, up: np.ndarray, normals, spacing, rules: list) -> np.ndarray:
+    """Of the two horizontal axes of the plan, the one whose view shows the larger silhouette, signed."""
+    a1, a2 = _plan_axes(sample, up, rules)
+    cell = spacing if spacing and spacing > 0 else float(np.ptp(sample, axis=0).max()) / 300
+    cell = max(cell, float(np.ptp(sample, axis=0).max()) / 1500)
+
+    def area(d):
+        h = np.cross(up, d)
+        return _occupied_area(np.c_[sample @ h, sample @ up], cell)
+
+    cand = a2 if area(a2) >= area(a1) else a1
+    return _front_sign(cand, up, normals, rules) * cand
+
+
+def _plan_axes(sample: np.ndarray, up: np.ndarray, rules: list) -> tuple[np.ndarray, np.ndarray]:
+    """The principal axes of the plan (perpendicular to ``up``), the largest extent first; the file's when near-square."""
+    # principal axes of the plan, in a basis (e1, e2) of the plane perpendicular to up
+    e1 = np.cross(up, [1.0, 0.0, 0.0] if abs(up[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(up, e1)
+    plan = np.c_[sample @ e1, sample @ e2]
+    w, vec = np.linalg.eigh(plan.T @ plan)
+    if w[1] <= 1.1 * w[0]:  # a near-square plan has no telling principal axes: use the file's
+        axes = [np.eye(3)[k] for k in range(3) if abs(np.eye(3)[k] @ up) < 0.5]
+        a1, a2 = axes[0] - (axes[0] @ up) * up, axes[1] - (axes[1] @ up) * up
+        a1, a2 = a1 / np.linalg.norm(a1), a2 / np.linalg.norm(a2)
+        rules.append("plan axes = the file's (near-square plan)")
+        return a1, a2
+    a1 = vec[1, 1] * e2 + vec[0, 1] * e1  # largest horizontal extent
+    a2 = np.cross(up, a1)  # the other horizontal axis: looking along it sees a1 in full
+    return a1, a2
+
+
+def _front_sign(cand: np.ndarray, up: np.ndarray, normals, rules: list) -> float:
+    """+1 or -1: the side most of the surface faces, or when balanced (a closed surface) the file's front."""
+    if normals is not None:
+        n = np.ascontiguousarray(normals, dtype=np.float64)
+        finite = np.isfinite(n).all(axis=1)
+        if not finite.all():
+            n = n[finite]
+        if len(n):
+            proj = n @ cand
+            if abs(proj.sum()) > 0.05 * np.abs(proj).sum():
+                rules.append("front = the side most of the surface faces")
+                return float(np.sign(proj.sum()))
+    # balanced: face the file's conventional front, else its +x
+    ref = np.array([0.0, -1.0, 0.0]) if abs(up[2]) >= abs(up[1]) else np.array([0.0, 0.0, 1.0])
+    if abs(cand @ ref) < 0.2:
+        ref = np.array([1.0, 0.0, 0.0]) if abs(cand[0]) >= 0.2 else np.cross(up, ref)
+    rules.append(f"front = largest silhouette, sign facing {_axis_name(ref)}")
+    return 1.0 if cand @ ref >= 0 else -1.0

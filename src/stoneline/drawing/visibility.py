@@ -455,10 +455,21 @@ def outline_contours(buf: DepthBuffer, jump: float, *, splat: float = 0.0, close
     inner : list of (k, 2) float ndarray
         Open or closed chains (h, v) along the nearer side of depth jumps.
     """
-    from contourpy import contour_generator
+    cov, lab, n, same = _cleaned_coverage(buf.covered, close, min_cells)
+    outer = _silhouette(buf, cov, lab if same else None, n, splat)
+    inner = _inner_contours(buf, cov, float(jump), min_cells)
+    return outer, inner
+
+
+def _cleaned_coverage(cov: np.ndarray, close: int, min_cells: int):
+    """The covered cells, closed ``close`` times, without specks or pinholes under ``min_cells``.
+
+    Returns ``(cov, lab, n, same)``: the labels ``lab`` of the ``n``
+    components of the closed coverage, and whether ``cov`` is still as
+    labelled there (no speck or pinhole was removed).
+    """
     from scipy import ndimage
 
-    cov = buf.covered
     if close > 0:
         cov = ndimage.binary_closing(cov, iterations=close, border_value=0)
     lab, n = ndimage.label(cov)
@@ -478,6 +489,17 @@ def outline_contours(buf: DepthBuffer, jump: float, *, splat: float = 0.0, close
         if small.any():
             cov = cov | small[holes]
             same = False
+    return cov, lab, n, same
+
+
+def _silhouette(buf: DepthBuffer, cov: np.ndarray, lab, n: int, splat: float) -> list:
+    """Closed contours (h, v) of the covered region ``cov``, a splat radius inside the splats' edge.
+
+    ``lab`` (with ``n`` components) are the labels of ``cov`` when known, else None.
+    """
+    from contourpy import contour_generator
+    from scipy import ndimage
+
     ny, nx = cov.shape
     padded = np.zeros((ny + 2, nx + 2), dtype=bool)
     padded[1:-1, 1:-1] = cov
@@ -487,7 +509,7 @@ def outline_contours(buf: DepthBuffer, jump: float, *, splat: float = 0.0, close
     level = splat / buf.cell + 0.5 if splat > 0 else 0.5
     # a part thinner than two splat radii (an edge-on sheet, a rod) never reaches that
     # level: stretch its field so that its outline runs around its middle instead
-    if same:  # the labels of the padded grid are those of cov (the same scan order)
+    if lab is not None:  # the labels of the padded grid are those of cov (the same scan order)
         comp = np.zeros((ny + 2, nx + 2), dtype=lab.dtype)
         comp[1:-1, 1:-1] = lab
         nc = n
@@ -502,20 +524,21 @@ def outline_contours(buf: DepthBuffer, jump: float, *, splat: float = 0.0, close
     y = buf.v0 + (np.arange(ny + 2) - 0.5) * buf.cell
     gen = contour_generator(x=x, y=y, z=field_, line_type="Separate")
     outer = [np.asarray(c)[:-1] if np.allclose(c[0], c[-1]) else np.asarray(c) for c in gen.lines(level)]
-    outer = [c for c in outer if len(c) >= 3]
+    return [c for c in outer if len(c) >= 3]
 
-    # inner contours: the nearer cell of each large depth step inside the silhouette
-    edge = _depth_steps(buf.depth, cov, float(jump))
-    inner = []
-    if edge.any():
-        from stoneline.method.curves import Polyline, grow_curves, link_ends
 
-        ii, jj = np.nonzero(edge)
-        # grown in cell units, where distances are exact: the chains do not depend on the units
-        pts = np.c_[jj + 0.5, ii + 0.5, np.zeros(len(ii))]
-        chains, closed = grow_curves(pts, 2.5, absorb=0.6)
-        lines = [Polyline(pts[c], 1, bool(z_) and len(c) >= 3) for c, z_ in zip(chains, closed)]
-        lines = link_ends(lines, 4.0, 35.0, tangent_span=2.5)
-        origin = np.array([buf.h0, buf.v0])
-        inner = [origin + pl.points[:, :2] * buf.cell for pl in lines if pl.length() >= min_cells]
-    return outer, inner
+def _inner_contours(buf: DepthBuffer, cov: np.ndarray, jump: float, min_cells: int) -> list:
+    """Chains (h, v) along the nearer cell of each depth step larger than ``jump`` inside ``cov``."""
+    edge = _depth_steps(buf.depth, cov, jump)
+    if not edge.any():
+        return []
+    from stoneline.method.curves import Polyline, grow_curves, link_ends
+
+    ii, jj = np.nonzero(edge)
+    # grown in cell units, where distances are exact: the chains do not depend on the units
+    pts = np.c_[jj + 0.5, ii + 0.5, np.zeros(len(ii))]
+    chains, closed = grow_curves(pts, 2.5, absorb=0.6)
+    lines = [Polyline(pts[c], 1, bool(z_) and len(c) >= 3) for c, z_ in zip(chains, closed)]
+    lines = link_ends(lines, 4.0, 35.0, tangent_span=2.5)
+    origin = np.array([buf.h0, buf.v0])
+    return [origin + pl.points[:, :2] * buf.cell for pl in lines if pl.length() >= min_cells]
