@@ -1,4 +1,46 @@
-"""Curve scores: predicted feature lines against truth curves (completeness, precision, pieces)."""
+"""Curve scores: predicted feature lines against truth curves (completeness, precision, pieces).
+
+How lines are compared
+----------------------
+Every segment of every polyline (the closing segment of a loop included;
+zero-length segments dropped) is cut into ``ceil(length / step)`` equal
+intervals and sampled at their midpoints, each sample standing for its
+interval's length.  A sample *matches* when the exact point-to-segment
+distance to the other side's nearest segment is ``<= tol``.  Candidate
+segments are those of the nearest samples in a
+:class:`scipy.spatial.cKDTree` (every point of a segment lies within
+``step / 2`` of one of its samples, so the search widens until no nearer
+segment can be missed, as in :func:`~stoneline.evaluate.truth.truth_from_segments`).
+Lengths are thus measured with a midpoint rule at spacing ``step``;
+distances have no sampling error.
+
+The scores of :func:`curve_scores`
+----------------------------------
+``completeness``
+    Share of the truth length matched by some predicted line (recall).
+``precision``
+    Share of the predicted length matched by some truth curve.
+``f1``
+    Harmonic mean of the two (0.0 when both are 0).
+``pieces``
+    Fragmentation: the mean, over the truth curves at least 50 % matched
+    (``n_covered`` of them), of the number of predicted polylines that
+    make up the curve.  Each matched truth sample is attributed to the
+    polyline of its nearest predicted segment; a predicted polyline
+    counts for a curve when the length attributed to it exceeds
+    ``min(1.5 * tol, 0.5 * its own length)`` (:data:`PIECE_MIN_FACTOR`),
+    so the end of a line of a neighbouring curve, which reaches at most
+    about ``tol`` into this one around a shared corner, is not a piece
+    of it, while short fragments lying along it are.  A curve counts at
+    least 1.  1.0 is perfect.
+``kind_agreement``
+    Share of the matched predicted length whose nearest truth segment
+    has the predicted line's kind.
+
+The top-level numbers ignore kinds (any predicted line near any truth
+curve matches).  ``by_kind[name]`` compares only the predicted and the
+truth curves of one kind.
+"""
 
 from __future__ import annotations
 
@@ -198,44 +240,9 @@ def _f1(precision, completeness):
 def curve_scores(pred, truth, tol: float, *, step: float | None = None) -> dict:
     """Curve-level scores of predicted feature lines against truth curves.
 
-    Every segment of every polyline (the closing segment of a loop included;
-    zero-length segments dropped) is cut into ``ceil(length / step)`` equal
-    intervals and sampled at their midpoints, each sample standing for its
-    interval's length.  A sample *matches* when the exact point-to-segment
-    distance to the other side's nearest segment is ``<= tol``.  Candidate
-    segments are those of the nearest samples in a
-    :class:`scipy.spatial.cKDTree` (every point of a segment lies within
-    ``step / 2`` of one of its samples, so the search widens until no nearer
-    segment can be missed, as in :func:`truth_from_segments`).  Lengths are
-    thus measured with a midpoint rule at spacing ``step``; distances have no
-    sampling error.
-
-    Scores (``None`` where undefined, see below):
-
-    ``completeness``
-        Share of the truth length matched by some predicted line (recall).
-    ``precision``
-        Share of the predicted length matched by some truth curve.
-    ``f1``
-        Harmonic mean of the two (0.0 when both are 0).
-    ``pieces``
-        Fragmentation: the mean, over the truth curves at least 50 % matched
-        (``n_covered`` of them), of the number of predicted polylines that
-        make up the curve.  Each matched truth sample is attributed to the
-        polyline of its nearest predicted segment; a predicted polyline
-        counts for a curve when the length attributed to it exceeds
-        ``min(1.5 * tol, 0.5 * its own length)`` (:data:`PIECE_MIN_FACTOR`),
-        so the end of a line of a neighbouring curve, which reaches at most
-        about ``tol`` into this one around a shared corner, is not a piece
-        of it, while short fragments lying along it are.  A curve counts at
-        least 1.  1.0 is perfect.
-    ``kind_agreement``
-        Share of the matched predicted length whose nearest truth segment
-        has the predicted line's kind.
-
-    The top-level numbers ignore kinds (any predicted line near any truth
-    curve matches).  ``by_kind[name]`` compares only the predicted and the
-    truth curves of one kind.
+    The lines are sampled every ``step`` and matched within ``tol`` as the
+    module docstring says (:mod:`stoneline.evaluate.curves`), which also
+    defines the scores.
 
     Parameters
     ----------
@@ -288,7 +295,25 @@ def curve_scores(pred, truth, tol: float, *, step: float | None = None) -> dict:
     agree = p_hit.copy()
     agree[p_hit] = t.seg_kind[pseg_any[p_hit]] == p.s_kind[p_hit]
     kind_agreement = _ratio(p.w[agree].sum(), p.w[p_hit].sum())
+    return {
+        "completeness": completeness,
+        "precision": precision,
+        "f1": _f1(precision, completeness),
+        "pieces": pieces,
+        "n_covered": n_cov,
+        "kind_agreement": kind_agreement,
+        "n_truth": t.n,
+        "n_pred": p.n,
+        "truth_length": t.total,
+        "pred_length": p.total,
+        "tol": tol,
+        "step": step,
+        "by_kind": _scores_by_kind(t, p, t_hit_same, tseg_same, p_hit_same, tol),
+    }
 
+
+def _scores_by_kind(t: _Sampled, p: _Sampled, t_hit_same, tseg_same, p_hit_same, tol: float) -> dict:
+    """``curve_scores(...)["by_kind"]``: the scores of each kind against the truth of that kind only."""
     by_kind = {}
     for k, name in KIND_NAMES.items():
         nt = int((t.poly_kind == k).sum())
@@ -312,18 +337,4 @@ def curve_scores(pred, truth, tol: float, *, step: float | None = None) -> dict:
             "truth_length": tl,
             "pred_length": pl,
         }
-    return {
-        "completeness": completeness,
-        "precision": precision,
-        "f1": _f1(precision, completeness),
-        "pieces": pieces,
-        "n_covered": n_cov,
-        "kind_agreement": kind_agreement,
-        "n_truth": t.n,
-        "n_pred": p.n,
-        "truth_length": t.total,
-        "pred_length": p.total,
-        "tol": tol,
-        "step": step,
-        "by_kind": by_kind,
-    }
+    return by_kind

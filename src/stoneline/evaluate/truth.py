@@ -134,68 +134,17 @@ def mesh_sharp_edges(vertices, faces, angle_deg: float = 30.0):
     """
     ang = check_angle(angle_deg)
     v = as_points("vertices", vertices)
-    f = np.asarray(faces)
-    if f.ndim == 1 and f.size == 0:
-        f = f.reshape(0, 3)
-    if f.ndim != 2 or f.shape[1] != 3:
-        raise InvalidParameterError(
-            f"faces: expected an (f, 3) array, got shape {np.shape(faces)}"
-        )
-    if f.size and not np.issubdtype(f.dtype, np.integer):
-        if not np.all(np.equal(np.mod(f, 1), 0)):
-            raise InvalidParameterError("faces: expected integer vertex indices")
-    f = f.astype(np.int64, copy=False)
-    if f.size and (f.min() < 0 or f.max() >= v.shape[0]):
-        raise InvalidParameterError(
-            f"faces: vertex indices must lie in [0, {v.shape[0]}), "
-            f"found range [{int(f.min())}, {int(f.max())}]"
-        )
+    f = _check_faces(faces, v.shape[0])
     empty = (np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.uint8))
-    nf = f.shape[0]
-    if nf == 0:
+    if f.shape[0] == 0:
         return empty
-
-    # Face normals (unit; zero-area faces flagged).
-    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-    n = np.cross(p1 - p0, p2 - p0)
-    nlen = np.linalg.norm(n, axis=1)
-    scale = np.abs(v).max() if v.size else 1.0
-    good_face = nlen > 1e-14 * max(scale, 1e-300) ** 2
-    n = n / np.where(good_face, nlen, 1.0)[:, None]
-
-    # Half-edges: (a -> b) in face fi, with opposite vertex o.
-    a = f.reshape(-1)                                  # f0 f1 f2 per face
-    b = f[:, [1, 2, 0]].reshape(-1)
-    o = f[:, [2, 0, 1]].reshape(-1)
-    fi = np.repeat(np.arange(nf, dtype=np.int64), 3)
-    keep = (a != b) & good_face[fi]
-    a, b, o, fi = a[keep], b[keep], o[keep], fi[keep]
-    if a.size == 0:
+    n, good_face = _face_normals(v, f)
+    pairs = _two_face_edges(f, good_face)
+    if pairs is None:
         return empty
-    lo = np.minimum(a, b)
-    hi = np.maximum(a, b)
-
-    key = np.stack([lo, hi], axis=1)
-    uniq, inv, counts = np.unique(
-        key, axis=0, return_inverse=True, return_counts=True
-    )
-    inv = inv.reshape(-1)
-    # Group half-edges by undirected edge: manifold interior edges have 2.
-    order = np.argsort(inv, kind="stable")
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    two = counts == 2
-    if not two.any():
-        return empty
-    ha = order[starts[two]]          # first half-edge of each 2-face edge
-    hb = order[starts[two] + 1]      # second half-edge
-    edges = uniq[two]
-    fa, fb = fi[ha], fi[hb]
-    distinct = fa != fb
-    ha, hb, edges = ha[distinct], hb[distinct], edges[distinct]
-    fa, fb = fa[distinct], fb[distinct]
-
-    na = n[fa]
-    nb = n[fb]
+    edges, ha, hb, a, o, fi = pairs
+    na = n[fi[ha]]
+    nb = n[fi[hb]]
     # Consistent winding: the two faces traverse the edge in opposite
     # directions.  Otherwise flip n_B locally (see docstring).
     same_dir = a[ha] == a[hb]
@@ -211,6 +160,71 @@ def mesh_sharp_edges(vertices, faces, angle_deg: float = 30.0):
     side = np.einsum("ij,ij->i", v_opp_b - v_edge, na)
     kind = np.where(side < 0.0, RIDGE, VALLEY).astype(np.uint8)
     return edges.astype(np.int64, copy=False), kind
+
+
+def _check_faces(faces, nv: int) -> np.ndarray:
+    """``faces`` as an (f, 3) int64 array of vertex indices in [0, nv), or InvalidParameterError."""
+    f = np.asarray(faces)
+    if f.ndim == 1 and f.size == 0:
+        f = f.reshape(0, 3)
+    if f.ndim != 2 or f.shape[1] != 3:
+        raise InvalidParameterError(
+            f"faces: expected an (f, 3) array, got shape {np.shape(faces)}"
+        )
+    if f.size and not np.issubdtype(f.dtype, np.integer):
+        if not np.all(np.equal(np.mod(f, 1), 0)):
+            raise InvalidParameterError("faces: expected integer vertex indices")
+    f = f.astype(np.int64, copy=False)
+    if f.size and (f.min() < 0 or f.max() >= nv):
+        raise InvalidParameterError(
+            f"faces: vertex indices must lie in [0, {nv}), "
+            f"found range [{int(f.min())}, {int(f.max())}]"
+        )
+    return f
+
+
+def _face_normals(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normals (f, 3) of the faces (right-hand rule) and which faces have a non-zero area (f,)."""
+    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    n = np.cross(p1 - p0, p2 - p0)
+    nlen = np.linalg.norm(n, axis=1)
+    scale = np.abs(v).max() if v.size else 1.0
+    good_face = nlen > 1e-14 * max(scale, 1e-300) ** 2
+    return n / np.where(good_face, nlen, 1.0)[:, None], good_face
+
+
+def _two_face_edges(f: np.ndarray, good_face: np.ndarray):
+    """The edges shared by exactly two distinct faces of non-zero area, or None when there is none.
+
+    Returns ``(edges, ha, hb, a, o, fi)``: the edges ((e, 2), each row sorted,
+    rows in lexicographic order), the two half-edges of each (indices into
+    the half-edge arrays) and, per half-edge ``a -> b``, its first vertex
+    ``a``, the opposite vertex ``o`` of its face and that face ``fi``.
+    """
+    # Half-edges: (a -> b) in face fi, with opposite vertex o.
+    a = f.reshape(-1)                                  # f0 f1 f2 per face
+    b = f[:, [1, 2, 0]].reshape(-1)
+    o = f[:, [2, 0, 1]].reshape(-1)
+    fi = np.repeat(np.arange(f.shape[0], dtype=np.int64), 3)
+    keep = (a != b) & good_face[fi]
+    a, b, o, fi = a[keep], b[keep], o[keep], fi[keep]
+    if a.size == 0:
+        return None
+    key = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
+    uniq, inv, counts = np.unique(
+        key, axis=0, return_inverse=True, return_counts=True
+    )
+    inv = inv.reshape(-1)
+    # Group half-edges by undirected edge: manifold interior edges have 2.
+    order = np.argsort(inv, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    two = counts == 2
+    if not two.any():
+        return None
+    ha = order[starts[two]]          # first half-edge of each 2-face edge
+    hb = order[starts[two] + 1]      # second half-edge
+    distinct = fi[ha] != fi[hb]
+    return uniq[two][distinct], ha[distinct], hb[distinct], a, o, fi
 
 
 def truth_from_segments(points, seg_a, seg_b, seg_kind, tol: float) -> np.ndarray:
@@ -261,6 +275,29 @@ def truth_from_segments(points, seg_a, seg_b, seg_kind, tol: float) -> np.ndarra
     """
     tol = check_tol(tol)
     p = as_points("points", points)
+    sa, sb, sk = _check_segments(seg_a, seg_b, seg_kind)
+    out = np.zeros(p.shape[0], dtype=np.uint8)
+    if p.shape[0] == 0 or sa.shape[0] == 0:
+        return out
+    # 1. samples
+    h = tol / 4.0
+    ab = sb - sa
+    ab2 = np.einsum("ij,ij->i", ab, ab)
+    samples, seg_of = _segment_samples(sa, ab, np.sqrt(ab2), h, tol)
+    tree = cKDTree(samples)
+
+    # 2.-3. exact nearest segment of every point within tol
+    cand, best_d2, best_seg = exact_nearest(p, tree, seg_of, sa, ab, ab2, tol, 0.5 * h, k0=16)
+    if cand.size == 0:
+        return out
+
+    hit = best_d2 <= tol * tol
+    out[cand[hit]] = sk[best_seg[hit]]
+    return out
+
+
+def _check_segments(seg_a, seg_b, seg_kind) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The segments' ends ((e, 3) float64 each) and kinds ((e,) uint8), or InvalidParameterError."""
     sa = as_points("seg_a", seg_a)
     sb = as_points("seg_b", seg_b)
     check_same_length("seg_a", sa, "seg_b", sb)
@@ -274,16 +311,11 @@ def truth_from_segments(points, seg_a, seg_b, seg_kind, tol: float) -> np.ndarra
         )
     if sk.size and (sk.min() < 0 or sk.max() > 255):
         raise InvalidParameterError("seg_kind: labels must lie in 0..255")
-    sk = sk.astype(np.uint8)
-    out = np.zeros(p.shape[0], dtype=np.uint8)
-    if p.shape[0] == 0 or sa.shape[0] == 0:
-        return out
+    return sa, sb, sk.astype(np.uint8)
 
-    # 1. samples
-    h = tol / 4.0
-    ab = sb - sa
-    ab2 = np.einsum("ij,ij->i", ab, ab)
-    length = np.sqrt(ab2)
+
+def _segment_samples(sa: np.ndarray, ab: np.ndarray, length: np.ndarray, h: float, tol: float):
+    """Samples every ``h`` at most along each segment ``sa + t ab``, ends included, and the segment of each."""
     n_int = np.maximum(1, np.ceil(length / h)).astype(np.int64)   # intervals
     n_samp = n_int + 1
     total = int(n_samp.sum())
@@ -296,17 +328,7 @@ def truth_from_segments(points, seg_a, seg_b, seg_kind, tol: float) -> np.ndarra
     first = np.concatenate([[0], np.cumsum(n_samp)[:-1]])
     j = np.arange(total, dtype=np.int64) - first[seg_of]
     t = j / n_int[seg_of]
-    samples = sa[seg_of] + t[:, None] * ab[seg_of]
-    tree = cKDTree(samples)
-
-    # 2.-3. exact nearest segment of every point within tol
-    cand, best_d2, best_seg = exact_nearest(p, tree, seg_of, sa, ab, ab2, tol, 0.5 * h, k0=16)
-    if cand.size == 0:
-        return out
-
-    hit = best_d2 <= tol * tol
-    out[cand[hit]] = sk[best_seg[hit]]
-    return out
+    return sa[seg_of] + t[:, None] * ab[seg_of], seg_of
 
 
 def truth_labels_from_mesh(
