@@ -60,21 +60,28 @@ def test_a_worker_killed_in_the_middle_of_a_run_changes_nothing(cloud_file):
     _same(got, ref)
 
 
-def test_a_failing_tile_task_on_a_cluster_names_the_tile_and_the_file(cloud_file, tmp_path):
+def test_a_failing_tile_task_on_a_cluster_names_the_tile_and_the_file(cloud_file, tmp_path, monkeypatch):
     """The input and the scan's decoded copy gone once the tasks run: every tile fails; the first error ends
     the run, naming both."""
-    import glob
     import shutil
     import tempfile
 
+    import stoneline.tiling.driver as driver
+
+    stores, real = [], tempfile.mkdtemp
+
+    def mkdtemp(*args, **kwargs):
+        stores.append(real(*args, **kwargs))
+        return stores[-1]
+
+    monkeypatch.setattr(driver.tempfile, "mkdtemp", mkdtemp)
     path = tmp_path / "gone.npy"
     path.write_bytes(cloud_file.read_bytes())
 
     def remove_after_scan(stage, done, total):
         if stage == "scan" and done == 1 and path.exists():
             path.unlink()
-            newest = max(glob.glob(os.path.join(tempfile.gettempdir(), "stoneline-tiles-*")), key=os.path.getmtime)
-            shutil.rmtree(os.path.join(newest, "points"))
+            shutil.rmtree(os.path.join(stores[-1], "points"))
 
     ex = DaskExecutor(n_workers=2)
     try:

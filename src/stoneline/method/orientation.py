@@ -40,7 +40,8 @@ class OrientationPart:
     normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.float32))
 
 
-def orientation_part(xyz, normals, comp, core, ids, lo, hi, radius: float, direction, viewpoint=None) -> OrientationPart:
+def orientation_part(xyz, normals, comp, core, ids, lo, hi, radius: float, direction,
+                     viewpoint=None) -> OrientationPart:
     """The :class:`OrientationPart` of a tile with core box ``[lo, hi]`` (local coordinates)."""
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)

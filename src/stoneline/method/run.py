@@ -48,7 +48,8 @@ def run_pass(stages, state: dict, ctx: Context, *, keep=(), on_stage=None, secon
         t = time.perf_counter()
         missing = [k for k in stage.requires if k not in state]
         if missing:
-            raise InvalidParameterError(f"stage {stage.name} needs {', '.join(missing)}, which no stage before it provides")
+            raise InvalidParameterError(f"stage {stage.name} needs {', '.join(missing)}, "
+                                        "which no stage before it provides")
         state.update(stage.run(state, ctx))
         parts.extend((f, f.part(state, ctx)) for f in stage.feeds)
         live = live_keys(stages[i + 1:], keep)

@@ -215,7 +215,8 @@ def _neighbor_part(state: dict, ctx: Context) -> NeighborCounts:
     full = nbh.idx.shape[1] == ctx.detect.width
     return NeighborCounts(
         owned=int(np.count_nonzero(core)), read=len(core), neighbors=int(nbh.counts[core].sum()),
-        truncated=int(np.count_nonzero(core & (nbh.dist[:, -1] < nbh.radius))) if full else 0, gone=state["copies"][0], kept=state["copies"][1])
+        truncated=int(np.count_nonzero(core & (nbh.dist[:, -1] < nbh.radius))) if full else 0,
+        gone=state["copies"][0], kept=state["copies"][1])
 
 
 def _neighbor_merge(parts: list, ctx: Context) -> NeighborCounts:
@@ -360,7 +361,8 @@ def _roughness(state: dict, ctx: Context) -> dict:
 
 def _scales_part(state: dict, ctx: Context) -> dict:
     core = state["core"]
-    return {k: (float(np.nansum(v[core])), int(np.count_nonzero(np.isfinite(v[core])))) for k, v in state["terms"].items()}
+    return {k: (float(np.nansum(v[core])), int(np.count_nonzero(np.isfinite(v[core]))))
+            for k, v in state["terms"].items()}
 
 
 def _scales_merge(parts: list, ctx: Context) -> dict:

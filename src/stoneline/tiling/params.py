@@ -49,7 +49,7 @@ def parse_tiles(text: str):
 
 
 def _tiles_help() -> str:
-    from stoneline.tiling.driver import MAX_TILE_POINTS
+    from stoneline.tiling.memory import MAX_TILE_POINTS
 
     return (f"split the cloud into spatial tiles run as dask tasks; auto: tiles of at most {MAX_TILE_POINTS / 1e6:g}M "
             "points, fitted to --max-memory")

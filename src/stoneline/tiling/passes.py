@@ -205,7 +205,8 @@ def _outputs(job: TileJob, state: dict) -> dict:
     if job.draw_rate < 1.0:
         rows = rows[row_sample(state["ids"][rows], job.draw_rate)]
     colors = state.get("colors")
-    out["draw"] = {"ids": state["ids"][rows], "xyz": state["xyz"][rows], "local": state["local"][rows].astype(np.float32),
+    out["draw"] = {"ids": state["ids"][rows], "xyz": state["xyz"][rows],
+                   "local": state["local"][rows].astype(np.float32),
                    "labels": state["labels"][rows], "normals": state["normals"][rows].astype(np.float32),
                    "colors": None if colors is None else colors[rows]}
     return out
@@ -215,7 +216,8 @@ def _empty_outputs(job: TileJob) -> dict:
     z = np.zeros(0)
     return {"ids": z.astype(np.int64), "labels": z.astype(np.uint8), "score": z.astype(np.float32),
             "normals": np.zeros((0, 3), np.float32),
-            "draw": {"ids": z.astype(np.int64), "xyz": np.zeros((0, 3)), "local": z.astype(np.float32), "labels": z.astype(np.uint8),
+            "draw": {"ids": z.astype(np.int64), "xyz": np.zeros((0, 3)), "local": z.astype(np.float32),
+                     "labels": z.astype(np.uint8),
                      "normals": np.zeros((0, 3), np.float32), "colors": None}}
 
 
