@@ -149,15 +149,7 @@ def read_pcd(path: Path) -> PointCloud:
     raw = path.read_bytes()
     header, start = _parse_header(path, raw)
     dtype, names, counts = _field_dtype(path, header)
-    width = _int(path, header, "WIDTH")
-    height = _int(path, header, "HEIGHT", 1)
-    npts = _int(path, header, "POINTS")
-    if npts is None:
-        if width is None:
-            raise fail(path, "PCD header has neither POINTS nor WIDTH")
-        npts = width * height
-    if npts < 0 or (width is not None and width * height != npts):
-        raise fail(path, f"PCD header: WIDTH {width} x HEIGHT {height} != POINTS {npts}")
+    npts = _point_count(path, header)
     mode = (header["DATA"] or ["?"])[0].lower()
     for c in ("x", "y", "z"):
         if c not in names:
@@ -167,7 +159,39 @@ def read_pcd(path: Path) -> PointCloud:
                    "re-save as binary or ascii (e.g. pcl_convert_pcd_ascii_binary)")
     if npts == 0:
         raise fail(path, "PCD file holds zero points")
+    cols, ascii_rgb = _read_columns(path, raw, start, mode, dtype, names, counts, npts)
 
+    xyz = np.stack([np.asarray(cols[c], dtype=np.float64) for c in ("x", "y", "z")], axis=1)
+    used = {"x", "y", "z"}
+    normals = None
+    if all(c in cols for c in _NORMALS):
+        normals = np.stack([np.asarray(cols[c], dtype=np.float64) for c in _NORMALS], axis=1)
+        used.update(_NORMALS)
+    colors = _colors(cols, dtype, ascii_rgb, used)
+    fields = {
+        nm: native(cols[nm]) for nm in names if nm not in used and not nm.startswith("_pad")
+    }
+    return make_cloud(path, xyz, normals=normals, colors=colors, fields=fields,
+                      viewpoint=_viewpoint(path, header))
+
+
+def _point_count(path: Path, header: dict) -> int:
+    """``POINTS`` (or ``WIDTH`` x ``HEIGHT``), checked against ``WIDTH`` x ``HEIGHT``."""
+    width = _int(path, header, "WIDTH")
+    height = _int(path, header, "HEIGHT", 1)
+    npts = _int(path, header, "POINTS")
+    if npts is None:
+        if width is None:
+            raise fail(path, "PCD header has neither POINTS nor WIDTH")
+        npts = width * height
+    if npts < 0 or (width is not None and width * height != npts):
+        raise fail(path, f"PCD header: WIDTH {width} x HEIGHT {height} != POINTS {npts}")
+    return npts
+
+
+def _read_columns(path: Path, raw: bytes, start: int, mode: str, dtype: np.dtype,
+                  names: list[str], counts: list[int], npts: int) -> tuple[dict, bool]:
+    """The data body as columns by field name, and whether it was ASCII."""
     if mode == "binary":
         need = npts * dtype.itemsize
         have = len(raw) - start
@@ -178,44 +202,36 @@ def read_pcd(path: Path) -> PointCloud:
                 f"found {have} bytes)",
             )
         rec = np.frombuffer(raw, dtype=dtype, count=npts, offset=start)
-        cols = {nm: rec[nm] for nm in names}
-        ascii_rgb = False
-    elif mode == "ascii":
-        cols = _read_ascii(path, raw[start:], dtype, names, counts, npts)
-        ascii_rgb = True
-    else:
-        raise fail(path, f"unknown PCD DATA mode {mode!r}")
+        return {nm: rec[nm] for nm in names}, False
+    if mode == "ascii":
+        return _read_ascii(path, raw[start:], dtype, names, counts, npts), True
+    raise fail(path, f"unknown PCD DATA mode {mode!r}")
 
-    xyz = np.stack([np.asarray(cols[c], dtype=np.float64) for c in ("x", "y", "z")], axis=1)
-    used = {"x", "y", "z"}
-    normals = None
-    if all(c in cols for c in _NORMALS):
-        normals = np.stack([np.asarray(cols[c], dtype=np.float64) for c in _NORMALS], axis=1)
-        used.update(_NORMALS)
-    colors = None
+
+def _colors(cols: dict, dtype: np.dtype, ascii_rgb: bool, used: set) -> np.ndarray | None:
+    """Packed ``rgb``/``rgba`` or separate ``r g b`` as (n, 3) uint8; adds the fields to ``used``."""
     for packed in ("rgb", "rgba"):
         if packed in cols and np.ndim(cols[packed]) == 1:
-            colors = _unpack_rgb(cols[packed], _is_float(dtype, packed), from_text=ascii_rgb)
             used.add(packed)
-            break
-    else:
-        if all(c in cols for c in ("r", "g", "b")):
-            colors = to_uint8_colors(np.stack([cols[c] for c in ("r", "g", "b")], axis=1))
-            used.update(("r", "g", "b"))
-    fields = {
-        nm: native(cols[nm]) for nm in names if nm not in used and not nm.startswith("_pad")
-    }
-    viewpoint = None
+            return _unpack_rgb(cols[packed], _is_float(dtype, packed), from_text=ascii_rgb)
+    if all(c in cols for c in ("r", "g", "b")):
+        used.update(("r", "g", "b"))
+        return to_uint8_colors(np.stack([cols[c] for c in ("r", "g", "b")], axis=1))
+    return None
+
+
+def _viewpoint(path: Path, header: dict) -> np.ndarray | None:
+    """The ``VIEWPOINT`` translation, or None when absent or zero."""
     vp = header.get("VIEWPOINT")
-    if vp:
-        try:
-            t = np.array([float(v) for v in vp[:3]])
-        except ValueError:
-            raise fail(path, f"PCD VIEWPOINT is not numeric: {' '.join(vp)!r}") from None
-        if len(t) == 3 and np.any(t != 0.0):
-            viewpoint = t
-    return make_cloud(path, xyz, normals=normals, colors=colors, fields=fields,
-                      viewpoint=viewpoint)
+    if not vp:
+        return None
+    try:
+        t = np.array([float(v) for v in vp[:3]])
+    except ValueError:
+        raise fail(path, f"PCD VIEWPOINT is not numeric: {' '.join(vp)!r}") from None
+    if len(t) == 3 and np.any(t != 0.0):
+        return t
+    return None
 
 
 def _is_float(dtype: np.dtype, name: str) -> bool:

@@ -87,13 +87,41 @@ def read_text(path: Path) -> PointCloud:
     InvalidInputError
         Fewer than 3 numeric columns, ragged rows, non-numeric values.
     """
+    _check_not_binary(path)
+    skip, names, delim = _layout(path, _peek(path))
+    kw = dict(dtype=np.float64, delimiter=delim, skiprows=skip, comments="#", ndmin=2,
+              encoding="utf-8")
+    try:
+        table = np.loadtxt(path, **kw)
+    except ValueError as exc:
+        try:  # ragged extra columns: the coordinates alone may still be regular
+            table = np.loadtxt(path, usecols=(0, 1, 2), **kw)
+        except ValueError:
+            raise fail(path, f"malformed text point file ({exc})") from None
+        names = None if names is None else names[:3]
+    if table.shape[1] < 3:
+        raise fail(path, f"text file needs at least 3 numeric columns, found {table.shape[1]}")
+    if names is not None:
+        return _with_header(path, table, names)
+    return _without_header(path, table)
+
+
+def _check_not_binary(path: Path) -> None:
+    """Refuse a file whose first 4 KiB hold a NUL or more than 1 % control bytes."""
     with open(path, "rb") as fh:
         head = fh.read(4096)
     codes = np.frombuffer(head, dtype=np.uint8)
     control = np.count_nonzero((codes < 9) | ((codes > 13) & (codes < 32)))
     if (codes == 0).any() or control > len(codes) // 100:
         raise fail(path, "not a text point file (binary content)")
-    lines = _peek(path)
+
+
+def _layout(path: Path, lines: list[tuple[int, str]]) -> tuple[int, list[str] | None, str | None]:
+    """Lines to skip, the header's column names (or None) and the data delimiter.
+
+    ``lines`` are the first data-like lines from :func:`_peek`: a point-count
+    line is skipped, a first line that is not all numeric is the header.
+    """
     if not lines:
         raise fail(path, "text file holds no data lines")
     skip = 0  # lines before the data
@@ -119,20 +147,11 @@ def read_text(path: Path) -> PointCloud:
         raise fail(
             path, f"text file needs at least 3 numeric columns, found {ascii(data_line[:60])}"
         )
-    kw = dict(dtype=np.float64, delimiter=delim, skiprows=skip, comments="#", ndmin=2,
-              encoding="utf-8")
-    try:
-        table = np.loadtxt(path, **kw)
-    except ValueError as exc:
-        try:  # ragged extra columns: the coordinates alone may still be regular
-            table = np.loadtxt(path, usecols=(0, 1, 2), **kw)
-        except ValueError:
-            raise fail(path, f"malformed text point file ({exc})") from None
-        names = None if names is None else names[:3]
-    if table.shape[1] < 3:
-        raise fail(path, f"text file needs at least 3 numeric columns, found {table.shape[1]}")
-    if names is not None:
-        return _with_header(path, table, names)
+    return skip, names, delim
+
+
+def _without_header(path: Path, table: np.ndarray) -> PointCloud:
+    """Coordinates first; colours (and ``intensity``) by the 6- and 7-column layouts."""
     colors = None
     fields = {}
     ncols = table.shape[1]

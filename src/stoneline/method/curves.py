@@ -410,17 +410,29 @@ def link_ends(polylines: list[Polyline], max_gap: float, max_angle: float = 30.0
     list of Polyline
         Lines of the input, merged where linked (closed lines pass through).
     """
-    from scipy.spatial import cKDTree
-
     lines = list(polylines)
-    n = len(lines)
-    if n == 0:
+    if not lines:
         return []
     span = max_gap / 2 if tangent_span is None else tangent_span
     # a line shorter than half the tangent span has no reliable direction: it is not linked
     open_ids = [i for i, pl in enumerate(lines) if not pl.closed and len(pl.points) >= 2 and pl.length() >= span / 2]
     if not open_ids:
         return lines
+    link = _match_ends(lines, open_ids, max_gap, max_angle, span)
+    if not (link >= 0).any():
+        return lines
+    return _chain_linked(lines, open_ids, link)
+
+
+def _match_ends(lines: list[Polyline], open_ids: list[int], max_gap: float, max_angle: float,
+                span: float) -> np.ndarray:
+    """Partner of every end of the ``open_ids`` lines, or -1 (see :func:`link_ends`).
+
+    End ``2 k`` is the first vertex of line ``open_ids[k]``, end ``2 k + 1``
+    its last; ``link[x] == y`` and ``link[y] == x`` for a joined pair.
+    """
+    from scipy.spatial import cKDTree
+
     end_pt = np.array([lines[i].points[[0, -1]][s] for i in open_ids for s in (0, 1)])
     end_tan = np.array([_end_tangent(lines[i].points, bool(s), span)
                         for i in open_ids for s in (0, 1)])
@@ -448,47 +460,57 @@ def link_ends(polylines: list[Polyline], max_gap: float, max_angle: float = 30.0
             x, y = a[e], b[e]
             if link[x] < 0 and link[y] < 0:
                 link[x], link[y] = y, x
-    if not (link >= 0).any():
-        return lines
+    return link
+
+
+def _chain_linked(lines: list[Polyline], open_ids: list[int], link: np.ndarray) -> list[Polyline]:
+    """The lines not taking part, then the chains of linked ends (from a free end), then the loops."""
     visited = np.zeros(len(open_ids), dtype=bool)
     linkable = set(open_ids)
     out: list[Polyline] = [pl for i, pl in enumerate(lines) if i not in linkable]
-
-    def walk(k0: int, e_in: int) -> tuple[np.ndarray, bool]:
-        parts, k, e = [], k0, e_in
-        while True:
-            visited[k] = True
-            p = lines[open_ids[k]].points
-            parts.append(p if e % 2 == 0 else p[::-1])
-            e_out = e ^ 1
-            nxt = link[e_out]
-            if nxt < 0:
-                return np.vstack(parts), False
-            k, e = nxt // 2, nxt
-            if visited[k]:
-                return np.vstack(parts), True
-
-    def dedup(p: np.ndarray) -> np.ndarray:
-        keep = np.r_[True, np.any(np.diff(p, axis=0) != 0, axis=1)]
-        return p[keep]
-
     kinds = {k: lines[open_ids[k]].kind for k in range(len(open_ids))}
     for k in range(len(open_ids)):  # chains start at a free end
         if visited[k]:
             continue
         for e in (2 * k, 2 * k + 1):
             if link[e] < 0:
-                pts, _ = walk(k, e)
-                out.append(Polyline(dedup(pts), kinds[k]))
+                pts, _ = _walk(lines, open_ids, link, visited, k, e)
+                out.append(Polyline(_dedup(pts), kinds[k]))
                 break
     for k in range(len(open_ids)):  # what is left are cycles
         if not visited[k]:
-            pts, _ = walk(k, 2 * k)
-            pts = dedup(pts)
+            pts, _ = _walk(lines, open_ids, link, visited, k, 2 * k)
+            pts = _dedup(pts)
             if len(pts) > 1 and np.all(pts[0] == pts[-1]):
                 pts = pts[:-1]
             out.append(Polyline(pts, kinds[k], closed=len(pts) >= 3))
     return out
+
+
+def _walk(lines: list[Polyline], open_ids: list[int], link: np.ndarray, visited: np.ndarray,
+          k0: int, e_in: int) -> tuple[np.ndarray, bool]:
+    """Vertices of the chain entered at end ``e_in`` of line ``k0``, and whether it came back on itself.
+
+    Marks each line of the chain in ``visited``.
+    """
+    parts, k, e = [], k0, e_in
+    while True:
+        visited[k] = True
+        p = lines[open_ids[k]].points
+        parts.append(p if e % 2 == 0 else p[::-1])
+        e_out = e ^ 1
+        nxt = link[e_out]
+        if nxt < 0:
+            return np.vstack(parts), False
+        k, e = nxt // 2, nxt
+        if visited[k]:
+            return np.vstack(parts), True
+
+
+def _dedup(p: np.ndarray) -> np.ndarray:
+    """``p`` without vertices that repeat the one before."""
+    keep = np.r_[True, np.any(np.diff(p, axis=0) != 0, axis=1)]
+    return p[keep]
 
 
 def join_to_boundary(polylines: list[Polyline], max_dist: float) -> list[Polyline]:

@@ -19,6 +19,43 @@ spacing h); on a crease the cells of the crease points fill the wedge of
 normal directions and the convolution sums cells of both sides (two large
 eigenvalues, the ratio approaches 1/2 at a 90 degree edge; CGAL documents
 "external angle alpha >= 2 / sqrt(3) sqrt(threshold)").  No normals are used.
+
+Filled in
+---------
+What the publication and the paper leave open, and what is chosen here:
+
+* Radii.  The paper gives none.  The convolution radius is the shared
+  neighbourhood radius, r_c = r (the rows ``idx[i, :counts[i]]``, self
+  included; the 1.5 r reach is not used), and the offset radius is
+  R = ``OFFSET_FACTOR`` r = 2 r, the ratio of CGAL's fandisk example
+  (offset 0.2, convolution 0.1).
+* Cell ∩ ball.  CGAL intersects the cell with a polyhedral sphere of 20
+  planes.  Here the moment is integrated instead: each cell is split
+  into the signed orthoschemes (p_i, m_E, c_F, c_T) of the flags edge
+  E ⊂ triangle F ⊂ tetrahedron T of the Delaunay triangulation (m_E the
+  edge midpoint, c_F and c_T circumcentres; the sign comes from the
+  orientation, so cells whose circumcentres lie outside their
+  tetrahedra come out right).  A piece inside the ball has closed-form
+  moments; a piece the sphere cuts is integrated in polar coordinates
+  about m_E, closed form along the radius and 8-point Gauss-Legendre
+  over the angle (relative error about 1e-4, at most ~1 %, against
+  32 points; exact cells and a Monte-Carlo check of the clipped ones
+  agree).
+* Unbounded cells (points on the convex hull, and nearly all points of
+  a cloud of a single surface whose cells run off to infinity on one
+  side).  400 far points on a sphere around the cloud, more than 2 R
+  from every point, are triangulated with it: every cell becomes
+  bounded and no cell changes inside its ball.
+* Delaunay.  ``scipy.spatial.Delaunay`` (Qhull) of the points perturbed
+  by a seeded Gaussian jitter of ``JITTER`` r = 1e-6 r: exactly
+  coplanar or cospherical samples (CAD faces, synthetic spheres) make
+  Qhull slow (a 30k-point Fibonacci sphere: 220 s; jittered, under a
+  second), and the VCM is stable under so small a perturbation.
+* Convolution is a plain sum (CGAL sums; the ratio does not depend on
+  the normalisation).  No sign: ``SIGNED`` is False, the pipeline takes
+  the sign from the plain centroid projection.
+* Degenerate cases: fewer than 3 points within r, a zero or non-finite
+  convolved covariance, or a cloud of fewer than 5 points give NaN.
 """
 
 from __future__ import annotations
@@ -53,42 +90,8 @@ def score(points: np.ndarray, normals: np.ndarray, idx: np.ndarray, counts: np.n
     CGAL's documented ``compute_vcm`` / ``vcm_is_on_feature_edge`` (the
     threshold test ``l1 / (l0 + l1 + l2) >= threshold`` becomes the score).
 
-    Filled in
-    ---------
-    What the publication and the paper leave open, and what is chosen here:
-
-    * Radii.  The paper gives none.  The convolution radius is the shared
-      neighbourhood radius, r_c = r (the rows ``idx[i, :counts[i]]``, self
-      included; the 1.5 r reach is not used), and the offset radius is
-      R = ``OFFSET_FACTOR`` r = 2 r, the ratio of CGAL's fandisk example
-      (offset 0.2, convolution 0.1).
-    * Cell ∩ ball.  CGAL intersects the cell with a polyhedral sphere of 20
-      planes.  Here the moment is integrated instead: each cell is split
-      into the signed orthoschemes (p_i, m_E, c_F, c_T) of the flags edge
-      E ⊂ triangle F ⊂ tetrahedron T of the Delaunay triangulation (m_E the
-      edge midpoint, c_F and c_T circumcentres; the sign comes from the
-      orientation, so cells whose circumcentres lie outside their
-      tetrahedra come out right).  A piece inside the ball has closed-form
-      moments; a piece the sphere cuts is integrated in polar coordinates
-      about m_E, closed form along the radius and 8-point Gauss-Legendre
-      over the angle (relative error about 1e-4, at most ~1 %, against
-      32 points; exact cells and a Monte-Carlo check of the clipped ones
-      agree).
-    * Unbounded cells (points on the convex hull, and nearly all points of
-      a cloud of a single surface whose cells run off to infinity on one
-      side).  400 far points on a sphere around the cloud, more than 2 R
-      from every point, are triangulated with it: every cell becomes
-      bounded and no cell changes inside its ball.
-    * Delaunay.  ``scipy.spatial.Delaunay`` (Qhull) of the points perturbed
-      by a seeded Gaussian jitter of ``JITTER`` r = 1e-6 r: exactly
-      coplanar or cospherical samples (CAD faces, synthetic spheres) make
-      Qhull slow (a 30k-point Fibonacci sphere: 220 s; jittered, under a
-      second), and the VCM is stable under so small a perturbation.
-    * Convolution is a plain sum (CGAL sums; the ratio does not depend on
-      the normalisation).  No sign: ``SIGNED`` is False, the pipeline takes
-      the sign from the plain centroid projection.
-    * Degenerate cases: fewer than 3 points within r, a zero or non-finite
-      convolved covariance, or a cloud of fewer than 5 points give NaN.
+    See the module docstring (*Filled in*) for what the publication and the
+    paper leave open and what is chosen here.
 
     Cost: the Delaunay triangulation dominates; on 200k points of a cube
     (2 cores) about 5 s of Qhull and 3 s of numba for the moments (8 s
@@ -122,8 +125,16 @@ def score(points: np.ndarray, normals: np.ndarray, idx: np.ndarray, counts: np.n
     cov = voronoi_covariance(points, OFFSET_FACTOR * radius, jitter=JITTER * radius)
     conv = _convolve(cov, np.ascontiguousarray(idx), counts)
     ok = (counts >= 3) & np.isfinite(conv).all(axis=1)
-    m = np.empty((int(ok.sum()), 3, 3))
-    c = conv[ok]
+    out[ok] = _sharp_edge_ratio(conv[ok])
+    return out
+
+
+def _sharp_edge_ratio(c: np.ndarray) -> np.ndarray:
+    """l1 / (l0 + l1 + l2) of each symmetric 3 x 3 matrix given as (m, 6) xx, yy, zz, xy, xz, yz.
+
+    NaN where the eigenvalues sum to zero or less.
+    """
+    m = np.empty((len(c), 3, 3))
     m[:, 0, 0], m[:, 1, 1], m[:, 2, 2] = c[:, 0], c[:, 1], c[:, 2]
     m[:, 0, 1] = m[:, 1, 0] = c[:, 3]
     m[:, 0, 2] = m[:, 2, 0] = c[:, 4]
@@ -131,9 +142,7 @@ def score(points: np.ndarray, normals: np.ndarray, idx: np.ndarray, counts: np.n
     lam = np.linalg.eigvalsh(m)  # ascending
     total = lam.sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = np.where(total > 0, lam[:, 1] / total, np.nan)
-    out[ok] = ratio
-    return out
+        return np.where(total > 0, lam[:, 1] / total, np.nan)
 
 
 def voronoi_covariance(points: np.ndarray, offset_radius: float, *, jitter: float = 0.0) -> np.ndarray:

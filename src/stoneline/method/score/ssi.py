@@ -4,13 +4,60 @@ Re-implemented from the published description of J. Nie, "Extracting feature
 lines from point clouds based on smooth shrink and iterative thinning",
 *Graphical Models* 84 (2016) — the paper's Table 1 method "SSI" (its ref. 57).
 No code of the publication was available; this module follows what is known
-of it (DESIGN §6) and fills in the rest as stated in :func:`score`.
+of it (DESIGN §6) and fills in the rest as stated below (*Filled in*).
 
 The idea: Laplacian smoothing shrinks a point cloud most where the surface
 bends sharply.  A point on a flat or gently curved patch hardly moves along its
 normal; a point on a crease is pulled toward the inside of the fold.  The
 index is that shrink, measured along the normal and made unit-free by the
 local point spacing.
+
+Filled in
+---------
+The publication's description as available here (DESIGN §6) names
+Laplacian smoothing, a shrink normalised by the local spacing, and a
+thinning step; the following was left open and is chosen here:
+
+* **Smoothing operator.** Uniform (umbrella) Laplacian over the given
+  neighbourhood Omega(p_i) within r (``idx[i, :counts[i]]``, p_i included,
+  the same sets as the main method; the 1.5 r reach is not used).  The
+  neighbour sets stay fixed while the points move (no re-search), and all
+  points are updated from the previous iteration's positions (Jacobi), so
+  the result does not depend on point order.
+* **Iterations and step.** T = 6 iterations (``ITERATIONS``) of step
+  lambda = 0.5 (``STEP``).  lambda = 0.5 makes each step I - lambda L
+  (L the random-walk Laplacian, spectrum in [0, 2]) a monotone low-pass
+  filter with no oscillating mode.  T was chosen by measurement on the
+  test cube (16 neighbours, edges vs faces): more smoothing makes the
+  index more robust to noise (Gaussian noise of 0.075 r: share of the
+  points within 0.5 r of an edge among the top 10 % of |SSI| 0.64 for one
+  full centroid step, 0.85 for T = 4, 0.92 for T = 6, 0.97 for T = 12)
+  but widens the band around a crease (|SSI| at 1.5-2 r from a noise-free
+  edge, relative to the edge: 0.2 % for T = 4, 0.9 % for T = 6, 4 % for
+  T = 12).  T = 6 is the compromise; it matches how the comparison
+  paper describes SSI's results (noise points told apart, some features
+  lost: its Results, Figs. 9-11).  T = 1,
+  lambda = 1 would reduce the index to the unweighted centroid projection
+  divided by the spacing.
+* **Which displacement.** The total displacement q_i^T - p_i after T
+  iterations, projected on the (unsmoothed, oriented) input normal n_i.
+  The projection drops the tangential drift, so open borders (which
+  shrink sideways) and uneven sampling do not score.
+* **Normalisation.** "Local spacing" l_i is the mean distance from p_i to
+  its other neighbours in Omega(p_i).  For one full step the index is then
+  bounded by 1 in magnitude (|c_i - p_i| <= l_i), so it is a unit-free
+  ratio (``LENGTH_UNITS = False``) that does not change with the cloud's
+  units.  (A nearest-neighbour spacing would make the index depend on the
+  sampling density at fixed r and add per-point noise.)
+* **Sign.** Kept (``SIGNED = True``).  Whether the publication signs its
+  index is not known here; the sign along the oriented normal gives the
+  ridge/valley class the comparison needs, and |SSI| is the magnitude.
+* **Thinning left out.** SSI's "iterative thinning" reduces the
+  candidate feature points to a thin set along the feature line; it is a
+  line-extraction step, not part of the per-point score, so it is not
+  implemented; the pipeline's own refinement
+  and curve growing play that role for every method alike.  Threshold:
+  the pipeline's shared rule (percentile of |score|), not SSI's own.
 """
 
 from __future__ import annotations
@@ -133,52 +180,8 @@ def score(points: np.ndarray, normals: np.ndarray, idx: np.ndarray, counts: np.n
     concave one outward (SSI > 0, valley), the convention of
     s_i = (c_i - p_i) . n_i (DESIGN §2.6).
 
-    Filled in
-    ---------
-    The publication's description as available here (DESIGN §6) names
-    Laplacian smoothing, a shrink normalised by the local spacing, and a
-    thinning step; the following was left open and is chosen here:
-
-    * **Smoothing operator.** Uniform (umbrella) Laplacian over the given
-      neighbourhood Omega(p_i) within r (``idx[i, :counts[i]]``, p_i included,
-      the same sets as the main method; the 1.5 r reach is not used).  The
-      neighbour sets stay fixed while the points move (no re-search), and all
-      points are updated from the previous iteration's positions (Jacobi), so
-      the result does not depend on point order.
-    * **Iterations and step.** T = 6 iterations (``ITERATIONS``) of step
-      lambda = 0.5 (``STEP``).  lambda = 0.5 makes each step I - lambda L
-      (L the random-walk Laplacian, spectrum in [0, 2]) a monotone low-pass
-      filter with no oscillating mode.  T was chosen by measurement on the
-      test cube (16 neighbours, edges vs faces): more smoothing makes the
-      index more robust to noise (Gaussian noise of 0.075 r: share of the
-      points within 0.5 r of an edge among the top 10 % of |SSI| 0.64 for one
-      full centroid step, 0.85 for T = 4, 0.92 for T = 6, 0.97 for T = 12)
-      but widens the band around a crease (|SSI| at 1.5-2 r from a noise-free
-      edge, relative to the edge: 0.2 % for T = 4, 0.9 % for T = 6, 4 % for
-      T = 12).  T = 6 is the compromise; it matches how the comparison
-      paper describes SSI's results (noise points told apart, some features
-      lost: its Results, Figs. 9-11).  T = 1,
-      lambda = 1 would reduce the index to the unweighted centroid projection
-      divided by the spacing.
-    * **Which displacement.** The total displacement q_i^T - p_i after T
-      iterations, projected on the (unsmoothed, oriented) input normal n_i.
-      The projection drops the tangential drift, so open borders (which
-      shrink sideways) and uneven sampling do not score.
-    * **Normalisation.** "Local spacing" l_i is the mean distance from p_i to
-      its other neighbours in Omega(p_i).  For one full step the index is then
-      bounded by 1 in magnitude (|c_i - p_i| <= l_i), so it is a unit-free
-      ratio (``LENGTH_UNITS = False``) that does not change with the cloud's
-      units.  (A nearest-neighbour spacing would make the index depend on the
-      sampling density at fixed r and add per-point noise.)
-    * **Sign.** Kept (``SIGNED = True``).  Whether the publication signs its
-      index is not known here; the sign along the oriented normal gives the
-      ridge/valley class the comparison needs, and |SSI| is the magnitude.
-    * **Thinning left out.** SSI's "iterative thinning" reduces the
-      candidate feature points to a thin set along the feature line; it is a
-      line-extraction step, not part of the per-point score, so it is not
-      implemented; the pipeline's own refinement
-      and curve growing play that role for every method alike.  Threshold:
-      the pipeline's shared rule (percentile of |score|), not SSI's own.
+    See the module docstring (*Filled in*) for what the publication leaves
+    open and what is chosen here.
 
     Parameters
     ----------

@@ -6,7 +6,7 @@ point clouds", *Computer-Aided Design* 164 (2023) 103592 — the paper's Table 1
 method "StD" (cited there as ref. 72; its introduction describes the
 "structure-to-detail" algorithm under ref. 71).  No code of the publication was available; this
 module follows what is known of it (its abstract and DESIGN §6) and fills in
-the rest as stated in :func:`score`.
+the rest as stated below (*Filled in*).
 
 The idea: a point's neighbourhood centroid falls off its tangent plane where
 the surface bends; that offset D_i, amplified by a factor k_i that grows
@@ -15,6 +15,74 @@ the score delta_i = k_i D_i.  Points whose score is neither clearly high nor
 clearly low are re-examined on a sub-neighbourhood (the neighbourhood cut in
 two by a plane through p_i and its centroid, the side that scores highest
 kept), round after round, from the coarse structure down to the detail.
+
+Filled in
+---------
+What the publication's description, as available here, gives: its
+abstract (a "bilateral weighted centroid projection-based metric" and a
+"structure-to-detail feature perception" locating features of varying
+sizes; boundaries by tensor analysis) and DESIGN §6 (delta = k D, k an
+increasing exponential of the neighbourhood's normal deviation and
+distance spread; per round the top beta become features, the bottom
+gamma non-features, the rest have their neighbourhood split by planes
+through p_i, p_j and the centroid, the sub-neighbourhood with the
+largest delta kept; about 3 rounds).  Left open, and chosen here:
+
+* **Centroid.** The plain centroid of the (sub-)neighbourhood, p_i
+  included.  The "bilateral weighting" is taken to be the factor k (one
+  normal term, one distance term), not a weighting inside the centroid.
+* **Normal deviation.** Mean angle between n_i and the members' normals,
+  sign-agnostic (arccos |n_i . n_j|: a flipped neighbour normal is no
+  crease); members without a normal are left out of it.
+* **Distance spread.** Standard deviation of the members' heights above
+  p_i's tangent plane (D is their mean).
+* **The exponential and its scale.** Unit-free: each term is measured
+  against its mean over the cloud, as ND / (ND + mean ND) (0 on an exact
+  plane, 1/2 at the cloud's mean, -> 1 far above it), and the sum less 1
+  is multiplied by tau = 3 (``SCALE``), so k ranges over
+  [e^-3, e^3] ~ [0.05, 20].  A ratio ND / mean ND in the exponent (the
+  form of the main method's Eq. 11 weights) was measured and dropped:
+  on clouds with few sharp creases the cloud mean is tiny, k reached
+  e^20 (|delta| ~ 1e7 r on the test cube, no longer a length) and the
+  shared mean + 1.5 std threshold kept 2-10 % of the edge points.  tau
+  was chosen on the test cube (16 neighbours, Gaussian noise sigma as a
+  fraction of r; AUC edge points within 0.5 r vs faces beyond 2 r, and
+  recall of the edge points under the shared automatic threshold):
+  sigma = 0.1 r: AUC 0.90 / 0.94 / 0.96 / 0.98 / 0.99 for
+  tau = 1 / 2 / 3 / 4 / 6, recall 0.64 / 0.68 / 0.70 / 0.69 / 0.65;
+  noise-free recall 0.86 / 0.85 / 0.84 / 0.83 / 0.81.  tau = 3 keeps
+  the recall and most of the ranking.
+* **beta, gamma.** beta = 0.1 (``BETA``) and gamma = 0.5 (``GAMMA``) of
+  the points still undecided in that round, ranked by |delta| (ties by
+  point index).  Over 3 rounds 10 %, 4 %, 1.6 % of the points are fixed
+  as features and 50 %, 20 %, 8 % as non-features; 6.4 % stay undecided.
+* **Rounds.** 3 (``ROUNDS``), each a classification followed by one split
+  of the undecided points, so the last ones score on about 1/8 of
+  Omega(p_i) (at least ``MIN_POINTS`` = 4 points).  On the test cube the
+  rounds raise the AUC at sigma = 0.1 r from 0.949 (rounds = 0, the
+  full-neighbourhood delta only) to 0.962.
+* **The split.** Every plane through p_i, c_S and a member p_j of S is a
+  candidate (all candidates of all points in one parallel kernel, O(m^2)
+  per point); points within 1e-9 r of the plane count on both sides.  A
+  side must be a proper subset of S with at least 4 points; when no
+  side qualifies S and delta stay, and the point leaves the rounds.  The
+  kept side is the one with the largest |delta| over all candidates
+  (first found on ties), not compared with the current delta.
+* **Normal on a sub-neighbourhood.** n_i, not re-estimated: heights,
+  spread, normal angles and centroid are those of the side, the cloud
+  means in k those of the full neighbourhoods.  Re-fitting each side's
+  own plane was measured and dropped: near a convex crease the kept side
+  is often dominated by the other face, whose plane p_i lies behind, so
+  the sign turned concave (cube, sigma = 0.05 r: 162 points labelled
+  valley against 14 with n_i).
+* **Neighbourhood.** Only Omega(p_i) within r (``idx[i, :counts[i]]``,
+  the same sets as the main method); sub-neighbourhoods are its subsets,
+  the 1.5 r reach is not used.  Fewer than 4 points (3 points span their
+  own plane, D = 0), all points coinciding with p_i, or a missing normal
+  give NaN.
+* **Left out.** The boundary tensor analysis (the pipeline's shared angle
+  criterion finds boundaries for every method alike) and any threshold
+  of StD's own (the pipeline's shared rule applies to |delta|).
 """
 
 from __future__ import annotations
@@ -233,73 +301,8 @@ def score(points: np.ndarray, normals: np.ndarray, idx: np.ndarray, counts: np.n
     sub-neighbourhood.  The returned score is not thresholded: the pipeline
     applies its shared rule to |delta|.
 
-    Filled in
-    ---------
-    What the publication's description, as available here, gives: its
-    abstract (a "bilateral weighted centroid projection-based metric" and a
-    "structure-to-detail feature perception" locating features of varying
-    sizes; boundaries by tensor analysis) and DESIGN §6 (delta = k D, k an
-    increasing exponential of the neighbourhood's normal deviation and
-    distance spread; per round the top beta become features, the bottom
-    gamma non-features, the rest have their neighbourhood split by planes
-    through p_i, p_j and the centroid, the sub-neighbourhood with the
-    largest delta kept; about 3 rounds).  Left open, and chosen here:
-
-    * **Centroid.** The plain centroid of the (sub-)neighbourhood, p_i
-      included.  The "bilateral weighting" is taken to be the factor k (one
-      normal term, one distance term), not a weighting inside the centroid.
-    * **Normal deviation.** Mean angle between n_i and the members' normals,
-      sign-agnostic (arccos |n_i . n_j|: a flipped neighbour normal is no
-      crease); members without a normal are left out of it.
-    * **Distance spread.** Standard deviation of the members' heights above
-      p_i's tangent plane (D is their mean).
-    * **The exponential and its scale.** Unit-free: each term is measured
-      against its mean over the cloud, as ND / (ND + mean ND) (0 on an exact
-      plane, 1/2 at the cloud's mean, -> 1 far above it), and the sum less 1
-      is multiplied by tau = 3 (``SCALE``), so k ranges over
-      [e^-3, e^3] ~ [0.05, 20].  A ratio ND / mean ND in the exponent (the
-      form of the main method's Eq. 11 weights) was measured and dropped:
-      on clouds with few sharp creases the cloud mean is tiny, k reached
-      e^20 (|delta| ~ 1e7 r on the test cube, no longer a length) and the
-      shared mean + 1.5 std threshold kept 2-10 % of the edge points.  tau
-      was chosen on the test cube (16 neighbours, Gaussian noise sigma as a
-      fraction of r; AUC edge points within 0.5 r vs faces beyond 2 r, and
-      recall of the edge points under the shared automatic threshold):
-      sigma = 0.1 r: AUC 0.90 / 0.94 / 0.96 / 0.98 / 0.99 for
-      tau = 1 / 2 / 3 / 4 / 6, recall 0.64 / 0.68 / 0.70 / 0.69 / 0.65;
-      noise-free recall 0.86 / 0.85 / 0.84 / 0.83 / 0.81.  tau = 3 keeps
-      the recall and most of the ranking.
-    * **beta, gamma.** beta = 0.1 (``BETA``) and gamma = 0.5 (``GAMMA``) of
-      the points still undecided in that round, ranked by |delta| (ties by
-      point index).  Over 3 rounds 10 %, 4 %, 1.6 % of the points are fixed
-      as features and 50 %, 20 %, 8 % as non-features; 6.4 % stay undecided.
-    * **Rounds.** 3 (``ROUNDS``), each a classification followed by one split
-      of the undecided points, so the last ones score on about 1/8 of
-      Omega(p_i) (at least ``MIN_POINTS`` = 4 points).  On the test cube the
-      rounds raise the AUC at sigma = 0.1 r from 0.949 (rounds = 0, the
-      full-neighbourhood delta only) to 0.962.
-    * **The split.** Every plane through p_i, c_S and a member p_j of S is a
-      candidate (all candidates of all points in one parallel kernel, O(m^2)
-      per point); points within 1e-9 r of the plane count on both sides.  A
-      side must be a proper subset of S with at least 4 points; when no
-      side qualifies S and delta stay, and the point leaves the rounds.  The
-      kept side is the one with the largest |delta| over all candidates
-      (first found on ties), not compared with the current delta.
-    * **Normal on a sub-neighbourhood.** n_i, not re-estimated: heights,
-      spread, normal angles and centroid are those of the side, the cloud
-      means in k those of the full neighbourhoods.  Re-fitting each side's
-      own plane was measured and dropped: near a convex crease the kept side
-      is often dominated by the other face, whose plane p_i lies behind, so
-      the sign turned concave (cube, sigma = 0.05 r: 162 points labelled
-      valley against 14 with n_i).
-    * **Neighbourhood.** Only Omega(p_i) within r (``idx[i, :counts[i]]``,
-      the same sets as the main method); sub-neighbourhoods are its subsets,
-      the 1.5 r reach is not used.  Fewer than 4 points (3 points span their
-      own plane, D = 0), all points coinciding with p_i, or a missing normal
-      give NaN.
-    * **Left out.** The boundary tensor analysis (the pipeline's shared angle
-      criterion finds boundaries for every method alike) and any threshold
-      of StD's own (the pipeline's shared rule applies to |delta|).
+    See the module docstring (*Filled in*) for what the publication leaves
+    open and what is chosen here.
 
     Parameters
     ----------
@@ -327,6 +330,25 @@ def score(points: np.ndarray, normals: np.ndarray, idx: np.ndarray, counts: np.n
     delta : (n,) float64 ndarray
         Signed score, NaN where undefined.
     """
+    _check_params(beta, gamma, rounds, scale)
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    normals = np.ascontiguousarray(normals, dtype=np.float64)
+    idx = np.ascontiguousarray(idx)
+    counts = np.asarray(counts, dtype=np.int64)
+    if len(points) == 0:
+        return np.zeros(0)
+    D, ND, DS = _full_stats(points, normals, idx, counts, MIN_POINTS)
+    ok = np.isfinite(D)
+    if not ok.any():
+        return D
+    delta, nd_mean, ds_mean = _full_delta(D, ND, DS, ok, scale)
+    _structure_to_detail(delta, np.flatnonzero(ok), points, normals, idx, counts, nd_mean, ds_mean,
+                         beta=beta, gamma=gamma, rounds=rounds, scale=scale, tol=1e-9 * float(radius))
+    return delta
+
+
+def _check_params(beta: float, gamma: float, rounds: int, scale: float) -> None:
+    """Raise InvalidParameterError unless beta, gamma, rounds and scale are in range."""
     if not 0.0 <= beta < 1.0:
         raise InvalidParameterError(f"StD beta must be in [0, 1), got {beta}")
     if not 0.0 <= gamma < 1.0 or beta + gamma > 1.0:
@@ -335,27 +357,33 @@ def score(points: np.ndarray, normals: np.ndarray, idx: np.ndarray, counts: np.n
         raise InvalidParameterError(f"StD rounds must be an integer >= 0, got {rounds}")
     if not scale >= 0.0:
         raise InvalidParameterError(f"StD scale must be >= 0, got {scale}")
-    points = np.ascontiguousarray(points, dtype=np.float64)
-    normals = np.ascontiguousarray(normals, dtype=np.float64)
-    idx = np.ascontiguousarray(idx)
-    counts = np.asarray(counts, dtype=np.int64)
-    n = len(points)
-    if n == 0:
-        return np.zeros(0)
-    D, ND, DS = _full_stats(points, normals, idx, counts, MIN_POINTS)
-    ok = np.isfinite(D)
-    if not ok.any():
-        return D
+
+
+def _full_delta(D: np.ndarray, ND: np.ndarray, DS: np.ndarray, ok: np.ndarray,
+                scale: float) -> tuple[np.ndarray, float, float]:
+    """delta = k D on the full neighbourhoods, and the cloud means of ND and DS (over ``ok``)."""
     nd_mean = float(ND[ok].mean())
     ds_mean = float(DS[ok].mean())
     with np.errstate(invalid="ignore", divide="ignore"):
         x = (np.where(ND > 0, ND / (ND + nd_mean), 0.0)
              + np.where(DS > 0, DS / (DS + ds_mean), 0.0) - 1.0)
     delta = np.exp(scale * x) * D  # NaN stays NaN
+    return delta, nd_mean, ds_mean
+
+
+def _structure_to_detail(delta: np.ndarray, active: np.ndarray, points: np.ndarray, normals: np.ndarray,
+                         idx: np.ndarray, counts: np.ndarray, nd_mean: float, ds_mean: float, *,
+                         beta: float, gamma: float, rounds: int, scale: float, tol: float) -> None:
+    """The rounds of :func:`score`: classify the ``active`` rows, split the rest; ``delta`` in place.
+
+    Each round fixes the ``beta`` share of the undecided points with the
+    largest |delta| as features and the ``gamma`` share with the smallest as
+    non-features; every other point cuts its sub-neighbourhood once
+    (:func:`_split`) and takes the kept side's delta.  A point that can no
+    longer be split leaves the rounds with its delta.
+    """
     member = np.zeros(idx.shape, dtype=np.bool_)
     member[np.arange(idx.shape[1])[None, :] < counts[:, None]] = True
-    active = np.flatnonzero(ok)
-    tol = 1e-9 * float(radius)
     for _ in range(int(rounds)):
         na = len(active)
         if na == 0:
@@ -371,4 +399,3 @@ def score(points: np.ndarray, normals: np.ndarray, idx: np.ndarray, counts: np.n
         split = np.isfinite(new)
         delta[rest[split]] = new[split]
         active = rest[split]  # a point that can no longer be split keeps its delta
-    return delta
