@@ -9,15 +9,19 @@ import numpy as np
 from stoneline.errors import InvalidParameterError
 
 
-def as_points(name: str, arr, allow_empty: bool = True) -> np.ndarray:
-    """``arr`` as a finite (n, 3) float64 array, or InvalidParameterError."""
-    a = np.asarray(arr, dtype=np.float64)
+def rows_of_three(name: str, arr, dtype=None, rows: str = "n") -> np.ndarray:
+    """``arr`` as an (``rows``, 3) array (an empty one is (0, 3)), or InvalidParameterError."""
+    a = np.asarray(arr, dtype=dtype)
     if a.ndim == 1 and a.size == 0:
         a = a.reshape(0, 3)
     if a.ndim != 2 or a.shape[1] != 3:
-        raise InvalidParameterError(
-            f"{name}: expected an (n, 3) array, got shape {np.shape(arr)}"
-        )
+        raise InvalidParameterError(f"{name}: expected an ({rows}, 3) array, got shape {np.shape(arr)}")
+    return a
+
+
+def as_points(name: str, arr, allow_empty: bool = True) -> np.ndarray:
+    """``arr`` as a finite (n, 3) float64 array, or InvalidParameterError."""
+    a = rows_of_three(name, arr, np.float64)
     if not allow_empty and a.shape[0] == 0:
         raise InvalidParameterError(f"{name}: expected at least one row, got 0")
     if not np.isfinite(a).all():

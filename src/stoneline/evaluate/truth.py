@@ -18,7 +18,7 @@ from scipy.spatial import cKDTree
 
 from stoneline.cloud import PointCloud
 from stoneline.errors import InvalidInputError, InvalidParameterError
-from stoneline.evaluate._checks import as_1d, as_points, check_angle, check_same_length, check_tol
+from stoneline.evaluate._checks import as_1d, as_points, check_angle, check_same_length, check_tol, rows_of_three
 from stoneline.evaluate._nearest import MAX_SEGMENT_SAMPLES, exact_nearest
 from stoneline.geometry.chains import chain_edges
 from stoneline.labels import RIDGE, VALLEY
@@ -78,13 +78,7 @@ def truth_from_colors(colors) -> np.ndarray:
     InvalidParameterError
         If ``colors`` is not an (n, 3) array.
     """
-    c = np.asarray(colors)
-    if c.ndim == 1 and c.size == 0:
-        c = c.reshape(0, 3)
-    if c.ndim != 2 or c.shape[1] != 3:
-        raise InvalidParameterError(
-            f"colors: expected an (n, 3) array, got shape {np.shape(colors)}"
-        )
+    c = rows_of_three("colors", colors)
     return (c[:, 1] == 0) & (c[:, 0] > 0)
 
 
@@ -164,13 +158,7 @@ def mesh_sharp_edges(vertices, faces, angle_deg: float = 30.0):
 
 def _check_faces(faces, nv: int) -> np.ndarray:
     """``faces`` as an (f, 3) int64 array of vertex indices in [0, nv), or InvalidParameterError."""
-    f = np.asarray(faces)
-    if f.ndim == 1 and f.size == 0:
-        f = f.reshape(0, 3)
-    if f.ndim != 2 or f.shape[1] != 3:
-        raise InvalidParameterError(
-            f"faces: expected an (f, 3) array, got shape {np.shape(faces)}"
-        )
+    f = rows_of_three("faces", faces, rows="f")
     if f.size and not np.issubdtype(f.dtype, np.integer):
         if not np.all(np.equal(np.mod(f, 1), 0)):
             raise InvalidParameterError("faces: expected integer vertex indices")
