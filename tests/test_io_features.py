@@ -44,3 +44,18 @@ def test_written_from_memory_or_streamed_the_same_bytes(rng, tmp_path):
     assert (tmp_path / "a.ply").read_bytes() == (tmp_path / "b.ply").read_bytes()
     back = read_cloud(tmp_path / "a.ply")
     assert np.array_equal(back.global_xyz(), xyz) and np.array_equal(back.fields["label"], det.labels)
+
+
+def test_streamed_from_a_copy_of_the_points_is_the_same_bytes(rng, tmp_path):
+    """A tiled run writes features.ply from its decoded copy of the input: the same file as reading it again."""
+    xyz = rng.normal(size=(2500, 3)) * 10 + 1e5
+    src = xyz_ply(tmp_path / "in.ply", xyz)
+    det = _detection(len(xyz), rng)
+    write_features_streamed(tmp_path / "a.ply", src, det)
+    write_features_streamed(tmp_path / "b.ply", src, det, xyz=np.load(_npy(tmp_path, xyz), mmap_mode="r"), chunk=700)
+    assert (tmp_path / "a.ply").read_bytes() == (tmp_path / "b.ply").read_bytes()
+
+
+def _npy(tmp_path, xyz):
+    np.save(tmp_path / "copy.npy", xyz)
+    return tmp_path / "copy.npy"

@@ -54,7 +54,7 @@ def summary(name: str, n: int, det, seconds: float) -> str:
 
 def run_detect(input_path: Path, output: Path, params, sample: int | None, picture: Path | None = None,
                quiet: bool = False, max_memory: float | None = None):
-    """Read, detect, write the labelled PLY (and optionally a PNG); return the :class:`~stoneline.method.results.Detection`.
+    """Read, detect, write the labelled PLY (and optionally a PNG); return the detection.
 
     A cloud that would need more than ``max_memory`` bytes (default: 80 % of
     the free memory) is refused before it is read.

@@ -110,7 +110,7 @@ def _method(input_path, dparams, lparams, gparams, tparams, sample, quiet, t0) -
             sheet = _sheet(input_path, result, gparams, seconds)
 
         def features(path):
-            write_features_streamed(path, input_path, result.detection)
+            write_features_streamed(path, input_path, result.detection, result.input_xyz)
     else:
         cloud = load(input_path, sample, tparams.max_memory)
         seconds = {"read": time.perf_counter() - t0}

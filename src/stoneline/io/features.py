@@ -53,11 +53,20 @@ def write_features(path: Path, cloud, det, input_path: Path) -> None:
     write_ply(path, vertex, comments=feature_comments(det, input_path))
 
 
-def write_features_streamed(path: Path, input_path: Path, det) -> None:
-    """The labelled-points PLY of a tiled run: the input read again chunk by chunk, in file order."""
+def write_features_streamed(path: Path, input_path: Path, det, xyz: np.ndarray | None = None,
+                            chunk: int = 1_000_000) -> None:
+    """The labelled-points PLY of a tiled run, chunk by chunk in file order.
+
+    ``xyz``: the input's points as read ((n, 3) global, e.g. the tiled run's
+    memory-mapped copy); None = read the input again.
+    """
     from stoneline.io import iter_chunks, open_source, write_ply_chunks
 
-    source = open_source(input_path)
-    chunks = (feature_columns(xyz, det.labels[a:a + len(xyz)], det.normals[a:a + len(xyz)], det.score[a:a + len(xyz)])
-              for a, xyz, _ in iter_chunks(source))
-    write_ply_chunks(path, source.count, chunks, comments=feature_comments(det, input_path))
+    if xyz is None:
+        source = open_source(input_path)
+        count, parts = source.count, ((a, p) for a, p, _ in iter_chunks(source))
+    else:
+        count, parts = len(xyz), ((a, np.asarray(xyz[a:a + chunk])) for a in range(0, len(xyz), chunk))
+    chunks = (feature_columns(p, det.labels[a:a + len(p)], det.normals[a:a + len(p)], det.score[a:a + len(p)])
+              for a, p in parts)
+    write_ply_chunks(path, count, chunks, comments=feature_comments(det, input_path))

@@ -192,6 +192,9 @@ class Result:
     lines: Lines
     points: DrawPoints
     count: int
+    #: A tiled run's copy of the input's points as read ((count, 3) global, memory-mapped), so that
+    #: per-row files are written without decoding the input again; None in memory.
+    input_xyz: np.ndarray | None = None
 
     @property
     def offset(self) -> np.ndarray:

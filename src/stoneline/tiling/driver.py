@@ -232,13 +232,17 @@ def draw_tiled(path, dparams: DetectParams, lparams: LineParams, tparams: TilePa
         t = time.perf_counter()
         draws = _run_passes(executor, jobs, ctx, rows, progress, path)  # no scatter: a task must outlive its worker
         sec["tiles"] = time.perf_counter() - t
+        # the decoded points stay mapped after the store is removed: features.ply is written from them
+        input_xyz = np.load(os.path.join(sc.copy, "xyz.npy"), mmap_mode="r") if sc.copy else None
     finally:
         if isinstance(executor, DaskExecutor):  # states on other machines
             executor.run_everywhere(shutil.rmtree, store, True)
         shutil.rmtree(store, ignore_errors=True)
         if own and executor is not None:
             executor.close()
-    return _result(sc, plan, ctx, rows, draws, n_workers, exact, jobs[0].draw_rate if jobs else 1.0, sec, t0)
+    result = _result(sc, plan, ctx, rows, draws, n_workers, exact, jobs[0].draw_rate if jobs else 1.0, sec, t0)
+    result.input_xyz = input_xyz
+    return result
 
 
 def _jobs(source, sc: Scan, plan, ctx: Context, tparams: TileParams, n_workers: int, store: str) -> list:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import os
 import pickle
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -158,6 +158,8 @@ def _save(job: TileJob, k: int, state: dict) -> None:
     if path is None:
         return
     tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    if "nbh" in state:  # the later stages read the indices and counts only: not the distances (a third of it)
+        state = {**state, "nbh": replace(state["nbh"], dist=None)}
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with open(tmp, "wb") as f:
