@@ -69,3 +69,19 @@ def test_dead_state_is_dropped_between_stages(rng):
     assert set(state) == set(DETECT_OUTPUTS)
     assert list(seconds) == [s.name for s in DETECT_STAGES]
     assert {"radius", "spacing", "orientation", "scales", "threshold"} <= set(ctx.summaries)
+
+
+def test_every_parameter_is_read_by_a_declared_stage():
+    """The stages' ``params`` name real fields, and every field of the method's parameters has a stage."""
+    from dataclasses import fields
+
+    known = {f.name for f in fields(DetectParams)} | {f.name for f in fields(LineParams)}
+    declared = {p for s in STAGES for p in s.params}
+    assert declared <= known, declared - known
+    assert known - declared == set(), known - declared
+
+
+@pytest.mark.parametrize("field, first", [("voxel", "sparse"), ("tau", "grow"), ("percentile", "score"),
+                                          ("boundary_angle", "labels"), ("neighbors", "neighbors")])
+def test_a_parameter_names_the_first_stage_it_changes(field, first):
+    assert next(s.name for s in STAGES if field in s.params) == first

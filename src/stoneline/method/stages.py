@@ -108,9 +108,12 @@ class Stage:
 
     ``run(state, ctx)`` returns the ``provides`` entries; ``needs`` are the
     merged summaries it reads; ``feeds`` the summaries made from its
-    results; ``reach(ctx)`` how far from a point, beyond what the stages
+    results; ``reach(ctx, r)`` how far from a point, beyond what the stages
     before it read, the inputs of its result lie; ``cloud``: it runs once,
-    on merged summaries, not on every piece.
+    on merged summaries, not on every piece; ``params``: the fields of
+    :class:`~stoneline.method.params.DetectParams` and
+    :class:`~stoneline.method.params.LineParams` it (and its summaries)
+    read, so a change of one of them reruns it and what follows.
     """
 
     name: str
@@ -121,6 +124,7 @@ class Stage:
     feeds: tuple = ()
     reach: Callable = None
     cloud: bool = False
+    params: tuple = ()
 
     def reach_of(self, ctx: Context, radius: float) -> float:
         return 0.0 if self.reach is None else float(self.reach(ctx, radius))
@@ -619,26 +623,31 @@ def _halo_sparse(ctx: Context, r: float) -> float:
 STAGES = (
     Stage("neighbors", ("xyz",), ("xyz", "ids", "core", "colors", "input_normals", "radius", "nbh", "nn", "local",
                                   "copies"),
-          _neighbors, feeds=(RADIUS, SPACING, NEIGHBOR_COUNTS),
+          _neighbors, feeds=(RADIUS, SPACING, NEIGHBOR_COUNTS), params=("neighbors", "radius", "max_neighbors"),
           reach=lambda ctx, r: r),  # normals and roughness read the points within r
     Stage("normals", ("xyz", "nbh", "input_normals"), ("normals", "centroids", "components", "n_components"),
-          _normals, feeds=(ORIENTATION, UNDEFINED_NORMALS)),
-    Stage("roughness", ("xyz", "normals", "centroids", "nbh"), ("terms",), _roughness, feeds=(SCALES,)),
+          _normals, feeds=(ORIENTATION, UNDEFINED_NORMALS), params=("use_normals", "toward")),
+    Stage("roughness", ("xyz", "normals", "centroids", "nbh"), ("terms",), _roughness, feeds=(SCALES,),
+          params=("method", "weights", "mu_r", "mu_theta")),
     Stage("score", ("xyz", "normals", "components", "nbh", "terms"), ("normals", "score", "depth", "is_length",
                                                                       "score_units"),
           _score, needs=("orientation", "scales"), feeds=(THRESHOLD,),
+          params=("method", "weights", "percentile", "sigma", "min_depth"),
           reach=lambda ctx, r: r),  # each neighbour's roughness
     # the angle criterion reads the points within 1.5 r: inside the 2 r the score needs
     Stage("boundary", ("xyz", "normals", "nbh"), ("gap",), _boundary),
-    Stage("labels", ("score", "depth", "gap", "radius"), ("labels",), _labels, needs=("threshold",)),
+    Stage("labels", ("score", "depth", "gap", "radius"), ("labels",), _labels, needs=("threshold",),
+          params=("min_depth", "boundary_angle")),
     Stage("refine", ("xyz", "labels", "radius"), ("refined", "refine_truncated"), _refine, feeds=(REFINE_TRUNCATED,),
-          reach=_halo_refine),
+          reach=_halo_refine, params=("refine_iterations", "refine_radius", "refine_boundary")),
     Stage("sparse", ("refined", "labels", "ids"), ("sparse",), _sparse, needs=("spacing",), feeds=(SPARSE,),
-          reach=_halo_sparse),
+          reach=_halo_sparse, params=("voxel",)),
     # the lines grow on the sparse points of the whole cloud (a few % of its points): a line that
     # crosses tiles grows as one, exactly as in memory
-    Stage("grow", (), ("lines",), _grow, needs=("sparse", "spacing"), cloud=True),
-    Stage("join", ("lines",), ("polylines", "junctions"), _join, needs=("spacing",), cloud=True),
+    Stage("grow", (), ("lines",), _grow, needs=("sparse", "spacing"), cloud=True,
+          params=("growth_n", "tau", "grow_angle", "absorb")),
+    Stage("join", ("lines",), ("polylines", "junctions"), _join, needs=("spacing",), cloud=True,
+          params=("growth_n", "link_gap", "link_angle", "min_length", "smooth", "simplify", "junction")),
 )
 #: The stages of detection (up to the labels) and of the feature lines.
 DETECT_STAGES = tuple(s for s in STAGES if s.name in ("neighbors", "normals", "roughness", "score", "boundary",
