@@ -619,8 +619,8 @@ def _halo_sparse(ctx: Context, r: float) -> float:
     return ctx.lines.voxel * r
 
 
-#: The method, in order (DESIGN §2 steps 1-11).
-STAGES = (
+#: Detection, in order (DESIGN §2 steps 1-7): labelled points.
+DETECT_STAGES = (
     Stage("neighbors", ("xyz",), ("xyz", "ids", "core", "colors", "input_normals", "radius", "nbh", "nn", "local",
                                   "copies"),
           _neighbors, feeds=(RADIUS, SPACING, NEIGHBOR_COUNTS), params=("neighbors", "radius", "max_neighbors"),
@@ -638,6 +638,9 @@ STAGES = (
     Stage("boundary", ("xyz", "normals", "nbh"), ("gap",), _boundary),
     Stage("labels", ("score", "depth", "gap", "radius"), ("labels",), _labels, needs=("threshold",),
           params=("min_depth", "boundary_angle")),
+)
+#: The feature lines, in order (DESIGN §2 steps 8-11): from labelled points to polylines.
+LINE_STAGES = (
     Stage("refine", ("xyz", "labels", "radius"), ("refined", "refine_truncated"), _refine, feeds=(REFINE_TRUNCATED,),
           reach=_halo_refine, params=("refine_iterations", "refine_radius", "refine_boundary")),
     Stage("sparse", ("refined", "labels", "ids"), ("sparse",), _sparse, needs=("spacing",), feeds=(SPARSE,),
@@ -649,10 +652,8 @@ STAGES = (
     Stage("join", ("lines",), ("polylines", "junctions"), _join, needs=("spacing",), cloud=True,
           params=("growth_n", "link_gap", "link_angle", "min_length", "smooth", "simplify", "junction")),
 )
-#: The stages of detection (up to the labels) and of the feature lines.
-DETECT_STAGES = tuple(s for s in STAGES if s.name in ("neighbors", "normals", "roughness", "score", "boundary",
-                                                        "labels"))
-LINE_STAGES = STAGES[len(DETECT_STAGES):]
+#: The whole method.
+STAGES = DETECT_STAGES + LINE_STAGES
 
 
 def halo_width(stages, ctx: Context, radius: float) -> float:
