@@ -1,6 +1,6 @@
 """A cloud larger than one pass: ``draw --tiles auto`` on a synthetic carved-panel LAZ (issue 6).
 
-    python benchmarks/large.py [--points 20000000] [--laz PATH] [--max-memory 6G] [--workers 2]
+    python benchmarks/large.py [--points 20000000] [--laz PATH] [--max-memory 6G] [--workers N]
                                [--compare-untiled]
 
 Writes the LAZ with ``benchmarks/make_carved_laz.py`` when it is not there,
@@ -71,7 +71,8 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=20_000_000)
     ap.add_argument("--laz", type=Path, help="the LAZ to use (default: a temporary carved panel of --points)")
     ap.add_argument("--max-memory", default="6G")
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=None,
+                    help="run the tiles on a local dask cluster of this many workers (default: in this process)")
     ap.add_argument("--compare-untiled", action="store_true")
     ap.add_argument("--keep", type=Path, help="write the draw outputs here instead of a temporary folder")
     args = ap.parse_args()
@@ -85,7 +86,7 @@ def main() -> None:
     out = args.keep or tmp / "tiled"
     stoneline = [sys.executable, "-m", "stoneline"]
     cmd = stoneline + ["draw", str(laz), "-o", str(out), "-q", "--units", "m", "--tiles", "auto",
-                       "--workers", str(args.workers), "--max-memory", args.max_memory]
+                       "--max-memory", args.max_memory] + (["--workers", str(args.workers)] if args.workers else [])
     seconds, peak, rc = run_sampled(cmd)
     if rc != 0:
         sys.exit(f"draw --tiles auto failed (exit {rc})")

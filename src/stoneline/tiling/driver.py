@@ -169,7 +169,8 @@ _TASK_SUMMARIES = {"radius"} | {n for s in STAGES for n in s.needs}
 
 
 def _executor(tparams: TileParams):
-    if tparams.scheduler == "inline":
+    """Here, one tile after the other (the default on one machine), or dask: a LocalCluster or a scheduler."""
+    if tparams.scheduler == "inline" or (tparams.scheduler is None and tparams.workers is None):
         return InlineExecutor()
     return DaskExecutor(tparams.scheduler, tparams.workers)
 

@@ -70,11 +70,15 @@ class TileParams:
         :data:`MAX_TILE_POINTS` points, fitted to ``max_memory``.  N >= 1:
         N tiles (refused when one would not fit ``max_memory``).
     scheduler : str or None, default=None
-        With tiles: None = a new dask LocalCluster, ``"inline"`` = one tile
-        after the other in this process, ``"tcp://HOST:PORT"`` = an existing
+        With tiles: None = in this process, one tile after the other with
+        every core (or a new dask LocalCluster of ``workers`` processes);
+        ``"inline"`` = in this process; ``"tcp://HOST:PORT"`` = an existing
         dask scheduler.
     workers : int or None, default=None
-        Workers of the LocalCluster (default: the cores, at most 4).
+        Worker processes of a new dask LocalCluster; None = no cluster, the
+        tiles run in this process (on 2 cores a 2M-point run takes 1.0x the
+        untiled time in this process and 2.25x on a LocalCluster of 2, whose
+        workers start, import and exchange tasks: docs/performance.md).
     max_memory : float or None, default=None
         Bytes the run may use; None = 80 % of the memory available now.  An
         untiled run that would need more is refused before reading the points.
@@ -92,10 +96,10 @@ class TileParams:
         "scheduler": Param((Requires("tiles"), AnyOf((OneOf(("inline",)), Satisfies(_an_address)),
                                                      says="an address like tcp://HOST:PORT (or 'inline')")),
                            "run the tiles on this dask scheduler, or 'inline': one after the other in this process",
-                           none="a local cluster", metavar="tcp://HOST:PORT"),
+                           none="this process, or a local cluster with --workers", metavar="tcp://HOST:PORT"),
         "workers": Param((Requires("tiles"), Interval(1, closed="left", integer=True, says="a whole number >= 1"),
                           Excludes("scheduler", "sizes the local cluster; an existing --scheduler has its own workers")),
-                         "workers of the local cluster", none="the cores, at most 4"),
+                         "worker processes of a local dask cluster", none="no cluster: the tiles run in this process"),
         "max_memory": Param((Interval(0, says="a size > 0"),),
                             "memory the run may use, e.g. 6G; a cloud that needs more is refused before it is read",
                             none="80% of the free memory", metavar="SIZE", parse=parse_memory),
