@@ -232,9 +232,19 @@ def read_lines_ply(path: str | os.PathLike) -> list[Polyline]:
         Missing, unreadable or malformed file, no ``vertex``/``edge``
         element, missing properties, or edge indices out of range.
     """
-    from plyfile import PlyData, PlyElementParseError, PlyHeaderParseError, PlyListProperty
-
     path = Path(path)
+    vertex, edge = _line_elements(path)
+    xyz, a, b, kind, pid = _line_columns(path, vertex, edge)
+    groups, g = np.unique(np.stack([pid, kind], axis=1), axis=0, return_inverse=True)
+    chains = chain_edges(a, b, g.reshape(-1), len(xyz))
+    chains.sort(key=lambda c: groups[c[2], 0])  # by polyline id, then first edge in the file
+    return [Polyline(points=xyz[verts], kind=int(groups[gi, 1]), closed=closed) for verts, closed, gi in chains]
+
+
+def _line_elements(path: Path):
+    """The ``vertex`` and ``edge`` elements of a lines PLY, or one InvalidInputError naming the file."""
+    from plyfile import PlyData, PlyElementParseError, PlyHeaderParseError
+
     try:
         _check_path(path)
     except OSError as exc:
@@ -259,7 +269,12 @@ def read_lines_ply(path: str | os.PathLike) -> list[Polyline]:
         raise fail(path, "PLY file has no 'vertex' element")
     if "edge" not in els:
         raise fail(path, "PLY file has no 'edge' element (not a line file)")
-    vertex, edge = els["vertex"], els["edge"]
+    return els["vertex"], els["edge"]
+
+
+def _line_columns(path: Path, vertex, edge):
+    """xyz (float64) and the edges' vertex1, vertex2, kind, polyline (int64; kind and polyline 0 when absent)."""
+    from plyfile import PlyListProperty
 
     def scalar(el, name):
         for p in el.properties:
@@ -290,10 +305,7 @@ def read_lines_ply(path: str | os.PathLike) -> list[Polyline]:
     xyz = np.stack([np.asarray(cols[c], dtype=np.float64) for c in "xyz"], axis=1)
     kind = np.zeros(len(a), np.int64) if kind is None else kind.astype(np.int64)
     pid = np.zeros(len(a), np.int64) if pid is None else pid.astype(np.int64)
-    groups, g = np.unique(np.stack([pid, kind], axis=1), axis=0, return_inverse=True)
-    chains = chain_edges(a, b, g.reshape(-1), nv)
-    chains.sort(key=lambda c: groups[c[2], 0])  # by polyline id, then first edge in the file
-    return [Polyline(points=xyz[verts], kind=int(groups[gi, 1]), closed=closed) for verts, closed, gi in chains]
+    return xyz, a, b, kind, pid
 
 
 # --------------------------------------------------------------------- OBJ
