@@ -76,9 +76,10 @@ class TileParams:
         dask scheduler.
     workers : int or None, default=None
         Worker processes of a new dask LocalCluster; None = no cluster, the
-        tiles run in this process (on 2 cores a 2M-point run takes 1.0x the
-        untiled time in this process and 2.25x on a LocalCluster of 2, whose
-        workers start, import and exchange tasks: docs/performance.md).
+        tiles run in this process.  Measured on 2 cores (docs/performance.md):
+        at 2M points this process takes 1.1x the untiled time and a cluster of
+        2 takes 2.25x (workers start, import, exchange tasks); at 100M points
+        the cluster runs the tile passes 1.4x faster.
     max_memory : float or None, default=None
         Bytes the run may use; None = 80 % of the memory available now.  An
         untiled run that would need more is refused before reading the points.
