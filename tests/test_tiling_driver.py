@@ -151,3 +151,30 @@ def test_tiled_labels_and_lines_are_the_untiled_ones_bit_for_bit(box_file, lp):
     for a, b in zip(tr.lines.polylines, un.lines.polylines):
         assert a.kind == b.kind and a.closed == b.closed and np.array_equal(a.points, b.points)
     assert np.array_equal(tr.points.xyz, un.points.xyz)  # the drawing's points, in input order
+
+
+def test_a_tile_without_points_adds_nothing(box_file, monkeypatch):
+    """An empty tile (a plan from a sample can make one) gives every summary's empty part: the result is unchanged."""
+    from dataclasses import replace
+
+    import stoneline.tiling.driver as driver
+    from stoneline.tiling.plan import Tile
+
+    ref = draw_tiled(box_file, DetectParams(), LineParams(), TileParams(tiles=3, scheduler="inline"))
+    real = driver.plan_for
+
+    def with_an_empty_tile(*args, **kwargs):
+        plan = real(*args, **kwargs)
+        far = plan.origin + 1e3
+        return replace(plan, tiles=plan.tiles + [Tile(index=len(plan.tiles), lo=far, hi=far + 1.0, count=0)])
+
+    monkeypatch.setattr(driver, "plan_for", with_an_empty_tile)
+    tr = draw_tiled(box_file, DetectParams(), LineParams(), TileParams(tiles=3, scheduler="inline"))
+    assert tr.detection.info.tiles.count == 4 and ref.detection.info.tiles.count == 3
+    assert np.array_equal(tr.detection.labels, ref.detection.labels)
+    assert np.array_equal(tr.detection.score, ref.detection.score, equal_nan=True)
+    assert tr.detection.threshold == ref.detection.threshold
+    assert tr.detection.info.mean_spacing == ref.detection.info.mean_spacing
+    assert len(tr.lines.polylines) == len(ref.lines.polylines)
+    for a, b in zip(tr.lines.polylines, ref.lines.polylines):
+        assert np.array_equal(a.points, b.points)

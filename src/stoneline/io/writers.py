@@ -54,6 +54,20 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
         raise
 
 
+def mapped_array(path: str | os.PathLike, shape: tuple, dtype) -> np.ndarray:
+    """A new .npy file at ``path`` opened as a writable memory map, its disk space reserved at once.
+
+    A sparse file would fail later, on the first write to a page that a full
+    disk cannot hold, with a bus error instead of an exception; reserving
+    it here raises :class:`OSError` now (where the platform can reserve).
+    """
+    arr = np.lib.format.open_memmap(path, mode="w+", dtype=dtype, shape=shape)
+    if hasattr(os, "posix_fallocate") and arr.nbytes:
+        with open(path, "r+b") as fh:
+            os.posix_fallocate(fh.fileno(), 0, os.fstat(fh.fileno()).st_size)
+    return arr
+
+
 @contextmanager
 def staged_outputs(outdir: str | os.PathLike, names: Sequence[str]) -> Iterator[Path]:
     """Write a set of files into ``outdir`` all together, or not at all.

@@ -94,12 +94,17 @@ class Context:
 
 @dataclass(frozen=True)
 class Summary:
-    """A cloud-wide quantity: ``part(state, ctx)`` on one piece's owned points, ``merge(parts, ctx)`` over all."""
+    """A cloud-wide quantity: ``part(state, ctx)`` on one piece's owned points, ``merge(parts, ctx)`` over all.
+
+    ``empty(ctx)`` is the part of a piece that holds no point (a tile planned
+    from a sample can turn out empty): what ``merge`` adds as nothing.
+    """
 
     name: str
     requires: tuple
     part: Callable
     merge: Callable
+    empty: Callable
 
 
 @dataclass(frozen=True)
@@ -251,9 +256,11 @@ def _spacing_merge(parts: list, ctx: Context) -> float:
     return total / count
 
 
-NEIGHBOR_COUNTS = Summary("neighbor_counts", ("nbh", "core", "copies"), _neighbor_part, _neighbor_merge)
-SPACING = Summary("spacing", ("nn", "core"), _spacing_part, _spacing_merge)
-RADIUS = Summary("radius", ("radius",), lambda s, ctx: float(s["radius"]), _radius_merge)
+_NO_ROWS = np.zeros(0, np.int64)
+NEIGHBOR_COUNTS = Summary("neighbor_counts", ("nbh", "core", "copies"), _neighbor_part, _neighbor_merge,
+                          lambda ctx: NeighborCounts(0, 0, 0, 0, _NO_ROWS, _NO_ROWS))
+SPACING = Summary("spacing", ("nn", "core"), _spacing_part, _spacing_merge, lambda ctx: (0.0, 0))
+RADIUS = Summary("radius", ("radius",), lambda s, ctx: float(s["radius"]), _radius_merge, lambda ctx: ctx.radius)
 
 
 # ---------------------------------------------------------------- 2. normals
@@ -324,8 +331,9 @@ def _undefined_part(state: dict, ctx: Context) -> int:
 
 
 ORIENTATION = Summary("orientation", ("xyz", "normals", "components", "core", "ids", "radius"),
-                      _orientation_part, _orientation_merge)
-UNDEFINED_NORMALS = Summary("undefined_normals", ("normals", "core"), _undefined_part, lambda parts, ctx: sum(parts))
+                      _orientation_part, _orientation_merge, lambda ctx: orientation.OrientationPart(components=0))
+UNDEFINED_NORMALS = Summary("undefined_normals", ("normals", "core"), _undefined_part, lambda parts, ctx: sum(parts),
+                            lambda ctx: 0)
 
 
 # ---------------------------------------------------------------- 3. roughness and weight scales
@@ -379,7 +387,7 @@ def _scales_merge(parts: list, ctx: Context) -> dict:
     return weight_scales(ctx.detect, {k: (v / c if c else float("nan")) for k, (v, c) in sums.items()})
 
 
-SCALES = Summary("scales", ("terms", "core"), _scales_part, _scales_merge)
+SCALES = Summary("scales", ("terms", "core"), _scales_part, _scales_merge, lambda ctx: {})
 
 
 # ---------------------------------------------------------------- 4. score
@@ -464,7 +472,8 @@ def _threshold_merge(parts: list, ctx: Context) -> Threshold:
                      bool(is_length), units)
 
 
-THRESHOLD = Summary("threshold", ("score", "core", "is_length", "score_units"), _threshold_part, _threshold_merge)
+THRESHOLD = Summary("threshold", ("score", "core", "is_length", "score_units"), _threshold_part, _threshold_merge,
+                    lambda ctx: (threshold.score_stats(np.zeros(0), whole=False), None, None))
 
 
 # ---------------------------------------------------------------- 5. boundary and labels
@@ -601,9 +610,10 @@ def _join(state: dict, ctx: Context) -> dict:
     return {"polylines": lines, "junctions": junctions}
 
 
-SPARSE = Summary("sparse", ("sparse",), _sparse_part, _sparse_merge)
+SPARSE = Summary("sparse", ("sparse",), _sparse_part, _sparse_merge,
+                 lambda ctx: {k: (np.zeros((0, 3)), np.zeros((0, 3), np.int64)) for k in LINE_KINDS})
 REFINE_TRUNCATED = Summary("refine_truncated", ("refine_truncated",), lambda s, ctx: s["refine_truncated"],
-                           lambda parts, ctx: sum(parts))
+                           lambda parts, ctx: sum(parts), lambda ctx: 0)
 
 
 # ---------------------------------------------------------------- the list

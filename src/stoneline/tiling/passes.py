@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from stoneline.errors import InvalidInputError, ResourceError, StonelineError
-from stoneline.labels import LINE_KINDS
+from stoneline.io.writers import mapped_array
 from stoneline.method import neighbors
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.run import DETECT_OUTPUTS, live_keys, run_pass
@@ -116,8 +116,7 @@ class _Copy:
         self.where, self.count, self.xyz, self.colors = where, count, None, None
         if where is not None:
             try:
-                self.xyz = np.lib.format.open_memmap(Path(where) / "xyz.npy", mode="w+", dtype=np.float64,
-                                                     shape=(count, 3))
+                self.xyz = mapped_array(Path(where) / "xyz.npy", (count, 3), np.float64)
             except OSError:
                 self.where = None
 
@@ -128,8 +127,7 @@ class _Copy:
             self.xyz[start:start + len(xyz)] = xyz
             if rgb is not None:
                 if self.colors is None:
-                    self.colors = np.lib.format.open_memmap(Path(self.where) / "colors.npy", mode="w+",
-                                                            dtype=rgb.dtype, shape=(self.count, rgb.shape[1]))
+                    self.colors = mapped_array(Path(self.where) / "colors.npy", (self.count, rgb.shape[1]), rgb.dtype)
                 self.colors[start:start + len(xyz)] = rgb
         except OSError:
             self.where = None
@@ -193,6 +191,8 @@ def _state_before(job: TileJob, k: int, summaries: dict) -> dict:
         if state is not None:
             return state
     state = read_tile(job.source, job.scan, job.plan, job.tile)
+    if not len(state["ids"]):  # an empty tile has no state to rebuild: each pass gives the empty parts
+        return state
     for j in range(k):
         state, _ = run_pass(TILE_PASSES[j], state, context(job, summaries), keep=_later(j))
     return state
@@ -241,8 +241,9 @@ def tile_pass(job: TileJob, k: int, summaries: dict):
         state = _state_before(job, k, summaries)
         ctx = context(job, summaries)
         last = k == len(TILE_PASSES) - 1
-        if not len(state["ids"]):
-            return _empty_parts(k, ctx) + [(_SECONDS, {})], (_empty_outputs(job) if last else None)
+        if not len(state["ids"]):  # a tile planned from a sample can turn out empty
+            parts = [(f, f.empty(ctx)) for s in TILE_PASSES[k] for f in s.feeds] + [(_SECONDS, {})]
+            return parts, (_empty_outputs(job) if last else None)
         seconds: dict = {}
         state, parts = run_pass(TILE_PASSES[k], state, ctx, keep=_later(k), seconds=seconds)
         parts.append((_SECONDS, seconds))
@@ -270,7 +271,7 @@ def _sum_seconds(parts: list, ctx: Context) -> dict:
 
 
 #: The seconds each stage took, summed over the tiles (CPU seconds of the workers, not wall time).
-_SECONDS = Summary("seconds", (), lambda state, ctx: {}, _sum_seconds)
+_SECONDS = Summary("seconds", (), lambda state, ctx: {}, _sum_seconds, lambda ctx: {})
 
 
 def _in_tile(job: TileJob, text: str) -> str:
@@ -279,21 +280,6 @@ def _in_tile(job: TileJob, text: str) -> str:
     if path and text.startswith(path + ": "):
         return f"{path}: tile {job.tile}: {text[len(path) + 2:]}"
     return f"tile {job.tile}: {text}"
-
-
-def _empty_parts(k: int, ctx: Context) -> list:
-    """The summary parts of a tile without points (nothing owned, nothing read)."""
-    from stoneline.method import orientation, threshold
-    from stoneline.method.stages import NeighborCounts
-
-    empty = {
-        "radius": ctx.radius, "spacing": (0.0, 0), "undefined_normals": 0, "scales": {},
-        "neighbor_counts": NeighborCounts(0, 0, 0, 0, np.zeros(0, np.int64), np.zeros(0, np.int64)),
-        "orientation": orientation.OrientationPart(components=0),
-        "threshold": (threshold.score_stats(np.zeros(0), whole=False), None, None),
-        "refine_truncated": 0, "sparse": {kind: (np.zeros((0, 3)), np.zeros((0, 3), np.int64)) for kind in LINE_KINDS},
-    }
-    return [(f, empty[f.name]) for s in TILE_PASSES[k] for f in s.feeds]
 
 
 def _threads(n):
