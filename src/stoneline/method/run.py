@@ -68,20 +68,27 @@ def merge_summaries(feeds_parts: list, ctx: Context) -> None:
         ctx.summaries[summary.name] = summary.merge([p[j][1] for p in feeds_parts], ctx)
 
 
+def run_cloud(stages, state: dict, ctx: Context, *, on_stage=None, seconds=None) -> dict:
+    """Run cloud stages (once, on the merged summaries) on ``state``; return it."""
+    for stage in stages:
+        if on_stage is not None:
+            on_stage(stage.name)
+        t = time.perf_counter()
+        state.update(stage.run(state, ctx))
+        if seconds is not None:
+            seconds[stage.name] = time.perf_counter() - t
+    return state
+
+
 def run_stages(stages, state: dict, ctx: Context, *, keep=(), on_stage=None) -> tuple[dict, dict]:
     """Every pass of ``stages`` on one piece (the whole cloud), merging the summaries between passes."""
     seconds: dict = {}
     groups = passes(stages)
     for g, group in enumerate(groups):
-        later = live_keys([s for grp in groups[g + 1:] for s in grp], keep)
         if group[0].cloud:
-            for stage in group:
-                if on_stage is not None:
-                    on_stage(stage.name)
-                t = time.perf_counter()
-                state.update(stage.run(state, ctx))
-                seconds[stage.name] = time.perf_counter() - t
+            run_cloud(group, state, ctx, on_stage=on_stage, seconds=seconds)
             continue
+        later = live_keys([s for grp in groups[g + 1:] for s in grp], keep)
         state, parts = run_pass(group, state, ctx, keep=later, on_stage=on_stage, seconds=seconds)
         merge_summaries([parts], ctx)
     return state, seconds

@@ -25,9 +25,10 @@ import time
 import numpy as np
 
 from stoneline.errors import InvalidParameterError, ResourceError
+from stoneline.io.writers import mapped_array
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.results import Detection, DrawPoints, Lines, Result, TilingInfo
-from stoneline.method.run import detection_info, lines_info, merge_summaries
+from stoneline.method.run import detection_info, lines_info, merge_summaries, run_cloud
 from stoneline.method.stages import STAGES, Context, halo_width, passes
 from stoneline.tiling import memory
 from stoneline.tiling import plan as tplan
@@ -100,7 +101,10 @@ class _Rows:
     def __init__(self, n: int, where: str):
         def mapped(name, shape, dtype, fill):
             path = os.path.join(where, f"rows-{name}.npy")
-            arr = np.lib.format.open_memmap(path, mode="w+", dtype=dtype, shape=shape)
+            try:
+                arr = mapped_array(path, shape, dtype)
+            except OSError as exc:
+                raise ResourceError(f"no disk for the per-row results under {where} ({exc.strerror or exc})") from None
             arr[:] = fill
             os.unlink(path)  # the mapping stays valid; nothing is left on disk after the run
             return arr
@@ -241,9 +245,8 @@ def draw_tiled(path, dparams: DetectParams, lparams: LineParams, tparams: TilePa
         shutil.rmtree(store, ignore_errors=True)
         if own and executor is not None:
             executor.close()
-    result = _result(sc, plan, ctx, rows, draws, n_workers, exact, jobs[0].draw_rate if jobs else 1.0, sec, t0)
-    result.input_xyz = input_xyz
-    return result
+    return _result(sc, plan, ctx, rows, draws, n_workers, exact, jobs[0].draw_rate if jobs else 1.0, sec, t0,
+                   input_xyz)
 
 
 def _jobs(source, sc: Scan, plan, ctx: Context, tparams: TileParams, n_workers: int, store: str) -> list:
@@ -258,17 +261,13 @@ def _jobs(source, sc: Scan, plan, ctx: Context, tparams: TileParams, n_workers: 
 
 
 def _result(sc: Scan, plan, ctx: Context, rows: _Rows, draws: list, n_workers: int, exact: bool,
-            draw_rate: float, sec: dict, t0: float) -> Result:
+            draw_rate: float, sec: dict, t0: float, input_xyz) -> Result:
     """The typed result of a tiled run: the cloud stages (growing and joining the lines) run here."""
-    t = time.perf_counter()
     nc = ctx.summaries["neighbor_counts"]
     rows.copy_rows(nc.gone, nc.kept)
-    state: dict = {}
-    for stage in passes(STAGES)[-1]:
-        state.update(stage.run(state, ctx))
-    lines = Lines(polylines=state["polylines"],
-                  info=lines_info(ctx, ctx.lines, state["junctions"], {}))
-    sec["lines"] = time.perf_counter() - t
+    line_seconds: dict = {}
+    state = run_cloud(passes(STAGES)[-1], {}, ctx, seconds=line_seconds)
+    lines = Lines(polylines=state["polylines"], info=lines_info(ctx, ctx.lines, state["junctions"], line_seconds))
     tiling = TilingInfo(count=len(plan.tiles), workers=n_workers, halo=plan.halo, largest_tile=max(
         (t.count for t in plan.tiles), default=0), points_read=nc.read, radius_exact=exact, drawing_sample=draw_rate)
     sec.update({f"tiles: {k}": v for k, v in ctx.summaries.get("seconds", {}).items()})
@@ -291,7 +290,7 @@ def _result(sc: Scan, plan, ctx: Context, rows: _Rows, draws: list, n_workers: i
                         mean_spacing=info.mean_spacing * widen, offset=np.asarray(sc.offset, dtype=np.float64),
                         colors=colors)
     sec["total"] = time.perf_counter() - t0
-    return Result(detection=det, lines=lines, points=points, count=sc.count)
+    return Result(detection=det, lines=lines, points=points, count=sc.count, input_xyz=input_xyz)
 
 
 def _viewpoint(source, sc: Scan):
