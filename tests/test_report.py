@@ -65,7 +65,8 @@ def test_draw_report_keys_counts_and_lengths():
 def test_a_tiled_report_records_the_tiles():
     tiles = TilingInfo(count=3, workers=2, halo=0.7, largest_tile=4, points_read=9, radius_exact=True,
                        drawing_sample=1.0)
-    r = draw_report("in.ply", _run(tiles), {}, ())
+    r = draw_report("in.ply", _run(tiles), {}, (), drawing={"units": "m"})
+    assert list(r)[-3:] == ["files", "drawing", "tiles"] and r["drawing"] == {"units": "m"}
     assert r["tiles"] == {"count": 3, "workers": 2, "halo": 0.7, "largest_tile": 4, "points_read": 9,
                           "radius_exact": True, "drawing_sample": 1.0}
 

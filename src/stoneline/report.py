@@ -60,9 +60,10 @@ def provenance(input_path: Path, result, gparams) -> dict:
             "drawing": jsonable(gparams)}
 
 
-def draw_report(input_path: Path, result, seconds: dict, files) -> dict:
+def draw_report(input_path: Path, result, seconds: dict, files, drawing: dict | None = None) -> dict:
     """The provenance of a ``draw`` run (a :class:`~stoneline.method.results.Result`): input, parameters,
-    versions, seconds, counts, ``files``."""
+    versions, seconds, counts, ``files``, then ``drawing`` (the sheet's info) when given and the tiles of a
+    tiled run."""
     det, lines = result.detection, result.lines
     di, li = det.info, lines.info
     return {
@@ -93,5 +94,6 @@ def draw_report(input_path: Path, result, seconds: dict, files) -> dict:
             "refine_truncated": li.refine_truncated,
         },
         "files": list(files),
+        **({"drawing": drawing} if drawing is not None else {}),
         **({"tiles": di.tiles.as_dict()} if di.tiles is not None else {}),
     }

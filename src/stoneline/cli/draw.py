@@ -168,11 +168,7 @@ def _write(outdir: Path, input_path: Path, run: _Run, t0: float) -> dict:
                      metadata=run.provenance)
         run.seconds = {**run.seconds, "write": time.perf_counter() - t, **result.detection.info.seconds,
                        **result.lines.info.seconds, "total": time.perf_counter() - t0}
-        report = draw_report(input_path, result, run.seconds, DRAW_FILES)
-        tiles = report.pop("tiles", None)
-        report["drawing"] = run.drawing_info
-        if tiles is not None:
-            report["tiles"] = tiles
+        report = draw_report(input_path, result, run.seconds, DRAW_FILES, drawing=run.drawing_info)
         (stage / "report.json").write_text(json.dumps(report, indent=2) + "\n")
     return report
 
