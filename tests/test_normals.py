@@ -5,8 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import cube, plane, pocket_box, sphere
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import breadth_first_order
 
 from stoneline.method.neighbors import estimate_radius, radius_neighbors
 from stoneline.method.normals import centroid_cov, orient_normals, pca_normals
@@ -68,7 +66,7 @@ def test_pca_degenerate_neighbourhoods():
 
 
 def _reference_orient(points, normals, idx, graph_neighbors=6, direction=(0.0, 0.0, 1.0), viewpoint=None):
-    """Hoppe's orientation as scipy does it: sorted edges, Kruskal, breadth-first sign propagation."""
+    """The two-stage orientation in plain numpy and Python: Kruskal on the face edges, then votes between patches."""
     n = len(points)
     ok = np.isfinite(normals).all(axis=1)
     k = min(graph_neighbors + 1, idx.shape[1])
@@ -76,40 +74,62 @@ def _reference_orient(points, normals, idx, graph_neighbors=6, direction=(0.0, 0
     cols = idx[:, 1:k].ravel()
     keep = (cols >= 0) & ok[rows] & ok[np.maximum(cols, 0)] & (rows != cols)
     rows, cols = rows[keep], cols[keep]
-    dots = np.einsum("ij,ij->i", normals[rows], normals[cols])
-    w = np.round((1.0 - np.abs(dots)) * 65535.0).astype(np.uint16)
-    parent = np.arange(n)
+    pair = np.minimum(rows, cols) * n + np.maximum(rows, cols)
+    _, first = np.unique(pair, return_index=True)  # one copy of each undirected edge, the first
+    first.sort()
+    rows, cols = rows[first], cols[first]
+
+    def dot3(a, b):
+        return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+
+    e = points[cols] - points[rows]
+    length = np.sqrt(dot3(e, e))
+    ci, cj = dot3(normals[rows], e) / length, dot3(normals[cols], e) / length
+    rel = dot3(normals[rows], normals[cols]) - 2.0 * ci * cj  # n_j . R(n_i)
+    w = np.rint(np.minimum(1.0, 1.0 - np.abs(rel) + np.maximum(np.abs(ci), np.abs(cj))) * 65535.0)
+    parent, parity = list(range(n)), [0] * n
 
     def find(i):
+        p = 0
         while parent[i] != i:
-            parent[i] = parent[parent[i]]
+            p ^= parity[i]
             i = parent[i]
-        return i
+        return i, p
 
-    tr, tc = [], []
-    for e in np.argsort(w, kind="stable"):
-        a, b = find(rows[e]), find(cols[e])
+    order = np.argsort(w, kind="stable")
+    stage1 = w[order] <= round(0.25 * 65535)
+    for t in order[stage1]:
+        (a, pa), (b, pb) = find(rows[t]), find(cols[t])
         if a != b:
-            parent[b] = a
-            tr.append(rows[e])
-            tc.append(cols[e])
-    comp = np.array([find(i) for i in range(n)])
+            parent[b], parity[b] = a, pa ^ pb ^ int(rel[t] < 0)
+    votes = {}
+    for t in order[~stage1]:
+        (a, pa), (b, pb) = find(rows[t]), find(cols[t])
+        if a != b:
+            key = (min(a, b), max(a, b))
+            votes[key] = votes.get(key, 0.0) + (-rel[t] if pa ^ pb else rel[t])
+    for key in sorted(sorted(votes), key=lambda q: -abs(votes[q])):
+        (a, pa), (b, pb) = find(key[0]), find(key[1])
+        if a != b:
+            parent[b], parity[b] = a, pa ^ pb ^ int(votes[key] < 0)
+    comp = np.array([find(i)[0] for i in range(n)])
+    par = np.array([find(i)[1] for i in range(n)])
     d = np.asarray(direction, float) / np.linalg.norm(direction)
-    height = np.where(ok, points @ d, -np.inf)
-    order = np.lexsort((height, comp))
-    seeds = order[np.r_[np.nonzero(np.diff(comp[order]))[0], n - 1]]
-    seeds = seeds[ok[seeds]]
-    toward = (np.asarray(viewpoint, float) - points[seeds]) if viewpoint is not None else np.broadcast_to(d, (len(seeds), 3))
-    sign = np.ones(n + 1)
-    r2 = np.r_[tr, tc, np.full(len(seeds), n), seeds].astype(int)
-    c2 = np.r_[tc, tr, seeds, np.full(len(seeds), n)].astype(int)
-    g = coo_matrix((np.ones(len(r2)), (r2, c2)), shape=(n + 1, n + 1)).tocsr()
-    bfs, pred = breadth_first_order(g, n, directed=False, return_predecessors=True)
-    seed_sign = dict(zip(seeds, np.where(np.einsum("ij,ij->i", normals[seeds], toward) < 0, -1.0, 1.0)))
-    for i in bfs[1:]:
-        p = pred[i]
-        sign[i] = seed_sign[i] if p == n else sign[p] * (-1.0 if normals[i] @ normals[p] < 0 else 1.0)
-    return normals * sign[:n, None], len(np.unique(comp[ok]))
+    from stoneline.method.normals import SEED_POINTS
+
+    # each component's sign: the majority of its SEED_POINTS highest points (ties: the highest one)
+    vote, first = {}, {}
+    for i in sorted(np.flatnonzero(ok), key=lambda i: (-(points[i] @ d), i)):
+        c = comp[i]
+        if len(vote.setdefault(c, [])) == SEED_POINTS:
+            continue
+        toward = (np.asarray(viewpoint, float) - points[i]) if viewpoint is not None else d
+        f = (-1.0 if normals[i] @ toward < 0 else 1.0) * (-1.0 if par[i] else 1.0)
+        first.setdefault(c, f)
+        vote[c].append(f)
+    root_sign = {c: (1.0 if sum(v) > 0 or (sum(v) == 0 and first[c] > 0) else -1.0) for c, v in vote.items()}
+    sign = np.array([root_sign[comp[i]] * (-1.0 if par[i] else 1.0) if ok[i] else 1.0 for i in range(n)])
+    return normals * sign[:, None], len(np.unique(comp[ok]))
 
 
 @pytest.mark.parametrize("shape", ["sphere", "cube", "pocket", "two patches", "nan normals"])
@@ -156,3 +176,68 @@ def test_orient_returns_components_of_separate_parts(rng):
     assert n_comp == 2 and set(np.unique(comp)) == {0, 1}
     assert len(np.unique(comp[:2000])) == 1 and comp[0] != comp[-1]
     assert np.all(out[:, 2] > 0)
+
+
+def _sheet_mesh(outer, inner, width):
+    """A closed thin strip: the profile between two offset curves (m, 2) in (x, z), extruded along y."""
+    trimesh = pytest.importorskip("trimesh")
+    m = len(outer)
+    loop = np.vstack([outer, inner[::-1]])
+    n = len(loop)
+    verts = np.vstack([np.c_[loop[:, 0], np.zeros(n), loop[:, 1]], np.c_[loop[:, 0], np.full(n, width), loop[:, 1]]])
+    faces = [f for i in range(n) for f in ([i, (i + 1) % n, n + (i + 1) % n], [i, n + (i + 1) % n, n + i])]
+    for i in range(m - 1):  # the end caps, a strip between the two curves
+        a, b, c, d = i, i + 1, n - 2 - i, n - 1 - i
+        faces += [[a, c, b], [a, d, c], [n + a, n + b, n + c], [n + a, n + c, n + d]]
+    mesh = trimesh.Trimesh(verts, np.array(faces), process=True)
+    trimesh.repair.fix_normals(mesh)
+    assert mesh.is_watertight and mesh.volume > 0
+    return mesh
+
+
+def _outward(mesh, n, seed=1):
+    """detect_points on ``n`` samples of ``mesh``: the samples, their true normals and n_est . n_true."""
+    from stoneline.cloud import PointCloud
+    from stoneline.io import sample_surface
+    from stoneline.method.run import detect_points
+
+    s = sample_surface(PointCloud(xyz=np.asarray(mesh.vertices, float), faces=np.asarray(mesh.faces)), n, seed=seed)
+    det = detect_points(s.xyz)
+    return s.xyz, s.normals, np.einsum("ij,ij->i", det.normals, s.normals), det.radius
+
+
+@pytest.mark.parametrize("tilted", [False, True])
+def test_thin_closed_plate_faces_outward_on_both_faces(tilted):
+    """A box 2 spacings thick (thinner than r): graph edges cross it, yet both big faces point away from it."""
+    trimesh = pytest.importorskip("trimesh")
+    half, t = 0.7, 0.02  # 40k points: 1 / sqrt(density per face) ~ 0.01, r ~ 0.021 > t
+    mesh = trimesh.creation.box(extents=(2 * half, 2 * half, t))
+    rot = trimesh.transformations.rotation_matrix(0.6, [1.0, 2.0, 0.5]) if tilted else np.eye(4)
+    mesh.apply_transform(rot)
+    xyz, truth, dots, r = _outward(mesh, 40000)
+    assert t < r
+    local = xyz @ rot[:3, :3]  # back in the plate's frame
+    big = np.abs(truth @ rot[:3, 2]) > 0.99
+    inner = big & (np.abs(local[:, :2]).max(axis=1) < half - 2 * r)  # away from the rim, where PCA sees 3 faces
+    for face in (1.0, -1.0):
+        on = inner & (np.sign(truth @ rot[:3, 2]) == face)
+        defined = on & (np.abs(dots) > 0.5)  # PCA across the plate may tilt a few normals
+        assert (dots[defined] > 0).mean() >= 0.995
+        assert (dots[on] > 0).mean() >= 0.98
+    assert (dots[big] > 0).mean() >= 0.98
+
+
+def test_thin_sheet_with_a_rolled_edge_faces_outward():
+    """A sheet thinner than r, one edge rolled 3/4 of a turn: outward on the flat part and around the roll."""
+    t, radius = 0.015, 0.15
+    s = np.linspace(-1.0, 0.0, 200)
+    phi = np.linspace(0.0, 1.5 * np.pi, 300)[1:]
+    centre = np.r_[np.c_[s, np.zeros_like(s)], np.c_[radius * np.sin(phi), radius * (1 - np.cos(phi))]]
+    across = np.r_[np.tile([0.0, 1.0], (len(s), 1)), np.c_[-np.sin(phi), np.cos(phi)]]
+    mesh = _sheet_mesh(centre + 0.5 * t * across, centre - 0.5 * t * across, 1.0)
+    xyz, truth, dots, r = _outward(mesh, 60000)
+    assert t < r
+    defined = np.abs(dots) > 0.5  # the PCA normal within 60 degrees of the surface's
+    assert defined.mean() > 0.97  # PCA across a sheet this thin sees both faces near the rims
+    assert (dots[defined] > 0).mean() >= 0.995
+    assert (dots > 0).mean() >= 0.99

@@ -14,7 +14,7 @@ def test_solve_orientation_many_components():
     comp = np.arange(m, dtype=np.int32)
     up = np.tile(np.float32([0, 0, 1]), (m, 1))
     flipped = np.where((np.arange(m) % 3 == 0)[:, None], -up, up)
-    t0 = OrientationPart(components=m, seeds={c: (1.0, 1.0) for c in range(m)}, ids=ids, core=np.ones(m, bool),
+    t0 = OrientationPart(components=m, seeds={c: [(1.0, 1.0)] for c in range(m)}, ids=ids, core=np.ones(m, bool),
                          comp=comp, normals=up)
     t1 = OrientationPart(components=m, ids=ids, core=np.zeros(m, bool), comp=comp, normals=flipped)
     flips, n_comp = solve_orientation([t0, t1])

@@ -1,12 +1,24 @@
 """Normals: PCA of the neighbourhood (Eq. 2) and MST orientation.
 
 DESIGN §2.2.  The normal of p_i is the eigenvector of the smallest eigenvalue
-of the neighbourhood covariance M_i.  Orientation: a minimum spanning tree
-over the k-nearest-neighbour graph with weight 1 - |n_i . n_j| (Hoppe et al.
-1992), the sign propagated from one seed per connected component.  The seed
-is the extreme point of its component along a direction d, its normal
-pointed along d (at the support point of a closed surface the outward normal
-is d); or, when the cloud records a sensor position, the normals face it.
+of the neighbourhood covariance M_i.  Orientation: a spanning tree over the
+k-nearest-neighbour graph (Hoppe et al. 1992), the sign propagated from one
+seed per connected component.  Two changes from Hoppe's, for thin parts
+(sheets, plates, rims thinner than the neighbourhood radius, where graph
+edges join the two faces): an edge's relative sign is read from n_j and the
+reflection of n_i across the plane bisecting the edge (Koenig and Gumhold
+2009), which is Hoppe's n_i . n_j along a face and says "opposite" straight
+across a sheet; and the tree is built in two stages: the edges along a face
+(weight 1 - |n_j . R(n_i)| + max |n . e| small) join patches by Kruskal,
+then the patches are joined in order of the summed votes of all the edges
+between them, so that many edges straight across a sheet outvote a few
+along a rim whose normals are poorly defined.  Each component's sign is
+the majority of its SEED_POINTS extreme points along a direction d, their
+normals pointed along d (near the support point of a closed surface the
+outward normals point along d); or, when the cloud records a sensor
+position, facing it.  One point alone (the plain seed) is not enough on a
+noisy scan: an outlier on top joins the surface only by steep edges, whose
+reflected relation reads "opposite", and the whole cloud came out inside out.
 """
 
 from __future__ import annotations
@@ -282,19 +294,50 @@ def pca_normals(points: np.ndarray, idx: np.ndarray, counts: np.ndarray):
     return normals, centroids, evals
 
 
-#: Hoppe's weight 1 - |n_i.n_j| is quantised to this many steps (16 bits).
+#: Edge weights are quantised to this many steps (16 bits).
 _W_STEPS = 65535
 _NO_EDGE = _W_STEPS + 1
+#: Edges up to this weight join patches directly (stage 1); the others vote between patches.
+_PATCH_WEIGHT = 0.25
+#: A component's sign is the majority of its this many highest points (along the seed direction) facing
+#: the seed direction or viewpoint: one outlier on top (its few edges all steep) cannot flip a whole cloud.
+SEED_POINTS = 32
+#: Weight per unit of max |n . e|: an edge leaving the tangent plane (across a sheet, over an edge) costs more.
+_OFF_PLANE = 1.0
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _edge_relation(points, normals, i, j):  # pragma: no cover - numba
+    """n_j . R(n_i), R the reflection across the plane bisecting p_i p_j, and max |n . e| at either end.
+
+    For two points of a circle (an osculating circle, a rolled rim, the two
+    faces of a sheet) with outward normals, R maps n_i onto n_j (Koenig and
+    Gumhold 2009): the sign of the product says whether the two signs agree.
+    Along the surface (n . e ~ 0) it is Hoppe's n_i . n_j; across a sheet
+    (e ~ +-n) it is -n_i . n_j, the two faces facing away from each other.
+    """
+    ex = points[j, 0] - points[i, 0]
+    ey = points[j, 1] - points[i, 1]
+    ez = points[j, 2] - points[i, 2]
+    dot = normals[i, 0] * normals[j, 0] + normals[i, 1] * normals[j, 1] + normals[i, 2] * normals[j, 2]
+    ll = ex * ex + ey * ey + ez * ez
+    if not ll > 0.0:
+        return dot, 0.0
+    ci = (normals[i, 0] * ex + normals[i, 1] * ey + normals[i, 2] * ez) / np.sqrt(ll)
+    cj = (normals[j, 0] * ex + normals[j, 1] * ey + normals[j, 2] * ez) / np.sqrt(ll)
+    return dot - 2.0 * ci * cj, max(abs(ci), abs(cj))
 
 
 @nb.njit(cache=True, parallel=True, error_model="numpy")
-def _graph_weights(normals, ok, idx, k, w):  # pragma: no cover - numba
+def _graph_weights(points, normals, ok, idx, k, lam, w):  # pragma: no cover - numba
     """Quantised weight of every edge i -> idx[i, a], 1 <= a < k, of the Riemannian graph.
 
+    Weight 1 - |n_j . R(n_i)| + lam max |n . e| (clipped to 1): low for
+    neighbours along one smooth face, high across a sheet or a sharp edge.
     Edge e = i (k - 1) + a - 1; ``_NO_EDGE`` where there is none: a padding
     or undefined neighbour, the point itself, or i -> j with j < i when
     j -> i is an edge too (that copy, with the same weight, comes first in
-    the stable order, so Kruskal would always reject this one).
+    the stable order, so it would always be rejected).
     """
     n = idx.shape[0]
     kg = k - 1
@@ -315,15 +358,17 @@ def _graph_weights(normals, ok, idx, k, w):  # pragma: no cover - numba
                 if mirror:
                     w[e] = _NO_EDGE
                     continue
-            dot = normals[i, 0] * normals[j, 0] + normals[i, 1] * normals[j, 1] + normals[i, 2] * normals[j, 2]
-            w[e] = np.uint32(np.rint((1.0 - abs(dot)) * float(_W_STEPS)))
+            rel, c = _edge_relation(points, normals, i, j)
+            x = min(1.0, 1.0 - abs(rel) + lam * c)
+            w[e] = np.uint32(np.rint(x * float(_W_STEPS)))
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _sorted_edges(w, idx, k):  # pragma: no cover - numba
+def _sorted_edges(w, idx, k, w_patch):  # pragma: no cover - numba
     """The edges (u, v) in increasing weight, stable (a counting sort); the missing ones left out.
 
-    Laid out in order, so that Kruskal reads them sequentially.
+    Laid out in order, so that Kruskal reads them sequentially; also the
+    number of edges of weight <= ``w_patch``, which come first.
     """
     kg = k - 1
     hist = np.zeros(_NO_EDGE + 2, dtype=np.int64)
@@ -332,6 +377,7 @@ def _sorted_edges(w, idx, k):  # pragma: no cover - numba
     for b in range(1, _NO_EDGE + 1):
         hist[b] += hist[b - 1]
     m = hist[_NO_EDGE]
+    m_patch = hist[w_patch + 1]
     eu = np.empty(m, dtype=np.int32)
     ev = np.empty(m, dtype=np.int32)
     for e in range(len(w)):
@@ -342,7 +388,7 @@ def _sorted_edges(w, idx, k):  # pragma: no cover - numba
             eu[pos] = u
             ev[pos] = idx[u, e - u * kg + 1]
             hist[b] = pos + 1
-    return eu, ev
+    return eu, ev, m_patch
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -359,14 +405,29 @@ def _find_parity(parent, parity, x):  # pragma: no cover - numba
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _orient_kernel(points, normals, ok, eu, ev, d, viewpoint, use_viewpoint):  # pragma: no cover - numba
-    """Kruskal's minimum spanning forest, the normal signs carried along it.
+def _union(parent, parity, size, ru, rv, rel):  # pragma: no cover - numba
+    """Link the roots ``ru`` and ``rv`` with relative parity ``rel``."""
+    if size[ru] < size[rv]:
+        ru, rv = rv, ru
+    parent[rv] = ru
+    parity[rv] = rel
+    size[ru] += size[rv]
 
-    A union-find whose links also record the sign of n_child . n_parent
-    (parity 1 = opposite): each point's sign relative to its component's
-    root is the product along the tree path, as the breadth-first
-    propagation from a seed would give.  Returns the sign per point and the
-    number of components with a defined normal.
+
+@nb.njit(cache=True, error_model="numpy")
+def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewpoint):  # pragma: no cover - numba
+    """Patches by Kruskal on the reliable edges, then the patches' relative signs by votes.
+
+    A union-find whose links also record the relative sign (parity 1 =
+    opposite): each point's sign relative to its component's root is the
+    product along the tree path.  Stage 1 joins the edges of weight up to
+    the patch weight in increasing order (a minimum spanning forest: the
+    faces of the surface).  Stage 2: every other edge between two patches
+    votes n_v . R(n_u) on their relative sign; the patch pairs are joined
+    in decreasing |sum of votes| (a maximum spanning tree on agreement), so
+    that many edges straight across a sheet outvote a few along a rim whose
+    normals are poorly defined.  Returns the sign per point, the number of
+    components with a defined normal and each point's root.
     """
     n = len(points)
     parent = np.arange(n).astype(np.int32)
@@ -377,7 +438,7 @@ def _orient_kernel(points, normals, ok, eu, ev, d, viewpoint, use_viewpoint):  #
         if ok[i]:
             n_ok += 1
     joined = 0
-    for t in range(len(eu)):
+    for t in range(m_patch):
         if joined >= n_ok - 1:
             break  # one tree spans every defined point
         u = eu[t]
@@ -386,50 +447,101 @@ def _orient_kernel(points, normals, ok, eu, ev, d, viewpoint, use_viewpoint):  #
         rv, pv = _find_parity(parent, parity, v)
         if ru == rv:
             continue
-        dot = normals[u, 0] * normals[v, 0] + normals[u, 1] * normals[v, 1] + normals[u, 2] * normals[v, 2]
-        f = 1 if dot < 0 else 0
-        if size[ru] < size[rv]:
-            ru, rv = rv, ru
-            pu, pv = pv, pu
-        parent[rv] = ru
-        parity[rv] = pu ^ pv ^ f
-        size[ru] += size[rv]
+        rel, _ = _edge_relation(points, normals, u, v)
+        _union(parent, parity, size, ru, rv, pu ^ pv ^ (1 if rel < 0 else 0))
         joined += 1
-    # per point: root and parity; per component: the seed, its highest point
-    # along d (the last index among equal heights)
+    if joined < n_ok - 1 and m_patch < len(eu):
+        # stage 2: votes of the remaining edges between patches, summed per patch pair
+        m2 = len(eu) - m_patch
+        key = np.empty(m2, dtype=np.int64)
+        vote = np.empty(m2)
+        q = 0
+        for t in range(m_patch, len(eu)):
+            u = eu[t]
+            v = ev[t]
+            ru, pu = _find_parity(parent, parity, u)
+            rv, pv = _find_parity(parent, parity, v)
+            if ru == rv:
+                continue
+            rel, _ = _edge_relation(points, normals, u, v)
+            if pu ^ pv:
+                rel = -rel  # the vote on the roots' relative sign
+            if ru > rv:
+                ru, rv = rv, ru
+            key[q] = np.int64(ru) * n + rv
+            vote[q] = rel
+            q += 1
+        key = key[:q]
+        vote = vote[:q]
+        order = np.argsort(key, kind="mergesort")
+        pk = np.empty(q, dtype=np.int64)
+        pv_ = np.empty(q)
+        npair = 0
+        for a in range(q):
+            t = order[a]
+            if npair > 0 and pk[npair - 1] == key[t]:
+                pv_[npair - 1] += vote[t]
+            else:
+                pk[npair] = key[t]
+                pv_[npair] = vote[t]
+                npair += 1
+        pk = pk[:npair]
+        pv_ = pv_[:npair]
+        order = np.argsort(-np.abs(pv_), kind="mergesort")
+        for a in range(npair):
+            if joined >= n_ok - 1:
+                break
+            t = order[a]
+            ru, pu = _find_parity(parent, parity, np.int32(pk[t] // n))
+            rv, pv = _find_parity(parent, parity, np.int32(pk[t] % n))
+            if ru == rv:
+                continue
+            _union(parent, parity, size, ru, rv, pu ^ pv ^ (1 if pv_[t] < 0 else 0))
+            joined += 1
+    # per point: root and parity; per component: the vote of its SEED_POINTS highest points
     root = np.empty(n, dtype=np.int64)
     par = np.empty(n, dtype=np.uint8)
-    seed = np.full(n, -1, dtype=np.int64)
-    best = np.full(n, -np.inf)
-    n_comp = 0
+    height = np.empty(n)
     for i in range(n):
         r, p = _find_parity(parent, parity, i)
         root[i] = r
         par[i] = p
+        height[i] = points[i, 0] * d[0] + points[i, 1] * d[1] + points[i, 2] * d[2]
+    order = np.argsort(-height, kind="mergesort")  # highest first; equal heights: the lower index first
+    taken = np.zeros(n, dtype=np.int64)
+    vote = np.zeros(n)
+    first = np.full(n, -1.0)  # the facing of the highest point: breaks a tied vote
+    n_comp = 0
+    for a in range(n):
+        i = order[a]
         if not ok[i]:
             continue
-        h = points[i, 0] * d[0] + points[i, 1] * d[1] + points[i, 2] * d[2]
-        if seed[r] < 0:
+        r = root[i]
+        if taken[r] == 0:
             n_comp += 1
-            seed[r] = i
-            best[r] = h
-        elif h >= best[r]:
-            seed[r] = i
-            best[r] = h
+        if taken[r] >= SEED_POINTS:
+            continue
+        if use_viewpoint:
+            tx = viewpoint[0] - points[i, 0]
+            ty = viewpoint[1] - points[i, 1]
+            tz = viewpoint[2] - points[i, 2]
+        else:
+            tx, ty, tz = d[0], d[1], d[2]
+        toward = normals[i, 0] * tx + normals[i, 1] * ty + normals[i, 2] * tz
+        f = -1.0 if toward < 0 else 1.0
+        if par[i]:
+            f = -f  # as the root's sign would face
+        if taken[r] == 0:
+            first[r] = f
+        vote[r] += f
+        taken[r] += 1
     sign = np.ones(n)
     for i in range(n):
         if not ok[i]:
             continue
-        s = seed[root[i]]
-        if use_viewpoint:
-            tx = viewpoint[0] - points[s, 0]
-            ty = viewpoint[1] - points[s, 1]
-            tz = viewpoint[2] - points[s, 2]
-        else:
-            tx, ty, tz = d[0], d[1], d[2]
-        toward = normals[s, 0] * tx + normals[s, 1] * ty + normals[s, 2] * tz
-        sg = -1.0 if toward < 0 else 1.0
-        if par[i] != par[s]:
+        r = root[i]
+        sg = 1.0 if vote[r] > 0 or (vote[r] == 0 and first[r] > 0) else -1.0
+        if par[i]:
             sg = -sg
         sign[i] = sg
     return sign, n_comp, root
@@ -457,9 +569,9 @@ def orient_normals(
         the first ``graph_neighbors`` columns form the Riemannian graph.
     graph_neighbors : int, default=6
     direction : (3,) float, default=(0, 0, 1)
-        Seeds are each component's extreme point along it, normal along it.
+        Each component's SEED_POINTS extreme points along it vote: their normals along it.
     viewpoint : (3,) float ndarray, optional
-        If given, each component's seed normal faces it instead.
+        If given, those points' normals face it instead.
     return_components : bool, default=False
         Also return each point's component.
 
@@ -486,14 +598,15 @@ def orient_normals(
         # Hoppe's weight 1 - |n_i.n_j| quantised to 16 bits: a counting sort
         # orders the edges, Kruskal's union-find then runs in numba
         w = np.empty(n * (k - 1), dtype=np.uint32)
-        _graph_weights(normals, ok, idx, k, w)
-        eu, ev = _sorted_edges(w, idx, k)
+        _graph_weights(points, normals, ok, idx, k, _OFF_PLANE, w)
+        eu, ev, m_patch = _sorted_edges(w, idx, k, int(round(_PATCH_WEIGHT * _W_STEPS)))
         del w
     else:
         eu = ev = np.zeros(0, dtype=np.int32)
+        m_patch = 0
     use_vp = viewpoint is not None
     vp = np.asarray(viewpoint, dtype=np.float64).reshape(3) if use_vp else np.zeros(3)
-    sign, n_comp, root = _orient_kernel(points, normals, ok, eu, ev, d, vp, use_vp)
+    sign, n_comp, root = _orient_kernel(points, normals, ok, eu, ev, m_patch, d, vp, use_vp)
     if not return_components:
         return normals * sign[:, None], int(n_comp)
     comp = np.full(n, -1, dtype=np.int32)

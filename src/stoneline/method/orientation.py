@@ -17,6 +17,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
+from stoneline.method.normals import SEED_POINTS
+
 #: Points within this many radii either side of a core border vote on orientation.
 ORIENTATION_BAND = 2.0
 
@@ -25,9 +27,9 @@ ORIENTATION_BAND = 2.0
 class OrientationPart:
     """What one piece tells about its orientation.
 
-    ``components``: the piece's components; ``seeds``: component -> (height
-    of its highest owned point along the seed direction, how that point's
-    normal faces the seed direction or viewpoint); ``ids``, ``core``,
+    ``components``: the piece's components; ``seeds``: component -> the
+    (height along the seed direction, how the normal faces the seed
+    direction or viewpoint) of its SEED_POINTS highest owned points; ``ids``, ``core``,
     ``comp``, ``normals``: the band records (input row, owned, component,
     float32 normal) of the points near the core's border.
     """
@@ -50,11 +52,12 @@ def orientation_part(xyz, normals, comp, core, ids, lo, hi, radius: float, direc
     seeds = {}
     if ok.any():
         rows = np.flatnonzero(ok)
-        rows = rows[np.lexsort((height[rows], comp[rows]))]
-        last = np.r_[np.flatnonzero(np.diff(comp[rows])), len(rows) - 1]
-        for i in rows[last]:
+        rows = rows[np.lexsort((-height[rows], comp[rows]))]  # by component, highest first
+        start = np.r_[0, np.flatnonzero(np.diff(comp[rows])) + 1]
+        rank = np.arange(len(rows)) - np.repeat(start, np.diff(np.r_[start, len(rows)]))
+        for i in rows[rank < SEED_POINTS]:
             toward = d if viewpoint is None else np.asarray(viewpoint, dtype=np.float64) - xyz[i]
-            seeds[int(comp[i])] = (float(height[i]), float(normals[i] @ toward))
+            seeds.setdefault(int(comp[i]), []).append((float(height[i]), float(normals[i] @ toward)))
     # band: owned points near the core's border and read points just outside it
     band = ORIENTATION_BAND * radius
     inside = core & (_distance_inside(xyz, lo, hi) <= band)
@@ -80,9 +83,10 @@ def solve_orientation(parts: list) -> tuple[list, int]:
 
     A point read by two tiles (owned by one, in the other's halo) votes on
     whether their components agree.  Components linked by votes form the
-    cloud's components; each is seeded, as untiled, at its highest point,
-    whose normal must face the seed direction, and the flips spread along
-    a maximum-agreement spanning tree.
+    cloud's components; the flips spread along a maximum-agreement spanning
+    tree from each one's highest point, and, as untiled, a component whose
+    SEED_POINTS highest points mostly face away from the seed direction is
+    turned over.
 
     Returns
     -------
@@ -104,8 +108,13 @@ def solve_orientation(parts: list) -> tuple[list, int]:
     mst = minimum_spanning_tree(g)
     mst = mst + mst.T
     _, label = connected_components(mst, directed=False)
-    best = _cloud_seeds(parts, base, label)
+    best, candidates = _cloud_seeds(parts, base, label)
     flip = _spread(mst, ea, eb, np.where(votes >= 0, 1.0, -1.0), best, n_nodes)
+    for k, cand in candidates.items():
+        # as untiled: the majority of the component's SEED_POINTS highest points (a tie: the highest's facing)
+        top = sorted(cand, key=lambda c: -c[0])[:SEED_POINTS]
+        if sum((-1.0 if f < 0 else 1.0) * flip[node] for _, node, f in top) < 0:
+            flip[:n_nodes][label == k] *= -1.0
     out = []
     for t, s in enumerate(parts):
         top = (base[t + 1] if t + 1 < len(base) else n_nodes) - base[t]
@@ -140,15 +149,17 @@ def _votes(parts: list, base: list, n_nodes: int):
     return ea[keep], eb[keep], votes[keep]
 
 
-def _cloud_seeds(parts: list, base: list, label: np.ndarray) -> dict:
-    """Per cloud component: (height, node, facing) of the highest owned point of its nodes."""
-    best = {}
+def _cloud_seeds(parts: list, base: list, label: np.ndarray) -> tuple[dict, dict]:
+    """Per cloud component: (height, node, facing) of the highest owned point of its nodes, and all its candidates."""
+    best, candidates = {}, {}
     for t, s in enumerate(parts):
-        for c, (height, facing) in s.seeds.items():
+        for c, points in s.seeds.items():
             k = int(label[base[t] + c])
-            if k not in best or height > best[k][0]:
-                best[k] = (height, base[t] + c, facing)
-    return best
+            for height, facing in points:
+                candidates.setdefault(k, []).append((height, base[t] + c, facing))
+                if k not in best or height > best[k][0]:
+                    best[k] = (height, base[t] + c, facing)
+    return best, candidates
 
 
 def _spread(mst, ea, eb, agree, best: dict, n_nodes: int) -> np.ndarray:
