@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import cube, open_square, plane, pocket_box, sphere
+from scipy.spatial import cKDTree
 
 from stoneline.errors import InvalidParameterError
 from stoneline.labels import BOUNDARY, NONE, RIDGE, VALLEY
@@ -35,9 +36,12 @@ def test_cube_edges_are_ridges(rng):
     det = detect_points(pts, DetectParams())
     # distance to the nearest edge: the second-largest |coordinate| near 1
     a = np.sort(np.abs(pts), axis=1)
+    on_edge = a[:, 1] > 1 - 0.1 * det.radius
     near_edge = a[:, 1] > 1 - 0.5 * det.radius
     far = a[:, 1] < 1 - 2 * det.radius
-    assert np.mean(det.labels[near_edge] == RIDGE) > 0.85
+    # a thin band (non-maximum suppression): most points on an edge, every feature point near one
+    assert np.mean(det.labels[on_edge] == RIDGE) > 0.7
+    assert np.isin(det.labels, (RIDGE, VALLEY))[~near_edge].mean() < 2e-3
     assert not np.isin(det.labels[far], (RIDGE, VALLEY)).any()
     assert np.mean(det.labels == VALLEY) < 1e-3
     assert np.mean(det.labels == BOUNDARY) < 0.02  # closed: (almost) no boundary
@@ -58,8 +62,11 @@ def test_pocket_floor_edges_are_valleys(rng):
         inside & (np.abs(z - 0.1) < 0.4 * r) & (np.abs(edge_xy - 0.5) < 0.4 * r) & (np.abs(y) < 0.4)
     rim = (np.abs(z - 0.5) < 0.4 * r) & (np.abs(edge_xy - 0.5) < 0.4 * r) & ((np.abs(x) < 0.4) | (np.abs(y) < 0.4))
     assert floor_edge.sum() > 50 and rim.sum() > 50
-    assert np.mean(det.labels[floor_edge] == VALLEY) > 0.9
-    assert np.mean(det.labels[rim] == RIDGE) > 0.9
+    for band, kind in ((floor_edge, VALLEY), (rim, RIDGE)):
+        lab = det.labels[band]
+        feat = lab[np.isin(lab, (RIDGE, VALLEY))]
+        assert len(feat) > 0.4 * len(lab)  # the band within 0.4 r is about twice the suppressed one
+        assert np.mean(feat == kind) > 0.97
 
 
 def test_open_square_boundary_only_on_border(rng):
@@ -126,3 +133,73 @@ def test_grid_and_kdtree_neighbourhoods_give_the_same_detection(rng, monkeypatch
     assert np.array_equal(grid.score, tree.score, equal_nan=True)
     assert np.array_equal(grid.local_spacing, tree.local_spacing, equal_nan=True)
     assert grid.info.truncated_neighborhoods == tree.info.truncated_neighborhoods
+
+
+# ---------------------------------------------------------------- noise, smooth curvature, shallow relief
+
+
+def test_noisy_cube_edges_found_faces_not(rng):
+    """Gaussian noise of 0.5 mean spacing: the radius grows with the noise; the edges stay, the faces stay clean."""
+    pts = cube(rng)
+    sp = cKDTree(pts).query(pts, k=2)[0][:, 1].mean()
+    noisy = pts + rng.normal(0, 0.5 * sp, pts.shape)
+    det = detect_points(noisy, DetectParams())
+    fixed = detect_points(noisy, DetectParams(noise_tolerance=None))
+    assert det.radius > 1.3 * fixed.radius
+    a = np.sort(np.abs(pts), axis=1)
+    to_edge = 1 - a[:, 1]
+    assert np.mean(det.labels[to_edge < sp] == RIDGE) > 0.6
+    assert np.isin(det.labels[to_edge > det.radius], (RIDGE, VALLEY)).mean() < 0.02
+    flagged = np.isin(det.labels, (RIDGE, VALLEY))
+    assert np.mean(to_edge[flagged] < 2 * sp) > 0.6
+    near = flagged & (to_edge < 2 * sp)
+    assert np.mean(det.labels[near] == RIDGE) > 0.97  # convex edges stay ridges under the noise
+
+
+@pytest.mark.parametrize("n", [1000, 2000, 4000])
+def test_small_sphere_and_cylinder_have_no_crease(n):
+    """Curvature radius 3-8 r: a uniform |s| of smooth curvature is no crease (the median contrast)."""
+    rng = np.random.default_rng(n)
+    v = rng.normal(size=(n, 3))
+    ball = v / np.linalg.norm(v, axis=1, keepdims=True)
+    t = rng.uniform(0, 2 * np.pi, n)
+    tube = np.c_[np.cos(t), np.sin(t), rng.uniform(-2, 2, n)]
+    for pts in (ball, tube):
+        det = detect_points(pts, DetectParams())
+        assert 1.0 / det.radius < 9
+        assert np.isin(det.labels, (RIDGE, VALLEY)).mean() < 0.005  # a few isolated points at most, no line
+        # without the contrast floor the upper tail of the uniform response would be flagged
+        assert np.isin(detect_points(pts, DetectParams(min_contrast=0)).labels, (RIDGE, VALLEY)).mean() > 0.05
+
+
+def test_v_grooves_of_three_depths_are_valleys():
+    """Grooves 1, 2 and 4 mean spacings deep (walls 4 spacings wide): each bottom is found, the flat is not."""
+    rng = np.random.default_rng(3)
+    n = 40_000
+    xy = rng.uniform(0, 1, (n, 2))
+    sp = 0.5 / np.sqrt(n)  # mean nearest-neighbour distance of uniform points
+    centres, depths, w = (0.2, 0.5, 0.8), (1, 2, 4), 4 * sp
+    z = np.zeros(n)
+    for c, d in zip(centres, depths):
+        z -= d * sp * np.clip(1 - np.abs(xy[:, 0] - c) / w, 0, None)
+    det = detect_points(np.c_[xy, z], DetectParams())
+    inner = (xy[:, 1] > 0.05) & (xy[:, 1] < 0.95)
+    for c in centres:
+        bottom = inner & (np.abs(xy[:, 0] - c) < sp)
+        assert np.mean(det.labels[bottom] == VALLEY) > 0.45
+    far = inner & (np.min([np.abs(xy[:, 0] - c) for c in centres], axis=0) > w + 1.5 * det.radius)
+    far &= (xy[:, 0] > 0.05) & (xy[:, 0] < 0.95)
+    assert not np.isin(det.labels[far], (RIDGE, VALLEY)).any()
+
+
+def test_paper_preset_keeps_the_plain_rule(rng):
+    """--preset paper: no noise scaling, no suppression, no contrast floor (the method as published)."""
+    p = PRESETS["paper"]
+    assert p.noise_tolerance is None and p.nms == 0 and p.min_contrast == 0
+    pts = cube(rng, n=8000)
+    det = detect_points(pts, p)
+    assert det.radius == pytest.approx(detect_points(pts, DetectParams(noise_tolerance=None)).radius)
+    from stoneline.method.threshold import labels_above
+
+    assert np.array_equal(np.isin(det.labels, (RIDGE, VALLEY)), np.isin(labels_above(det.score, det.threshold),
+                                                                         (RIDGE, VALLEY)))

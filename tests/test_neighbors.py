@@ -190,3 +190,19 @@ def test_spatial_order_is_a_stable_morton_permutation(rng):
         first.setdefault(i % 5000, []).append(i)
     assert all(v[0] < v[1] for v in first.values())
     assert len(spatial_order(np.zeros((3, 3)))) == 3
+
+
+def test_noise_level_measures_noise_not_curvature():
+    """nu of a quadric fit: ~0 on a clean sphere of radius 6 r, ~0.5-0.7 sigma / r with noise of sigma."""
+    from stoneline.method.neighbors import estimate_radius, noise_level, noise_scale
+
+    rng = np.random.default_rng(0)
+    v = rng.normal(size=(3000, 3))
+    ball = v / np.linalg.norm(v, axis=1, keepdims=True)
+    r = estimate_radius(ball, 16)
+    assert noise_level(ball, r) < 1e-3
+    sigma = 0.05 * r
+    nu = noise_level(ball + rng.normal(0, sigma, ball.shape), r)
+    assert 0.4 * sigma / r < nu < 0.8 * sigma / r
+    assert noise_scale(0.01, 0.025) == 1.0 and noise_scale(0.1, 0.025) == pytest.approx(2.0)
+    assert noise_scale(10.0, 0.025) == 3.0 and noise_scale(0.1, None) == 1.0 and noise_scale(np.nan, 0.025) == 1.0

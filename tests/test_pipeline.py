@@ -16,7 +16,7 @@ from stoneline.method.run import detect_points, lines_from_detection
 
 def _lines(points, params=LineParams()):
     det = detect_points(points)
-    return det, lines_from_detection(points, det.labels, det.radius, det.info.mean_spacing, params)
+    return det, lines_from_detection(points, det.band, det.radius, det.info.mean_spacing, params)
 
 
 def _cube_edges():
@@ -29,11 +29,14 @@ def _cube_edges():
 def test_a_cube_gives_its_twelve_ridges(rng):
     pts = cube(rng, 30000)
     det, out = _lines(pts)
-    assert out.polylines and all(pl.kind == RIDGE for pl in out.polylines)
-    s = curve_scores(out.polylines, _cube_edges(), 3 * det.info.mean_spacing)
+    creases = [pl for pl in out.polylines if pl.kind != BOUNDARY]
+    assert creases and all(pl.kind == RIDGE for pl in creases)
+    # a closed surface: a boundary line only around a void of the random sample, short
+    assert sum(pl.length() for pl in out.polylines if pl.kind == BOUNDARY) < 0.02 * sum(pl.length() for pl in creases)
+    s = curve_scores(creases, _cube_edges(), 3 * det.info.mean_spacing)
     assert s["completeness"] > 0.9 and s["precision"] > 0.95
     # twelve edges, possibly joined at corners: never more pieces than edges
-    assert len(out.polylines) <= 12 and s["pieces"] <= 1.5
+    assert len(creases) <= 12 and s["pieces"] <= 1.5
 
 
 def test_a_v_groove_gives_one_valley_and_two_rim_ridges(rng):
@@ -54,7 +57,8 @@ def test_a_v_groove_gives_one_valley_and_two_rim_ridges(rng):
     border = Polyline(np.vstack([np.c_[x, -np.ones_like(x), z], np.c_[x[::-1], np.ones_like(x), z[::-1]]]),
                       BOUNDARY, closed=True)
     s = curve_scores([pl for pl in out.polylines if pl.kind == BOUNDARY], [border], 2 * tol)
-    assert s["completeness"] > 0.9 and s["precision"] > 0.9 and s["pieces"] <= 4
+    # pieces: cut at the right-angled corners and where the groove's creases cross the border
+    assert s["completeness"] > 0.9 and s["precision"] > 0.9 and s["pieces"] <= 6
 
 
 def test_an_open_square_gives_one_closed_boundary_loop(rng):

@@ -40,10 +40,11 @@ def test_passes_cut_where_a_summary_is_needed():
 
 
 @pytest.mark.parametrize("lines, expected", [
-    (LineParams(), 2 + 4 + 1),
-    (LineParams(growth_n=8.0), 2 + 4 + 1),  # the lines grow on the whole cloud's sparse points
-    (LineParams(refine_radius=4.0), 2 + 8 + 1),
-    (LineParams(voxel=2.0), 2 + 4 + 2),
+    # neighbours, score and the labels' suppression each read r; the robust boundary and its band 2.5 r
+    (LineParams(), 5.5 + 4 + 1),
+    (LineParams(growth_n=8.0), 5.5 + 4 + 1),  # the lines grow on the whole cloud's sparse points
+    (LineParams(refine_radius=4.0), 5.5 + 8 + 1),
+    (LineParams(voxel=2.0), 5.5 + 4 + 2),
 ])
 def test_halo_is_the_sum_of_the_reaches(lines, expected):
     ctx = Context(detect=DetectParams(), lines=lines)
@@ -82,6 +83,7 @@ def test_every_parameter_is_read_by_a_declared_stage():
 
 
 @pytest.mark.parametrize("field, first", [("voxel", "sparse"), ("tau", "grow"), ("percentile", "score"),
-                                          ("boundary_angle", "labels"), ("neighbors", "neighbors")])
+                                          ("boundary_angle", "boundary"), ("boundary_test", "boundary"),
+                                          ("neighbors", "neighbors")])
 def test_a_parameter_names_the_first_stage_it_changes(field, first):
     assert next(s.name for s in STAGES if field in s.params) == first

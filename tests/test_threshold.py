@@ -29,7 +29,7 @@ def test_whole_cloud_percentile_is_exact_and_the_sigma_rule_adds_up():
 
 def test_a_whole_cloud_cannot_be_merged_with_pieces():
     with pytest.raises(ValueError, match="piece"):
-        merge_stats([score_stats(np.ones(3)), score_stats(np.ones(3), whole=False)])
+        merge_stats([score_stats(np.ones(3), 80.0), score_stats(np.ones(3), whole=False)])
 
 
 def test_labels_above():
@@ -40,3 +40,23 @@ def test_labels_above():
 def test_empty_scores_give_no_threshold():
     assert np.isnan(threshold(score_stats(np.array([np.nan])), percentile=None, sigma=1.5))
     assert np.isnan(threshold(score_stats(np.zeros(0), 80), percentile=80, sigma=1.5))
+
+
+def test_labels_near_maxima_keep_the_crest_and_the_weak_side_of_a_seed():
+    from stoneline.method.threshold import labels_near_maxima
+
+    # a chain 0-1-2-3-4 (each point's neighbours: itself and the next ones on both sides)
+    score = np.array([-0.1, -0.5, -1.0, -0.7, -0.2])
+    idx = np.array([[0, 1, -1], [1, 0, 2], [2, 1, 3], [3, 2, 4], [4, 3, -1]], dtype=np.int32)
+    counts = np.array([2, 3, 3, 3, 2], dtype=np.int32)
+    lab = labels_near_maxima(score, 0.8, idx, counts, 0.65)
+    assert lab.tolist() == [0, 0, 1, 1, 0]  # 0.7 >= 0.65 x 1.0 joins the crest although below xi
+    assert np.array_equal(labels_near_maxima(score, 0.8, idx, counts, 0.0), labels_above(score, 0.8))
+
+
+def test_contrast_floor_is_a_multiple_of_the_median():
+    rng = np.random.default_rng(1)
+    s = rng.uniform(1.0, 1.2, 10_000)  # a uniform response: no feature
+    st = score_stats(s)
+    assert threshold(st, percentile=None, sigma=1.5) < 1.2
+    assert threshold(st, percentile=None, sigma=1.5, contrast=3.0) == pytest.approx(3 * np.median(s), rel=1e-3)

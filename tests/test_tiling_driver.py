@@ -133,8 +133,8 @@ def test_radius_from_a_sample_matches_the_exactsample_radius(box_file):
     src = open_source(box_file)
     sc, full = scan(src, keep=1.0)
     _, part = scan(src, keep=0.3)
-    exact, is_exact = sample_radius(full, sc.finite, DetectParams())
-    approx, approx_exact = sample_radius(part, sc.finite, DetectParams())
+    exact, _, is_exact = sample_radius(full, sc.finite, DetectParams())
+    approx, _, approx_exact = sample_radius(part, sc.finite, DetectParams())
     assert is_exact and not approx_exact
     assert approx == pytest.approx(exact, rel=0.05)
 
@@ -151,6 +151,22 @@ def test_tiled_labels_and_lines_are_the_untiled_ones_bit_for_bit(box_file, lp):
     for a, b in zip(tr.lines.polylines, un.lines.polylines):
         assert a.kind == b.kind and a.closed == b.closed and np.array_equal(a.points, b.points)
     assert np.array_equal(tr.points.xyz, un.points.xyz)  # the drawing's points, in input order
+
+
+def test_noisy_cloud_tiled_is_untiled_bit_for_bit(tmp_path):
+    """Noise grows the automatic radius (and the neighbour arrays): the tiles get the same radius, halo and labels."""
+    rng = np.random.default_rng(8)
+    cloud = sample_surface(box_mesh(), 30_000, seed=4)
+    xyz = cloud.xyz + rng.normal(0, 0.004, cloud.xyz.shape)  # about half the spacing
+    path = tmp_path / "noisy.npy"
+    np.save(path, xyz)
+    un = draw_cloud(read_cloud(path), DetectParams(), LineParams())
+    tr = draw_tiled(path, DetectParams(), LineParams(), TileParams(tiles=6, scheduler="inline"))
+    assert un.detection.radius > 1.2 * draw_cloud(read_cloud(path), DetectParams(noise_tolerance=None),
+                                                   LineParams()).detection.radius
+    assert tr.detection.radius == un.detection.radius
+    assert np.array_equal(tr.detection.labels, un.detection.labels)
+    assert len(tr.lines.polylines) == len(un.lines.polylines)
 
 
 def test_a_tile_without_points_adds_nothing(box_file, monkeypatch):

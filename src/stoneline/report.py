@@ -78,6 +78,7 @@ def draw_report(input_path: Path, result, seconds: dict, files, drawing: dict | 
             "resolved": {
                 "radius": det.radius, "threshold": det.threshold,
                 "mean_spacing": di.mean_spacing, "mean_neighbors": di.mean_neighbors,
+                "noise": di.noise, "radius_scale": di.radius_scale,
                 "refine_radius": li.refine_radius, "voxel": li.voxel,
                 "growth_radius": li.growth_radius, "orientation": di.orientation,
             },

@@ -131,6 +131,65 @@ def estimate_radius(
     return r
 
 
+#: The largest radius scale the noise rule gives (neighbour arrays grow with its square).
+MAX_NOISE_SCALE = 3.0
+
+
+def noise_level(points: np.ndarray, radius: float, *, tree: cKDTree | None = None, sample_size: int = 4000,
+                max_neighbors: int = 64, seed: int = 0) -> float:
+    """The cloud's noise relative to ``radius``: nu = median |residual| / r of a local quadric fit.
+
+    On the same position sample as :func:`estimate_radius`, each point's
+    neighbours within r are put in their PCA frame and fitted by a height
+    function h(u, v) of degree 2, which absorbs the surface's curvature;
+    the residuals left are the noise (and, on the few points near a crease,
+    the crease).  nu is the median over all those residuals, divided by r:
+    0 to 0.03 on the clean files of the benchmarks, about 0.5 sigma / r for
+    noise of sigma along the normal (0.11 on the noisy ABC files).  A sheet
+    thinner than r reads as noise too (both faces in one neighbourhood: a
+    plate 2 spacings thick gives 0.12), which matters only when most of the
+    cloud is such a sheet.  NaN where no sampled point has 7 neighbours.
+    """
+    n = len(points)
+    if tree is None:
+        tree = build_tree(points)
+    sample = points[position_sample(points, sample_size, seed)] if n > sample_size else points
+    k = int(min(max_neighbors, n))
+    dist, idx = tree.query(sample, k=k, distance_upper_bound=radius, workers=-1)
+    if k == 1:
+        dist, idx = dist[:, None], idx[:, None]
+    ok = np.isfinite(dist)
+    use = ok.sum(axis=1) >= 7  # more points than the 6 coefficients
+    if not use.any():
+        return float("nan")
+    ok, idx = ok[use], idx[use]
+    m = ok.sum(axis=1)
+    nb_pts = np.where(ok[..., None], points[np.minimum(idx, n - 1)], 0.0)
+    centre = nb_pts.sum(axis=1) / m[:, None]
+    d = np.where(ok[..., None], nb_pts - centre[:, None, :], 0.0) / radius
+    _, frame = np.linalg.eigh(np.einsum("nki,nkj->nij", d, d))
+    local = np.einsum("nki,nij->nkj", d, frame)  # columns: height along the normal, then the tangents
+    h, u, v = local[..., 0], local[..., 2], local[..., 1]
+    basis = np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=-1) * ok[..., None]
+    gram = np.einsum("nki,nkj->nij", basis, basis) + 1e-12 * np.eye(6)
+    coef = np.linalg.solve(gram, np.einsum("nki,nk->ni", basis, h)[..., None])[..., 0]
+    residual = np.abs(h - np.einsum("nki,ni->nk", basis, coef))
+    return float(np.median(residual[ok]))
+
+
+def noise_scale(nu: float, tolerance: float | None) -> float:
+    """How much the radius grows for noise nu: sqrt(nu / tolerance), within [1, MAX_NOISE_SCALE].
+
+    The noise in the centroid projection of k neighbours is ~ sigma / sqrt(k),
+    against a crease signal that grows like r: with k ~ r^2 their ratio falls
+    like nu / scale^2, so this scale brings nu / scale^2 down to ``tolerance``.
+    None (or a NaN nu): 1.
+    """
+    if tolerance is None or not np.isfinite(nu) or nu <= tolerance:
+        return 1.0
+    return float(min(np.sqrt(nu / tolerance), MAX_NOISE_SCALE))
+
+
 #: Cells per axis of the grid :func:`position_sample` hashes.
 _SAMPLE_GRID = 2**20
 

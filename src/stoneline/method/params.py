@@ -87,6 +87,11 @@ class DetectParams:
         Expected neighbour count the automatic radius aims at (the paper's best).
     radius : float or None, default=None
         Neighbourhood radius r in the input's units; None = automatic.
+    noise_tolerance : float or None, default=0.025
+        The automatic radius grows with the cloud's noise: when the median
+        plane-fit residual nu = median R / r exceeds this, r is scaled by
+        sqrt(nu / noise_tolerance) (at most 3; :func:`~stoneline.method.neighbors.noise_scale`).
+        None = the radius of ``neighbors`` alone.
     max_neighbors : int or None, default=None
         Width of the neighbour arrays; None = 2 x ``neighbors``.
     weights : {"robust", "paper", "none"}, default="robust"
@@ -104,12 +109,29 @@ class DetectParams:
         automatic rule xi = mean(|s|) + ``sigma`` std(|s|).
     sigma : float, default=1.5
         Multiplier of the automatic threshold rule.
+    min_contrast : float, default=2.5
+        xi is at least this multiple of the median |s|, the response of the
+        cloud's typical surface: a surface of smooth curvature alone (a
+        sphere, a cylinder) then gets no feature point.  2.5 is the ratio of
+        mean + 1.5 std to the median of pure noise (half-normal |s|), so on
+        a noisy cloud the floor stays at the relative rule.  0 = off.
+    nms : float, default=0.65
+        Non-maximum suppression across the feature: a point is a feature point
+        where the largest |s| within r exceeds xi and its own |s| is at least
+        ``nms`` times that largest |s|, so the band keeps about the same width
+        on strong and weak creases.  0 = the plain rule |s| > xi (Eqs. 15-16).
     min_depth : float, default=0.03
         Floor of the threshold as a fraction of r: xi >= min_depth * r, so a
         smooth or flat cloud gets no feature points from a relative rule
         (|s|/r ~ 0.42 sin(psi/2) at a crease of turning angle psi: 0.03 ~ 8 deg).
     boundary_angle : float, default=90.0
         Angle criterion epsilon in degrees (DESIGN §2.7).
+    boundary_test : {"robust", "angle"}, default="robust"
+        "angle": the paper's angle criterion alone (theta_max > epsilon);
+        "robust": the angle criterion (at least 120 deg), the half-disc
+        centroid shift and the support of neighbours that pass too, so that
+        uneven sampling gives no interior "border"
+        (:mod:`stoneline.method.boundary`).
     use_normals : bool, default=False
         Trust the normals the file carries instead of estimating them.
     toward : tuple of 3 floats, default=(0, 0, 1)
@@ -122,14 +144,18 @@ class DetectParams:
 
     neighbors: int = 16
     radius: float | None = None
+    noise_tolerance: float | None = 0.025
     max_neighbors: int | None = None
     weights: str = "robust"
     mu_r: float | None = None
     mu_theta: float | None = None
     percentile: float | None = None
     sigma: float = 1.5
+    min_contrast: float = 2.5
+    nms: float = 0.65
     min_depth: float = 0.03
     boundary_angle: float = 90.0
+    boundary_test: str = "robust"
     use_normals: bool = False
     toward: tuple = (0.0, 0.0, 1.0)
     method: str = "wcp"
@@ -141,6 +167,8 @@ class DetectParams:
         "neighbors": Param((Interval(3, closed="left", integer=True),),
                            "expected neighbour count for the automatic radius"),
         "radius": Param((_POSITIVE,), "neighbourhood radius in the input's units", none="automatic"),
+        "noise_tolerance": Param((_POSITIVE,), "noise ratio (median plane residual / r) above which the "
+                                 "automatic radius grows", none="no growth"),
         "max_neighbors": Param((Interval(3, closed="left", integer=True),), "width of the neighbour arrays",
                                none="2 x neighbors", cli=False),
         "weights": Param((OneOf(WEIGHTINGS),), "centroid weighting"),
@@ -150,8 +178,14 @@ class DetectParams:
         "percentile": Param((Interval(0, 100),), "feature threshold as a percentile of |s|",
                             none="the rule of --sigma"),
         "sigma": Param((_AT_LEAST_0,), "automatic threshold mean + SIGMA x std of |s|"),
+        "min_contrast": Param((_AT_LEAST_0,), "threshold floor as a multiple of the median |s|"),
+        "nms": Param((Interval(0, 1, closed="both"),), "non-maximum suppression: keep points whose |s| is at "
+                     "least this share of the largest |s| within r (0 = off)"),
         "min_depth": Param((_AT_LEAST_0,), "threshold floor as a fraction of the radius"),
         "boundary_angle": Param((Interval(0, 180, closed="right", unit="degrees"),), "angle criterion in degrees"),
+        "boundary_test": Param((OneOf(("robust", "angle")),), "boundary points: robust = angle criterion, "
+                                                                "centroid shift and neighbour support; "
+                                                                "angle = the paper's angle criterion alone"),
         "use_normals": Param((), "trust the input's normals"),
         "toward": Param((Satisfies(_a_direction, "a non-zero direction x,y,z"),),
                         "orientation seed direction when the file records no viewpoint",
@@ -166,14 +200,20 @@ class DetectParams:
         """Width of the neighbour arrays."""
         return self.max_neighbors or 2 * self.neighbors
 
+    def width_at(self, scale: float) -> int:
+        """Width of the neighbour arrays for a radius ``scale`` times that of ``neighbors`` (counts grow like r^2)."""
+        return int(np.ceil(self.width * scale * scale - 1e-9))
+
 
 #: The paper's exact configuration (Methods and "Parameter sensitivity
 #: analysis"): 16 neighbours, the 80th percentile, the weighted centroid of
-#: Eqs. (6)-(12), mu_r = 1e-3 in the data's units.  The boundary angle stays
-#: 90 deg: the paper's 20 deg flags every point (DESIGN §2.7).
+#: Eqs. (6)-(12), mu_r = 1e-3 in the data's units, the angle criterion alone
+#: for the boundary.  The boundary angle stays 90 deg: the paper's 20 deg flags
+#: every point (DESIGN §2.7).
 PRESETS = {
     "default": DetectParams(),
-    "paper": DetectParams(neighbors=16, percentile=80.0, weights="paper", mu_r=1e-3, min_depth=0.0),
+    "paper": DetectParams(neighbors=16, percentile=80.0, weights="paper", mu_r=1e-3, min_depth=0.0,
+                          noise_tolerance=None, nms=0.0, min_contrast=0.0, boundary_test="angle"),
 }
 
 

@@ -64,6 +64,11 @@ class DetectionInfo:
         Components the orientation was seeded in (None: input normals).
     undefined_normals : int
     dropped_nonfinite : int
+    noise : float or None
+        The noise measured for the automatic radius, nu = median |residual| / r
+        of a local quadric fit (None: a given radius, or no noise rule).
+    radius_scale : float
+        How much the noise rule grew the automatic radius (1: not at all).
     mu_r, mu_theta : float or None
         The weight scales used (None where the score has no weights).
     score_units : {"length", "ratio"} or None
@@ -81,6 +86,8 @@ class DetectionInfo:
     components: int | None
     undefined_normals: int
     dropped_nonfinite: int = 0
+    noise: float | None = None
+    radius_scale: float = 1.0
     mu_r: float | None = None
     mu_theta: float | None = None
     score_units: str | None = None
@@ -110,6 +117,9 @@ class Detection:
     local_spacing : (n,) float32 ndarray or None
         Distance to the 4th nearest neighbour (NaN where undefined): the
         splat radius of the drawing's depth buffers.
+    band : (n,) uint8 ndarray or None
+        The crease band the lines grow from: the labels, and the points
+        above the threshold that non-maximum suppression left out (None = the labels).
     """
 
     labels: np.ndarray
@@ -120,6 +130,7 @@ class Detection:
     info: DetectionInfo
     used: np.ndarray | None = None
     local_spacing: np.ndarray | None = None
+    band: np.ndarray | None = None
 
     def label_counts(self) -> dict:
         """Points per label name."""

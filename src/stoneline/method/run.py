@@ -21,7 +21,7 @@ from stoneline.method.results import Detection, DetectionInfo, DrawPoints, Lines
 from stoneline.method.stages import DETECT_STAGES, LINE_STAGES, Context, passes
 
 #: What detection hands on, per point, in the piece's order.
-DETECT_OUTPUTS = ("ids", "labels", "score", "normals", "local")
+DETECT_OUTPUTS = ("ids", "labels", "band", "score", "normals", "local")
 
 
 def live_keys(stages, keep) -> set:
@@ -103,7 +103,10 @@ def detection_info(ctx: Context, params: DetectParams, seconds: dict, **extra) -
     """The typed figures of a detection from the merged summaries."""
     s = ctx.summaries
     nc, orient, scales = s["neighbor_counts"], s["orientation"], s["scales"]
+    scale = s.get("radius_scale")
+    noise = None if scale is None or not np.isfinite(scale.noise) else float(scale.noise)
     return DetectionInfo(params=params, mean_spacing=s["spacing"], mean_neighbors=nc.mean_neighbors,
+                         noise=noise, radius_scale=1.0 if scale is None else float(scale.factor),
                          merged_duplicates=len(nc.gone), truncated_neighborhoods=nc.truncated,
                          orientation=orient.rule, components=orient.components,
                          undefined_normals=s["undefined_normals"], mu_r=scales.get("mu_r"),
@@ -147,11 +150,12 @@ def detect_points(points: np.ndarray, params: DetectParams = DetectParams(), *, 
     ids = state["ids"]
     nc = ctx.summaries["neighbor_counts"]
     labels = np.zeros(n, np.uint8)
+    band = np.zeros(n, np.uint8)
     score = np.empty(n)
     nrm = np.empty((n, 3))
     local = np.empty(n, dtype=state["local"].dtype)
     used = None
-    for out, key in ((labels, "labels"), (score, "score"), (nrm, "normals"), (local, "local")):
+    for out, key in ((labels, "labels"), (band, "band"), (score, "score"), (nrm, "normals"), (local, "local")):
         out[ids] = state[key]
         out[nc.gone] = out[nc.kept]
     if len(nc.gone):
@@ -159,7 +163,7 @@ def detect_points(points: np.ndarray, params: DetectParams = DetectParams(), *, 
         used[ids] = True
     return Detection(labels=labels, score=score, normals=nrm, radius=ctx.summaries["radius"],
                      threshold=ctx.summaries["threshold"].xi, info=detection_info(ctx, params, seconds),
-                     used=used, local_spacing=local)
+                     used=used, local_spacing=local, band=band)
 
 
 def detect_cloud(cloud: PointCloud, params: DetectParams = DetectParams(), *, on_stage=None) -> Detection:
@@ -184,6 +188,8 @@ def detect_cloud(cloud: PointCloud, params: DetectParams = DetectParams(), *, on
     n = len(xyz)
     labels = np.zeros(n, np.uint8)
     labels[finite] = det.labels
+    band = np.zeros(n, np.uint8)
+    band[finite] = det.labels if det.band is None else det.band
     score = np.full(n, np.nan)
     score[finite] = det.score
     nrm = np.full((n, 3), np.nan)
@@ -192,7 +198,7 @@ def detect_cloud(cloud: PointCloud, params: DetectParams = DetectParams(), *, on
     local[finite] = det.local_spacing
     used = np.zeros(n, dtype=bool)
     used[finite] = True if det.used is None else det.used
-    return replace(det, labels=labels, score=score, normals=nrm, used=used, local_spacing=local)
+    return replace(det, labels=labels, score=score, normals=nrm, used=used, local_spacing=local, band=band)
 
 
 def lines_info(ctx: Context, params: LineParams, junctions: int, seconds: dict, **extra) -> LinesInfo:
@@ -215,6 +221,7 @@ def lines_from_detection(points: np.ndarray, labels: np.ndarray, radius: float, 
     points : (n, 3) float64 ndarray
         Local coordinates.
     labels : (n,) uint8 ndarray
+        The points the lines grow from (the detection's band, or its labels).
     radius : float
         Detection radius r.
     spacing : float
@@ -239,7 +246,7 @@ def lines_from_detection(points: np.ndarray, labels: np.ndarray, radius: float, 
             raise InvalidParameterError(f"lines_from_detection: {name} must be > 0, got {v!r}")
     ctx = Context(detect=DetectParams(), lines=params, radius=radius,
                   summaries={"radius": float(radius), "spacing": float(spacing)})
-    state, seconds = run_stages(LINE_STAGES, _whole(points, labels=labels, radius=float(radius)), ctx,
+    state, seconds = run_stages(LINE_STAGES, _whole(points, band=labels, radius=float(radius)), ctx,
                                 keep=("polylines", "junctions"), on_stage=on_stage)
     return Lines(polylines=state["polylines"], info=lines_info(ctx, params, state["junctions"], seconds))
 
@@ -255,7 +262,8 @@ def draw_cloud(cloud: PointCloud, detect_params: DetectParams = DetectParams(),
     det = detect_cloud(cloud, detect_params, on_stage=on_stage)
     used = det.used if det.used is not None else slice(None)
     xyz, labels = cloud.xyz[used], det.labels[used]
-    lines = lines_from_detection(xyz, labels, det.radius, det.info.mean_spacing, line_params, on_stage=on_stage)
+    band = labels if det.band is None else det.band[used]
+    lines = lines_from_detection(xyz, band, det.radius, det.info.mean_spacing, line_params, on_stage=on_stage)
     points = DrawPoints(xyz=xyz, normals=det.normals[used], labels=labels, local_spacing=det.local_spacing[used],
                         mean_spacing=det.info.mean_spacing, offset=np.asarray(cloud.offset, dtype=np.float64),
                         colors=None if cloud.colors is None else cloud.colors[used], from_mesh=from_mesh(cloud))

@@ -26,8 +26,9 @@ normals        (n, 3) unit normals; components (n,) int32 or None
 centroids      neighbourhood centroids; terms: roughness terms (dict)
 score, depth   signed score s_i; plain centroid depth of a unit-free score or None
 is_length      whether the score is a length; score_units: "length"/"ratio"/None
-gap            largest angular gap of the angle criterion
-labels         (n,) uint8
+boundary       (n,) bool: the boundary test passed (``boundary_test``: robust, or the angle criterion);
+               boundary_band: and the band the boundary lines grow from
+labels, band   (n,) uint8: the labels, and the band the lines grow from
 refined        points after refinement; sparse: kind -> sparse points
 lines          polylines grown in the piece
 =============  ==============================================================
@@ -77,7 +78,8 @@ class Context:
     """What a stage reads besides the per-point state.
 
     ``radius``: given (``--radius``, or fixed for all tiles) or None (the
-    neighbours stage estimates it); ``summaries``: the merged cloud-wide
+    neighbours stage estimates it); ``scale``: how the noise rule scaled a
+    radius fixed for all tiles (None: not scaled); ``summaries``: the merged cloud-wide
     summaries so far, by name.
     """
 
@@ -85,6 +87,7 @@ class Context:
     lines: LineParams
     piece: Piece = Piece()
     radius: float | None = None
+    scale: "RadiusScale | None" = None
     viewpoint: np.ndarray | None = None
     summaries: dict | None = None
 
@@ -146,13 +149,44 @@ def _take(state: dict, rows, keys=("xyz", "ids", "core", "colors", "input_normal
 # ---------------------------------------------------------------- 1. neighbourhoods
 
 
-def neighbour_pass(points: np.ndarray, radius: float, params: DetectParams, *, tree=None):
+@dataclass(frozen=True)
+class RadiusScale:
+    """The noise rule's part in the automatic radius: the noise nu measured at the radius of ``neighbors``, the scale."""
+
+    noise: float
+    factor: float
+
+
+def automatic_radius(points: np.ndarray, params: DetectParams, *, tree=None,
+                     expected: float | None = None) -> tuple[float, RadiusScale]:
+    """The radius of ``expected`` (default ``params.neighbors``) neighbours, grown by the noise rule.
+
+    The noise is measured at that radius (:func:`~stoneline.method.neighbors.noise_level`)
+    and scales it by :func:`~stoneline.method.neighbors.noise_scale`.  A
+    sample of the cloud (``expected`` below ``neighbors``) measures the noise
+    at its own, wider radius: nu is rescaled to the cloud's radius (the
+    sample's curvature sag then counts a little more).
+    """
+    r = float(neighbors.estimate_radius(points, params.neighbors if expected is None else expected, tree=tree))
+    if params.noise_tolerance is None:
+        return r, RadiusScale(float("nan"), 1.0)
+    if expected is None or expected >= params.neighbors:
+        nu = neighbors.noise_level(points, r, tree=tree)
+    else:  # measured where the sample has ``neighbors`` neighbours; sigma / r_cloud = (sigma / r_sample) r_sample / r_cloud
+        widen = float(np.sqrt(params.neighbors / expected))
+        nu = neighbors.noise_level(points, r * widen, tree=tree) * widen
+    factor = neighbors.noise_scale(nu, params.noise_tolerance)
+    return r * factor, RadiusScale(nu, factor)
+
+
+def neighbour_pass(points: np.ndarray, radius: float, params: DetectParams, *, tree=None, width: int | None = None):
     """The one neighbour search: Omega(p) within r, and out to BOUNDARY_REACH r.
 
-    Returns the neighbourhoods, each point's distance to its nearest
-    distinct neighbour (NaN if none) and to its 4th neighbour (NaN if none).
+    ``width``: of the neighbour arrays (default ``params.width``).  Returns
+    the neighbourhoods, each point's distance to its nearest distinct
+    neighbour (NaN if none) and to its 4th neighbour (NaN if none).
     """
-    nbh = neighbors.radius_neighbors(points, radius, params.width, tree=tree, reach=BOUNDARY_REACH)
+    nbh = neighbors.radius_neighbors(points, radius, width or params.width, tree=tree, reach=BOUNDARY_REACH)
     local = nbh.dist[:, min(4, nbh.dist.shape[1] - 1)].copy()
     local[~np.isfinite(local)] = np.nan
     nn = neighbors.nearest_distinct(nbh.dist[:, 1:]) if nbh.dist.shape[1] > 1 else np.full(len(points), np.nan)
@@ -178,18 +212,19 @@ def kept_copies(points: np.ndarray, rows: np.ndarray, dup: np.ndarray) -> np.nda
 
 def _search(xyz, ctx: Context):
     tree = None
-    radius = ctx.radius
+    radius, scale = ctx.radius, ctx.scale or RadiusScale(float("nan"), 1.0)
     if radius is None:
         # the radius depends on the set of points only (its sample is chosen by position), not on their order
         tree = neighbors.build_tree(xyz)
-        radius = float(neighbors.estimate_radius(xyz, ctx.detect.neighbors, tree=tree))
-    return (radius,) + neighbour_pass(xyz, radius, ctx.detect, tree=tree)
+        radius, scale = automatic_radius(xyz, ctx.detect, tree=tree)
+    width = ctx.detect.width_at(scale.factor)
+    return (radius, scale, width) + neighbour_pass(xyz, radius, ctx.detect, tree=tree, width=width)
 
 
 def _neighbors(state: dict, ctx: Context) -> dict:
     """Spatial order, exact duplicates merged (the first input row kept), the neighbour search."""
     out = _take(state, neighbors.spatial_order(state["xyz"]))
-    radius, nbh, nn, local = _search(out["xyz"], ctx)
+    radius, scale, width, nbh, nn, local = _search(out["xyz"], ctx)
     gone = np.zeros(0, np.int64)
     kept = gone
     if nbh.dist.shape[1] > 1 and np.any(nbh.dist[:, 1] == 0):
@@ -198,8 +233,8 @@ def _neighbors(state: dict, ctx: Context) -> dict:
         copy = (rep != np.arange(len(rep))) & out["core"]
         gone, kept = out["ids"][copy], out["ids"][rep[copy]]
         out = _take(out, np.flatnonzero(rep == np.arange(len(rep))))
-        radius, nbh, nn, local = _search(out["xyz"], ctx)
-    out.update(radius=radius, nbh=nbh, nn=nn, local=local, copies=(gone, kept))
+        radius, scale, width, nbh, nn, local = _search(out["xyz"], ctx)
+    out.update(radius=radius, radius_scale=scale, width=width, nbh=nbh, nn=nn, local=local, copies=(gone, kept))
     return out
 
 
@@ -221,7 +256,7 @@ class NeighborCounts:
 
 def _neighbor_part(state: dict, ctx: Context) -> NeighborCounts:
     nbh, core = state["nbh"], state["core"]
-    full = nbh.idx.shape[1] == ctx.detect.width
+    full = nbh.idx.shape[1] == state["width"]
     return NeighborCounts(
         owned=int(np.count_nonzero(core)), read=len(core), neighbors=int(nbh.counts[core].sum()),
         truncated=int(np.count_nonzero(core & (nbh.dist[:, -1] < nbh.radius))) if full else 0,
@@ -257,10 +292,12 @@ def _spacing_merge(parts: list, ctx: Context) -> float:
 
 
 _NO_ROWS = np.zeros(0, np.int64)
-NEIGHBOR_COUNTS = Summary("neighbor_counts", ("nbh", "core", "copies"), _neighbor_part, _neighbor_merge,
+NEIGHBOR_COUNTS = Summary("neighbor_counts", ("nbh", "core", "copies", "width"), _neighbor_part, _neighbor_merge,
                           lambda ctx: NeighborCounts(0, 0, 0, 0, _NO_ROWS, _NO_ROWS))
 SPACING = Summary("spacing", ("nn", "core"), _spacing_part, _spacing_merge, lambda ctx: (0.0, 0))
 RADIUS = Summary("radius", ("radius",), lambda s, ctx: float(s["radius"]), _radius_merge, lambda ctx: ctx.radius)
+RADIUS_SCALE = Summary("radius_scale", ("radius_scale",), lambda s, ctx: s["radius_scale"],
+                       lambda parts, ctx: parts[0] if parts else ctx.scale, lambda ctx: ctx.scale)
 
 
 # ---------------------------------------------------------------- 2. normals
@@ -468,7 +505,8 @@ def _threshold_merge(parts: list, ctx: Context) -> Threshold:
     units = next((p[2] for p in parts if p[2] is not None), None)
     p = ctx.detect
     floor = p.min_depth * ctx.summary("radius") if is_length else 0.0  # the floor is a depth
-    return Threshold(threshold.threshold(stats, percentile=p.percentile, sigma=p.sigma, floor=floor),
+    return Threshold(threshold.threshold(stats, percentile=p.percentile, sigma=p.sigma, floor=floor,
+                                         contrast=p.min_contrast),
                      bool(is_length), units)
 
 
@@ -480,26 +518,59 @@ THRESHOLD = Summary("threshold", ("score", "core", "is_length", "score_units"), 
 
 
 def _boundary(state: dict, ctx: Context) -> dict:
-    """The angle criterion's largest gap (DESIGN §2.7)."""
-    nbh = state["nbh"]
-    return {"gap": boundary.max_angle_gap(state["xyz"], state["normals"], nbh.idx, nbh.counts_reach)}
+    """The boundary test (DESIGN §2.7) on the neighbours within 1.5 r: robust, or the angle criterion alone."""
+    nbh, p = state["nbh"], ctx.detect
+    if p.boundary_test == "angle":
+        gap = boundary.max_angle_gap(state["xyz"], state["normals"], nbh.idx, nbh.counts_reach)
+        mask = boundary.boundary_mask(gap, p.boundary_angle)
+        return {"boundary": mask, "boundary_band": mask}
+    mask, band = boundary.robust_boundary(state["xyz"], state["normals"], nbh.idx, nbh.counts_reach, p.boundary_angle)
+    return {"boundary": mask, "boundary_band": band}
 
 
-def final_labels(score, depth, gap, xi: float, radius: float, params: DetectParams) -> np.ndarray:
-    """Ridge / valley above xi (the floor on the plain depth for unit-free scores), then boundary."""
-    labels = threshold.labels_above(score, xi)
-    if depth is not None:  # a unit-free score: the same floor, on the plain centroid depth
-        with np.errstate(invalid="ignore"):
-            labels[~(np.abs(depth) >= params.min_depth * radius)] = NONE
-    # a crease point stays a crease point; the rest of the border is boundary
-    labels[boundary.boundary_mask(gap, params.boundary_angle) & (labels == NONE)] = BOUNDARY
-    return labels
+def _boundary_reach(ctx: Context, r: float) -> float:
+    # the angle criterion reads the points within 1.5 r: inside the 2 r the stages before it read; the
+    # robust test also reads its neighbours' evidence (within 1.5 r), each from the points within 1.5 r
+    # of it: 3 r in all; its band the robust test of the neighbours within 1.5 r: 4.5 r, 2.5 r beyond 2 r
+    return 2.5 * r if ctx.detect.boundary_test == "robust" else 0.0
+
+
+def final_labels(score, depth, is_boundary, xi: float, radius: float, params: DetectParams, nbh=None,
+                 *, band: bool = False, boundary_band=None):
+    """Ridge / valley near the maxima above xi (the floor on the plain depth for unit-free scores), then boundary.
+
+    ``nbh`` (the neighbourhoods within r) is needed when ``params.nms`` > 0.
+    With ``band``, also return the band the lines grow from: the labels,
+    every other point with |s| > xi, and the rest of ``boundary_band``
+    (default ``is_boundary``) as boundary.  The suppression keeps the
+    crest of a crease, which on an unevenly sampled edge leaves gaps along
+    it (one point in four on a randomly sampled cube's edges); refinement
+    pulls the whole band onto the crest anyway, so the lines stay whole.
+    """
+    def finish(labels, border):
+        if depth is not None:  # a unit-free score: the same floor, on the plain centroid depth
+            with np.errstate(invalid="ignore"):
+                labels[~(np.abs(depth) >= params.min_depth * radius)] = NONE
+        # a crease point stays a crease point; the rest of the border is boundary
+        labels[border & (labels == NONE)] = BOUNDARY
+        return labels
+
+    plain = threshold.labels_above(score, xi)
+    labels = plain.copy() if params.nms <= 0 else \
+        threshold.labels_near_maxima(score, xi, nbh.idx, nbh.counts, params.nms)
+    if not band:
+        return finish(labels, is_boundary)
+    crest = np.isin(labels, (RIDGE, VALLEY))
+    plain[crest] = labels[crest]
+    return finish(labels, is_boundary), finish(plain, is_boundary if boundary_band is None else boundary_band)
 
 
 def _labels(state: dict, ctx: Context) -> dict:
-    """Ridge / valley / boundary labels (Eqs. 15-16)."""
+    """Ridge / valley / boundary labels (Eqs. 15-16), and the band the lines grow from."""
     xi = ctx.summary("threshold").xi
-    return {"labels": final_labels(state["score"], state["depth"], state["gap"], xi, state["radius"], ctx.detect)}
+    labels, band = final_labels(state["score"], state["depth"], state["boundary"], xi, state["radius"], ctx.detect,
+                                state["nbh"], band=True, boundary_band=state["boundary_band"])
+    return {"labels": labels, "band": band}
 
 
 # ---------------------------------------------------------------- 6. lines
@@ -512,7 +583,7 @@ def _refine(state: dict, ctx: Context) -> dict:
     lp = ctx.lines
     kinds = (RIDGE, VALLEY) + ((BOUNDARY,) if lp.refine_boundary else ())
     stats: dict = {}
-    refined = refine.refine_labels(state["xyz"], state["labels"], lp.refine_radius * state["radius"],
+    refined = refine.refine_labels(state["xyz"], state["band"], lp.refine_radius * state["radius"],
                                    lp.refine_iterations, kinds=kinds, stats=stats)
     return {"refined": refined, "refine_truncated": int(stats.get("truncated", 0))}
 
@@ -527,7 +598,7 @@ def _sparse(state: dict, ctx: Context) -> dict:
     from stoneline.method import curves
 
     voxel = ctx.lines.voxel * ctx.summary("spacing")
-    refined, labels, ids = state["refined"], state["labels"], state["ids"]
+    refined, labels, ids = state["refined"], state["band"], state["ids"]
     out = {}
     for k in LINE_KINDS:
         rows = np.flatnonzero(labels == k)
@@ -631,9 +702,10 @@ def _halo_sparse(ctx: Context, r: float) -> float:
 
 #: Detection, in order (DESIGN §2 steps 1-7): labelled points.
 DETECT_STAGES = (
-    Stage("neighbors", ("xyz",), ("xyz", "ids", "core", "colors", "input_normals", "radius", "nbh", "nn", "local",
-                                  "copies"),
-          _neighbors, feeds=(RADIUS, SPACING, NEIGHBOR_COUNTS), params=("neighbors", "radius", "max_neighbors"),
+    Stage("neighbors", ("xyz",), ("xyz", "ids", "core", "colors", "input_normals", "radius", "radius_scale", "width",
+                                  "nbh", "nn", "local", "copies"),
+          _neighbors, feeds=(RADIUS, RADIUS_SCALE, SPACING, NEIGHBOR_COUNTS),
+          params=("neighbors", "radius", "noise_tolerance", "max_neighbors"),
           reach=lambda ctx, r: r),  # normals and roughness read the points within r
     Stage("normals", ("xyz", "nbh", "input_normals"), ("normals", "centroids", "components", "n_components"),
           _normals, feeds=(ORIENTATION, UNDEFINED_NORMALS), params=("use_normals", "toward")),
@@ -642,18 +714,21 @@ DETECT_STAGES = (
     Stage("score", ("xyz", "normals", "components", "nbh", "terms"), ("normals", "score", "depth", "is_length",
                                                                       "score_units"),
           _score, needs=("orientation", "scales"), feeds=(THRESHOLD,),
-          params=("method", "weights", "percentile", "sigma", "min_depth"),
+          params=("method", "weights", "percentile", "sigma", "min_depth", "min_contrast"),
           reach=lambda ctx, r: r),  # each neighbour's roughness
-    # the angle criterion reads the points within 1.5 r: inside the 2 r the score needs
-    Stage("boundary", ("xyz", "normals", "nbh"), ("gap",), _boundary),
-    Stage("labels", ("score", "depth", "gap", "radius"), ("labels",), _labels, needs=("threshold",),
-          params=("min_depth", "boundary_angle")),
+    Stage("boundary", ("xyz", "normals", "nbh"), ("boundary", "boundary_band"), _boundary,
+          params=("boundary_angle", "boundary_test"),
+          reach=_boundary_reach),
+    Stage("labels", ("score", "depth", "boundary", "boundary_band", "radius", "nbh"), ("labels", "band"), _labels,
+          needs=("threshold",),
+          params=("min_depth", "nms"),
+          reach=lambda ctx, r: r if ctx.detect.nms > 0 else 0.0),  # the scores of the neighbours within r
 )
 #: The feature lines, in order (DESIGN §2 steps 8-11): from labelled points to polylines.
 LINE_STAGES = (
-    Stage("refine", ("xyz", "labels", "radius"), ("refined", "refine_truncated"), _refine, feeds=(REFINE_TRUNCATED,),
+    Stage("refine", ("xyz", "band", "radius"), ("refined", "refine_truncated"), _refine, feeds=(REFINE_TRUNCATED,),
           reach=_halo_refine, params=("refine_iterations", "refine_radius", "refine_boundary")),
-    Stage("sparse", ("refined", "labels", "ids"), ("sparse",), _sparse, needs=("spacing",), feeds=(SPARSE,),
+    Stage("sparse", ("refined", "band", "ids"), ("sparse",), _sparse, needs=("spacing",), feeds=(SPARSE,),
           reach=_halo_sparse, params=("voxel",)),
     # the lines grow on the sparse points of the whole cloud (a few % of its points): a line that
     # crosses tiles grows as one, exactly as in memory

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from stoneline.labels import RIDGE, VALLEY
@@ -34,9 +35,9 @@ class ScoreStats:
         Finite scores, and how many of them are 0.
     total, total_sq : float
         Sum of |s| and of s^2.
-    hist : (HIST_BINS,) int64 ndarray or None
-        Counts of log2 |s| (for a percentile over pieces); None when
-        ``percentile`` is exact.
+    hist : (HIST_BINS,) int64 ndarray
+        Counts of log2 |s|: the median (the same on a whole cloud as over
+        tiles) and a percentile over pieces.
     percentile : float or None
         The exact percentile, known only for a whole cloud.
     """
@@ -59,23 +60,22 @@ def score_stats(score: np.ndarray, percentile: float | None = None, *, whole: bo
     D = np.abs(score[np.isfinite(score)])
     zeros = int(np.count_nonzero(D == 0))
     base = dict(count=int(len(D)), zeros=zeros, total=float(D.sum()), total_sq=float(np.dot(D, D)))
-    if whole:
-        exact = None
-        if percentile is not None:
-            exact = float(np.percentile(D, percentile)) if len(D) else float("nan")
-        return ScoreStats(**base, percentile=exact)
     pos = D[D > 0]
     lo, hi = HIST_RANGE
     b = np.clip(((np.log2(pos) - lo) / (hi - lo) * HIST_BINS).astype(np.int64), 0, HIST_BINS - 1)
-    return ScoreStats(**base, hist=np.bincount(b, minlength=HIST_BINS).astype(np.int64))
+    hist = np.bincount(b, minlength=HIST_BINS).astype(np.int64)  # the median, the same whole or over tiles
+    exact = None
+    if whole and percentile is not None:
+        exact = float(np.percentile(D, percentile)) if len(D) else float("nan")
+    return ScoreStats(**base, hist=hist, percentile=exact)
 
 
 def merge_stats(parts: list) -> ScoreStats:
     """The statistics of the union of the pieces (a single whole piece is returned as it is)."""
     if len(parts) == 1:
         return parts[0]
-    if any(p.hist is None for p in parts):
-        raise ValueError("merge_stats: only piece statistics (whole=False) can be merged")
+    if any(p.percentile is not None for p in parts):
+        raise ValueError("merge_stats: a whole cloud's exact percentile cannot be merged with other pieces")
     hist = np.zeros(HIST_BINS, dtype=np.int64)
     for p in parts:
         hist += p.hist
@@ -87,6 +87,11 @@ def percentile_of(stats: ScoreStats, percentile: float) -> float:
     """The ``percentile`` of |s|: exact for a whole cloud, else from the histogram."""
     if stats.percentile is not None:
         return stats.percentile
+    return histogram_percentile(stats, percentile)
+
+
+def histogram_percentile(stats: ScoreStats, percentile: float) -> float:
+    """The ``percentile`` of |s| from the histogram (to 1 part in 2^13), on a whole cloud as over tiles."""
     n = stats.count
     if not n:
         return float("nan")
@@ -101,8 +106,19 @@ def percentile_of(stats: ScoreStats, percentile: float) -> float:
     return float(2.0 ** (lo + (k + min(max(frac, 0.0), 1.0)) * (hi - lo) / HIST_BINS))
 
 
-def threshold(stats: ScoreStats, *, percentile: float | None, sigma: float, floor: float = 0.0) -> float:
-    """xi: the ``percentile`` of |s|, or mean + ``sigma`` std without one; at least ``floor``."""
+def threshold(stats: ScoreStats, *, percentile: float | None, sigma: float, floor: float = 0.0,
+              contrast: float = 0.0) -> float:
+    """xi: the ``percentile`` of |s|, or mean + ``sigma`` std without one; at least ``floor``.
+
+    ``contrast`` > 0: xi is also at least ``contrast`` times the median |s|.
+    The median is the response of the cloud's typical surface.  On a
+    surface of smooth curvature alone (a sphere, a cylinder) |s| varies
+    little about it, and a relative rule alone would flag the upper tail;
+    on one of noise alone (half-normal |s|) mean + 1.5 std is 2.5 medians,
+    so a contrast of 2.5 leaves a noisy cloud to the relative rule.
+    """
+    if contrast > 0 and stats.count:
+        floor = max(floor, contrast * histogram_percentile(stats, 50.0))
     if percentile is not None:
         xi = percentile_of(stats, percentile)
     elif not stats.count:
@@ -118,6 +134,49 @@ def labels_above(score: np.ndarray, xi: float) -> np.ndarray:
     labels = np.zeros(len(score), dtype=np.uint8)
     with np.errstate(invalid="ignore"):
         feat = np.abs(score) > xi
+    labels[feat & (score < 0)] = RIDGE
+    labels[feat & (score > 0)] = VALLEY
+    return labels
+
+
+@nb.njit(cache=True, parallel=True)
+def _largest_near(a, idx, counts):  # pragma: no cover - numba
+    out = np.empty(len(a))
+    for i in nb.prange(len(a)):
+        m = a[i]
+        for q in range(counts[i]):
+            j = idx[i, q]
+            if a[j] > m:  # NaN never is
+                m = a[j]
+        out[i] = m
+    return out
+
+
+def largest_near(score: np.ndarray, idx: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """The largest |s| over each point's neighbourhood (``idx[i, :counts[i]]``, the point itself included).
+
+    NaN scores count as none; NaN where the point and all its neighbours are NaN.
+    """
+    return _largest_near(np.abs(np.asarray(score, dtype=np.float64)), idx, counts.astype(np.int64))
+
+
+def labels_near_maxima(score: np.ndarray, xi: float, idx: np.ndarray, counts: np.ndarray, nms: float) -> np.ndarray:
+    """Ridge / valley labels with non-maximum suppression across the feature (Canny-like).
+
+    A point is a feature point where the largest |s| within its neighbourhood
+    exceeds ``xi`` (a seed is near) and its own |s| is at least ``nms`` times
+    that largest |s| (it is near the crest of the response).  Points just
+    below xi next to a strong crease join it; the flanks of a wide response
+    (a point beside a strong crease scores above xi too) are cut off, so
+    the band is about as wide on a strong crease as on a weak one.
+    ``nms`` = 0: :func:`labels_above`.
+    """
+    if nms <= 0:
+        return labels_above(score, xi)
+    top = largest_near(score, idx, counts)
+    labels = np.zeros(len(score), dtype=np.uint8)
+    with np.errstate(invalid="ignore"):
+        feat = (top > xi) & (np.abs(score) >= nms * top) & (score != 0)
     labels[feat & (score < 0)] = RIDGE
     labels[feat & (score > 0)] = VALLEY
     return labels

@@ -58,18 +58,18 @@ def _first_copies(xyz: np.ndarray) -> np.ndarray:
     return np.sort(order[new])
 
 
-def sample_radius(sample: np.ndarray, n_finite: int, params: DetectParams) -> tuple[float, bool]:
-    """The automatic radius: exactly as untiled when the sample is the whole cloud, else scaled to the sample."""
-    from stoneline.method.neighbors import estimate_radius
+def sample_radius(sample: np.ndarray, n_finite: int, params: DetectParams):
+    """The automatic radius and its noise scale: exactly as untiled when the sample is the whole cloud, else scaled to the sample."""
+    from stoneline.method.stages import automatic_radius
 
     if len(sample) == n_finite:
         first = _first_copies(sample)
         if len(first) < len(sample):  # untiled, duplicates are merged before the radius
             sample = sample[first]
-        return float(estimate_radius(sample, params.neighbors)), True
+        return (*automatic_radius(sample, params), True)
     # each other point is in the sample with probability m/n: (k - 1) others shrink to (k - 1) m / n
     expected = 1.0 + (params.neighbors - 1) * (len(sample) - 1) / max(n_finite - 1, 1)
-    return float(estimate_radius(sample, expected)), False
+    return (*automatic_radius(sample, params, expected=expected), False)
 
 
 def plan_for(sc: Scan, counts, origin, cell, halo: float, tiles_arg, workers: int, max_memory: float | None,
@@ -135,15 +135,15 @@ def _plan(source, sc, sample, keep, dparams, lparams, tparams, n_workers):
     origin, cell, dims = tplan.planning_grid(sc.lo - sc.offset, sc.hi - sc.offset)
     counts = density(sample, keep, origin, cell, dims)
     if dparams.radius is not None:
-        radius, exact = float(dparams.radius), True
+        radius, scale, exact = float(dparams.radius), None, True
     else:
-        radius, exact = sample_radius(sample, sc.finite, dparams)
+        radius, scale, exact = sample_radius(sample, sc.finite, dparams)
     halo = halo_width(STAGES, Context(detect=dparams, lines=lparams), radius)
     max_memory, budget = _budget(tparams)
     tiles_arg = "auto" if tparams.tiles is None else tparams.tiles
     plan = plan_for(sc, counts, origin, cell, halo, tiles_arg, n_workers, max_memory, exact_counts=keep >= 1.0,
                     budget=budget)
-    return radius, exact, plan
+    return radius, scale, exact, plan
 
 
 def _run_passes(executor, jobs, ctx: Context, rows: _Rows, progress, path) -> list:
@@ -169,7 +169,7 @@ def _run_passes(executor, jobs, ctx: Context, rows: _Rows, progress, path) -> li
 
 
 #: The summaries a tile task reads (the others are for the report only).
-_TASK_SUMMARIES = {"radius"} | {n for s in STAGES for n in s.needs}
+_TASK_SUMMARIES = {"radius", "radius_scale"} | {n for s in STAGES for n in s.needs}
 
 
 def _executor(tparams: TileParams):
@@ -228,10 +228,10 @@ def draw_tiled(path, dparams: DetectParams, lparams: LineParams, tparams: TilePa
         executor = executor or _executor(tparams)
         sec["start workers"] = time.perf_counter() - t
         n_workers = getattr(executor, "workers", 1)
-        radius, exact, plan = _plan(source, sc, sample, keep, dparams, lparams, tparams, n_workers)
+        radius, scale, exact, plan = _plan(source, sc, sample, keep, dparams, lparams, tparams, n_workers)
         del sample
-        ctx = Context(detect=dparams, lines=lparams, radius=radius, viewpoint=_viewpoint(source, sc),
-                      summaries={"radius": radius})
+        ctx = Context(detect=dparams, lines=lparams, radius=radius, scale=scale, viewpoint=_viewpoint(source, sc),
+                      summaries={"radius": radius, "radius_scale": scale})
         jobs = _jobs(source, sc, plan, ctx, tparams, n_workers, store)
         rows = _Rows(sc.count, store)
         t = time.perf_counter()

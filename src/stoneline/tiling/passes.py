@@ -143,7 +143,8 @@ def context(job: TileJob, summaries: dict) -> Context:
     """The stages' context on tile ``job.tile``: its core box, the fixed radius, the summaries so far."""
     tile = job.plan.tiles[job.tile]
     return Context(detect=job.detect, lines=job.lines, piece=Piece(job.tile, tile.lo, tile.hi, job.plan),
-                   radius=summaries["radius"], viewpoint=job.viewpoint, summaries=dict(summaries))
+                   radius=summaries["radius"], scale=summaries.get("radius_scale"), viewpoint=job.viewpoint,
+                   summaries=dict(summaries))
 
 
 def _state_file(job: TileJob, k: int) -> Path | None:
