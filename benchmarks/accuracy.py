@@ -13,6 +13,7 @@ Reads ../shared/data when it is there (it is not part of the product).
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -25,6 +26,9 @@ from stoneline.method.neighbors import build_tree, estimate_radius, radius_neigh
 from stoneline.method.normals import pca_normals
 from stoneline.method.params import PRESETS, DetectParams
 from stoneline.method.run import detect_points
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from pcednet import variants  # noqa: E402  (a sibling script)
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_DATA = HERE.parent.parent / "shared" / "data"
@@ -56,22 +60,8 @@ def surface_variation_labels(points, percentile=80.0, k=16):
     return (sv > np.percentile(sv, percentile)).astype(np.uint8)
 
 
-VARIANTS = {
-    "default (robust weights, mean+1.5sd)": PRESETS["default"],
-    "robust weights, 80th percentile": replace(PRESETS["default"], percentile=80.0),
-    "robust weights, 90th percentile": replace(PRESETS["default"], percentile=90.0),
-    "plain centroid (Eq. 3), mean+1.5sd": replace(PRESETS["default"], weights="none"),
-    "plain centroid (Eq. 3), 80th percentile": replace(PRESETS["default"], weights="none", percentile=80.0),
-    "paper weights (Eqs. 6-12, unit-free mu), mean+1.5sd": replace(PRESETS["default"], weights="paper"),
-    "paper weights, unit-free mu, 80th percentile": replace(PRESETS["default"], weights="paper", percentile=80.0),
-    "--preset paper (mu_r=1e-3 absolute, 80th percentile)": PRESETS["paper"],
-    "robust weights, 24 neighbours, mean+1.5sd": replace(PRESETS["default"], neighbors=24),
-    "robust weights, 12 neighbours, mean+1.5sd": replace(PRESETS["default"], neighbors=12),
-    "robust weights, mean+1.5sd, no floor (min_depth 0)": replace(PRESETS["default"], min_depth=0.0),
-    "robust weights, mean+1.5sd, min_depth 0.05": replace(PRESETS["default"], min_depth=0.05),
-    "robust weights, mean+1.0sd": replace(PRESETS["default"], sigma=1.0),
-    "robust weights, mean+2.0sd": replace(PRESETS["default"], sigma=2.0),
-}
+#: The alternatives: the same settings as the PCEDNet benchmark's (benchmarks/pcednet.py).
+VARIANTS = variants()
 
 
 def main() -> None:

@@ -83,7 +83,7 @@ def main() -> None:
         for name, kw in variants:
             params = replace(LineParams(), **kw)
             t = time.perf_counter()
-            pred = filter_curves(_lines(pts, det.labels, det.radius, det.info.mean_spacing, params), (1, 2))
+            pred = filter_curves(_lines(pts, det.band, det.radius, det.info.mean_spacing, params), (1, 2))
             sec = time.perf_counter() - t
             if not kind_aware:
                 pred = [Polyline(p.points, RIDGE, p.closed) for p in pred]

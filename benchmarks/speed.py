@@ -89,7 +89,7 @@ def time_draw(pts, ref: float) -> None:
         for _ in range(3):
             t = time.perf_counter()
             det = detect_points(pts, DetectParams())
-            lines = lines_from_detection(pts, det.labels, det.radius, det.info.mean_spacing, LineParams())
+            lines = lines_from_detection(pts, det.band, det.radius, det.info.mean_spacing, LineParams())
             method.append((time.perf_counter() - t, lines.info.seconds))
             t = time.perf_counter()
             report = run_draw(src, Path(tmp) / "out", DetectParams(), LineParams(), None, quiet=True)

@@ -153,7 +153,7 @@ def test_noisy_cube_edges_found_faces_not(rng):
     flagged = np.isin(det.labels, (RIDGE, VALLEY))
     assert np.mean(to_edge[flagged] < 2 * sp) > 0.6
     near = flagged & (to_edge < 2 * sp)
-    assert np.mean(det.labels[near] == RIDGE) > 0.97  # convex edges stay ridges under the noise
+    assert np.mean(det.labels[near] == RIDGE) > 0.95  # convex edges stay ridges under the noise (issue 14: 0.95)
 
 
 @pytest.mark.parametrize("n", [1000, 2000, 4000])

@@ -205,4 +205,4 @@ def test_noise_level_measures_noise_not_curvature():
     nu = noise_level(ball + rng.normal(0, sigma, ball.shape), r)
     assert 0.4 * sigma / r < nu < 0.8 * sigma / r
     assert noise_scale(0.01, 0.025) == 1.0 and noise_scale(0.1, 0.025) == pytest.approx(2.0)
-    assert noise_scale(10.0, 0.025) == 3.0 and noise_scale(0.1, None) == 1.0 and noise_scale(np.nan, 0.025) == 1.0
+    assert noise_scale(10.0, 0.025) == 2.0 and noise_scale(0.1, None) == 1.0 and noise_scale(np.nan, 0.025) == 1.0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from stoneline.cloud import PointCloud
 from stoneline.evaluate import curve_scores
@@ -194,3 +195,26 @@ def test_a_tile_without_points_adds_nothing(box_file, monkeypatch):
     assert len(tr.lines.polylines) == len(ref.lines.polylines)
     for a, b in zip(tr.lines.polylines, ref.lines.polylines):
         assert np.array_equal(a.points, b.points)
+
+
+def test_a_noisy_clouds_wider_neighbour_arrays_make_smaller_tiles():
+    """The memory model counts the neighbour slots the noise rule adds (8 bytes each)."""
+    from stoneline.tiling.memory import tile_points_for
+
+    plain = tile_points_for(8 * 2**30, 10_000_000, 2)
+    noisy = tile_points_for(8 * 2**30, 10_000_000, 2, extra_slots=DetectParams().width_at(2.0) - DetectParams().width)
+    assert noisy < 0.75 * plain
+
+
+def test_the_noise_of_a_sample_matches_the_whole_clouds():
+    """A cloud too large for the exact radius measures the noise on a sample, at the sample's own radius."""
+    from stoneline.tiling.driver import sample_radius
+
+    rng = np.random.default_rng(2)
+    cloud = sample_surface(box_mesh(), 60_000, seed=5).xyz
+    spacing = cKDTree(cloud).query(cloud, k=2)[0][:, 1].mean()
+    noisy = cloud + rng.normal(0, spacing, cloud.shape)
+    r_full, s_full, exact = sample_radius(noisy, len(noisy), DetectParams())
+    r_part, s_part, approx = sample_radius(noisy[rng.random(len(noisy)) < 0.3], len(noisy), DetectParams())
+    assert exact and not approx and s_full.factor > 1.2
+    assert s_part.noise == pytest.approx(s_full.noise, rel=0.08) and r_part == pytest.approx(r_full, rel=0.05)

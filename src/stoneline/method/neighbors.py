@@ -131,8 +131,9 @@ def estimate_radius(
     return r
 
 
-#: The largest radius scale the noise rule gives (neighbour arrays grow with its square).
-MAX_NOISE_SCALE = 3.0
+#: The largest radius scale the noise rule gives.  The neighbour arrays grow with its square (8 bytes a
+#: slot): detect on 1M points needs 650 B/pt at scale 1, 1.0 KB at 1.5, ~1.5 KB at 2.
+MAX_NOISE_SCALE = 2.0
 
 
 def noise_level(points: np.ndarray, radius: float, *, tree: cKDTree | None = None, sample_size: int = 4000,

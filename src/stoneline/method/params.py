@@ -87,10 +87,11 @@ class DetectParams:
         Expected neighbour count the automatic radius aims at (the paper's best).
     radius : float or None, default=None
         Neighbourhood radius r in the input's units; None = automatic.
-    noise_tolerance : float or None, default=0.025
-        The automatic radius grows with the cloud's noise: when the median
-        plane-fit residual nu = median R / r exceeds this, r is scaled by
-        sqrt(nu / noise_tolerance) (at most 3; :func:`~stoneline.method.neighbors.noise_scale`).
+    noise_tolerance : float or None, default=0.015
+        The automatic radius grows with the cloud's noise: when nu, the median
+        residual of local quadric fits over r (:func:`~stoneline.method.neighbors.noise_level`),
+        exceeds this, r is scaled by
+        sqrt(nu / noise_tolerance) (at most 2; :func:`~stoneline.method.neighbors.noise_scale`).
         None = the radius of ``neighbors`` alone.
     max_neighbors : int or None, default=None
         Width of the neighbour arrays; None = 2 x ``neighbors``.
@@ -144,7 +145,7 @@ class DetectParams:
 
     neighbors: int = 16
     radius: float | None = None
-    noise_tolerance: float | None = 0.025
+    noise_tolerance: float | None = 0.015
     max_neighbors: int | None = None
     weights: str = "robust"
     mu_r: float | None = None
@@ -167,7 +168,7 @@ class DetectParams:
         "neighbors": Param((Interval(3, closed="left", integer=True),),
                            "expected neighbour count for the automatic radius"),
         "radius": Param((_POSITIVE,), "neighbourhood radius in the input's units", none="automatic"),
-        "noise_tolerance": Param((_POSITIVE,), "noise ratio (median plane residual / r) above which the "
+        "noise_tolerance": Param((_POSITIVE,), "noise ratio (median quadric-fit residual / r) above which the "
                                  "automatic radius grows", none="no growth"),
         "max_neighbors": Param((Interval(3, closed="left", integer=True),), "width of the neighbour arrays",
                                none="2 x neighbors", cli=False),

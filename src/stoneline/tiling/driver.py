@@ -73,13 +73,13 @@ def sample_radius(sample: np.ndarray, n_finite: int, params: DetectParams):
 
 
 def plan_for(sc: Scan, counts, origin, cell, halo: float, tiles_arg, workers: int, max_memory: float | None,
-             exact_counts: bool = True, budget: str = "--max-memory") -> tplan.TilePlan:
+             exact_counts: bool = True, budget: str = "--max-memory", extra_slots: int = 0) -> tplan.TilePlan:
     """Tiles for ``--tiles auto`` (by memory and :data:`MAX_TILE_POINTS`) or ``--tiles N``.
 
     Raises :class:`ResourceError` when ``max_memory`` cannot hold the run:
     too little for any tile, or ``--tiles N`` making a tile larger than fits.
     """
-    fits = None if max_memory is None else tile_points_for(max_memory, sc.finite, workers, budget)
+    fits = None if max_memory is None else tile_points_for(max_memory, sc.finite, workers, budget, extra_slots)
     if tiles_arg == "auto":
         # at least two tiles per worker, so that every worker has work, unless tiles get small
         cap = min(MAX_TILE_POINTS, max(int(np.ceil(sc.finite / (2 * max(workers, 1)))), MIN_TILE_POINTS))
@@ -141,8 +141,9 @@ def _plan(source, sc, sample, keep, dparams, lparams, tparams, n_workers):
     halo = halo_width(STAGES, Context(detect=dparams, lines=lparams), radius)
     max_memory, budget = _budget(tparams)
     tiles_arg = "auto" if tparams.tiles is None else tparams.tiles
+    extra = 0 if scale is None else dparams.width_at(scale.factor) - dparams.width  # a noisy cloud's wider arrays
     plan = plan_for(sc, counts, origin, cell, halo, tiles_arg, n_workers, max_memory, exact_counts=keep >= 1.0,
-                    budget=budget)
+                    budget=budget, extra_slots=extra)
     return radius, scale, exact, plan
 
 

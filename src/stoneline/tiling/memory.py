@@ -10,6 +10,9 @@ MAX_TILE_POINTS = 2_000_000
 MIN_TILE_POINTS = 250_000
 #: Peak memory of one tile's passes, bytes per point read (detection alone measures ~1 KB/pt).
 TILE_BYTES_PER_POINT = 1300
+#: Bytes of one neighbour slot of a point (int32 index, float32 distance): the noise rule widens the
+#: arrays by (scale^2 - 1) x the default width, a tile's points by that many slots more.
+NEIGHBOR_SLOT_BYTES = 8
 #: Memory per input point outside the working tiles: the driver's per-row results (labels, scores,
 #: normals: 17 B, memory-mapped files whose pages may stay resident) and the sparse points the lines grow on.
 #: The tiles' states between passes are files on the workers' disks, not memory.
@@ -51,15 +54,17 @@ def _gib(nbytes: float) -> str:
     return f"{nbytes / 2**30:.3g} GiB"
 
 
-def tile_points_for(max_memory: float, n: int, workers: int, budget: str = "--max-memory") -> int:
+def tile_points_for(max_memory: float, n: int, workers: int, budget: str = "--max-memory",
+                    extra_slots: int = 0) -> int:
     """Most points a tile may own so that a run on ``n`` points with ``workers`` fits in ``max_memory`` bytes.
 
     Every worker works on one tile at a time; the halo is taken as 30 % more
     points read.  See :data:`TILE_BYTES_PER_POINT`, :data:`RESULT_BYTES_PER_POINT`,
-    :data:`PROCESS_BYTES`.  ``budget`` names ``max_memory`` in the error.
+    :data:`PROCESS_BYTES`.  ``budget`` names ``max_memory`` in the error;
+    ``extra_slots``: neighbour slots per point beyond the default width (a noisy cloud's).
     """
     workers = max(int(workers), 1)
-    per_tile_point = TILE_BYTES_PER_POINT * 1.3
+    per_tile_point = (TILE_BYTES_PER_POINT + NEIGHBOR_SLOT_BYTES * max(int(extra_slots), 0)) * 1.3
     fixed = PROCESS_BYTES * (2 * workers + 2) + RESULT_BYTES_PER_POINT * n
     cap = int((max_memory - fixed) / workers / per_tile_point)
     if cap < 20_000:
