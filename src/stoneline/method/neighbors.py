@@ -132,7 +132,7 @@ def estimate_radius(
 
 
 #: The largest radius scale the noise rule gives.  The neighbour arrays grow with its square (8 bytes a
-#: slot): detect on 1M points needs 650 B/pt at scale 1, 1.0 KB at 1.5, ~1.5 KB at 2.
+#: slot during the search): detect on 1M points peaks at 610 B/pt at scale 1, 1.3 KB at 1.94.
 MAX_NOISE_SCALE = 2.0
 
 

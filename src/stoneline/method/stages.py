@@ -18,8 +18,10 @@ Per-point state (the keys of the dict a stage reads and returns):
 xyz, ids       local coordinates (n, 3) and input row of each point
 core           (n,) bool: the piece owns the point (all, in memory)
 colors         (n, 3) uint8 or None; input_normals (n, 3) or None
-radius         the neighbourhood radius r (a scalar)
-nbh            :class:`~stoneline.method.neighbors.Neighborhoods`
+radius         the neighbourhood radius r (a scalar); radius_scale: the noise rule's part in it
+width          the width of the neighbour arrays (grown with the radius)
+nbh            :class:`~stoneline.method.neighbors.Neighborhoods` (without the distances)
+full           (n,) bool: every slot of the row is within r (farther neighbours may be missing)
 nn, local      distance to the nearest distinct and to the 4th neighbour
 copies         (gone, kept): input rows of merged duplicates and of their copy kept
 normals        (n, 3) unit normals; components (n,) int32 or None
@@ -36,7 +38,7 @@ lines          polylines grown in the piece
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -234,7 +236,11 @@ def _neighbors(state: dict, ctx: Context) -> dict:
         gone, kept = out["ids"][copy], out["ids"][rep[copy]]
         out = _take(out, np.flatnonzero(rep == np.arange(len(rep))))
         radius, scale, width, nbh, nn, local = _search(out["xyz"], ctx)
-    out.update(radius=radius, radius_scale=scale, width=width, nbh=nbh, nn=nn, local=local, copies=(gone, kept))
+    # rows whose every slot is within r (farther neighbours may be missing); then the distances go:
+    # no later stage reads them, and they are half the arrays (a noisy cloud's are wide)
+    full = nbh.dist[:, -1] < nbh.radius if nbh.idx.shape[1] == width else np.zeros(len(nn), dtype=bool)
+    out.update(radius=radius, radius_scale=scale, width=width, nbh=replace(nbh, dist=None), full=full, nn=nn,
+               local=local, copies=(gone, kept))
     return out
 
 
@@ -256,11 +262,9 @@ class NeighborCounts:
 
 def _neighbor_part(state: dict, ctx: Context) -> NeighborCounts:
     nbh, core = state["nbh"], state["core"]
-    full = nbh.idx.shape[1] == state["width"]
     return NeighborCounts(
         owned=int(np.count_nonzero(core)), read=len(core), neighbors=int(nbh.counts[core].sum()),
-        truncated=int(np.count_nonzero(core & (nbh.dist[:, -1] < nbh.radius))) if full else 0,
-        gone=state["copies"][0], kept=state["copies"][1])
+        truncated=int(np.count_nonzero(core & state["full"])), gone=state["copies"][0], kept=state["copies"][1])
 
 
 def _neighbor_merge(parts: list, ctx: Context) -> NeighborCounts:
@@ -292,7 +296,7 @@ def _spacing_merge(parts: list, ctx: Context) -> float:
 
 
 _NO_ROWS = np.zeros(0, np.int64)
-NEIGHBOR_COUNTS = Summary("neighbor_counts", ("nbh", "core", "copies", "width"), _neighbor_part, _neighbor_merge,
+NEIGHBOR_COUNTS = Summary("neighbor_counts", ("nbh", "core", "copies", "full"), _neighbor_part, _neighbor_merge,
                           lambda ctx: NeighborCounts(0, 0, 0, 0, _NO_ROWS, _NO_ROWS))
 SPACING = Summary("spacing", ("nn", "core"), _spacing_part, _spacing_merge, lambda ctx: (0.0, 0))
 RADIUS = Summary("radius", ("radius",), lambda s, ctx: float(s["radius"]), _radius_merge, lambda ctx: ctx.radius)
@@ -703,7 +707,7 @@ def _halo_sparse(ctx: Context, r: float) -> float:
 #: Detection, in order (DESIGN §2 steps 1-7): labelled points.
 DETECT_STAGES = (
     Stage("neighbors", ("xyz",), ("xyz", "ids", "core", "colors", "input_normals", "radius", "radius_scale", "width",
-                                  "nbh", "nn", "local", "copies"),
+                                  "nbh", "full", "nn", "local", "copies"),
           _neighbors, feeds=(RADIUS, RADIUS_SCALE, SPACING, NEIGHBOR_COUNTS),
           params=("neighbors", "radius", "noise_tolerance", "max_neighbors"),
           reach=lambda ctx, r: r),  # normals and roughness read the points within r
