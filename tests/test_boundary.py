@@ -213,3 +213,21 @@ def test_the_robust_test_widens_the_halo_by_2_5_r():
         return halo_width(STAGES, Context(detect=d, lines=LineParams()), 0.5)
     assert halo(DetectParams()) - halo(DetectParams(boundary_test="angle")) == pytest.approx(2.5 * 0.5)
     assert PRESETS["paper"].boundary_test == "angle" and DetectParams().boundary_test == "robust"
+
+
+def test_the_band_fills_the_robust_borders_gaps_and_nothing_inside(rng):
+    """Uniform random points on the unit square: the band adds the angle criterion's border points next to
+    robust ones (the lines grow from it), none of its scattered interior points."""
+    from stoneline.method.boundary import max_angle_gap, robust_boundary
+
+    pts = np.c_[rng.uniform(0, 1, (20000, 2)), np.zeros(20000)]
+    nbh, nrm = _setup(pts)
+    mask, band = robust_boundary(pts, nrm, nbh.idx, nbh.counts_reach)
+    edge = np.minimum.reduce([pts[:, 0], 1 - pts[:, 0], pts[:, 1], 1 - pts[:, 1]])
+    spacing = 0.5 / np.sqrt(len(pts))
+    assert np.all(band[mask])
+    rim = edge < spacing
+    assert band[rim].mean() > mask[rim].mean() + 0.02
+    angle = max_angle_gap(pts, nrm, nbh.idx, nbh.counts_reach) > np.pi / 2
+    inside = edge > 4 * nbh.radius
+    assert angle[inside].any() and not band[inside].any()
