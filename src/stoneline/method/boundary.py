@@ -131,6 +131,25 @@ def _largest_gap(pu, pv, ang, c, lo, hi):  # pragma: no cover - numba
     return wrap if wrap >= g else g
 
 
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _project(points, idx, i, c, nx, ny, nz, pu, pv):  # pragma: no cover - numba
+    """The first ``c`` neighbours of point i in its tangent plane (into pu, pv).
+
+    Returns the tangent basis u, v and the squared distance of the farthest of them.
+    """
+    ux, uy, uz, vx, vy, vz = _tangent_basis(nx, ny, nz)
+    far = 0.0
+    for a in range(c):
+        j = idx[i, a]
+        dx = points[j, 0] - points[i, 0]
+        dy = points[j, 1] - points[i, 1]
+        dz = points[j, 2] - points[i, 2]
+        pu[a] = dx * ux + dy * uy + dz * uz
+        pv[a] = dx * vx + dy * vy + dz * vz
+        far = max(far, dx * dx + dy * dy + dz * dz)
+    return ux, uy, uz, vx, vy, vz, far
+
+
 @nb.njit(cache=True, parallel=True, error_model="numpy")
 def _max_gap(points, normals, idx, counts, n_chunks, gap):  # pragma: no cover - numba
     n, k = idx.shape
@@ -145,15 +164,8 @@ def _max_gap(points, normals, idx, counts, n_chunks, gap):  # pragma: no cover -
             gap[i] = np.nan
             if not nx == nx:
                 continue
-            ux, uy, uz, vx, vy, vz = _tangent_basis(nx, ny, nz)
             c = counts[i]
-            for a in range(c):
-                j = idx[i, a]
-                dx = points[j, 0] - points[i, 0]
-                dy = points[j, 1] - points[i, 1]
-                dz = points[j, 2] - points[i, 2]
-                pu[a] = dx * ux + dy * uy + dz * uz
-                pv[a] = dx * vx + dy * vy + dz * vz
+            _project(points, idx, i, c, nx, ny, nz, pu, pv)
             for a in range(c):  # separate loops: this one vectorises
                 ang[a] = _atan2(pv[a], pu[a])
             gap[i] = _largest_gap(pu, pv, ang, c, lo, hi)
@@ -178,29 +190,21 @@ def _evidence(points, normals, idx, counts, n_chunks, gap, shift, inward, flat):
             flat[i] = False
             if not nx == nx:
                 continue
-            ux, uy, uz, vx, vy, vz = _tangent_basis(nx, ny, nz)
             c = counts[i]
+            ux, uy, uz, vx, vy, vz, far = _project(points, idx, i, c, nx, ny, nz, pu, pv)
             su = 0.0
             sv = 0.0
             suu = 0.0
             svv = 0.0
             suv = 0.0
-            far = 0.0
             for a in range(c):
-                j = idx[i, a]
-                dx = points[j, 0] - points[i, 0]
-                dy = points[j, 1] - points[i, 1]
-                dz = points[j, 2] - points[i, 2]
-                du = dx * ux + dy * uy + dz * uz
-                dv = dx * vx + dy * vy + dz * vz
-                pu[a] = du
-                pv[a] = dv
+                du = pu[a]
+                dv = pv[a]
                 su += du
                 sv += dv
                 suu += du * du
                 svv += dv * dv
                 suv += du * dv
-                far = max(far, dx * dx + dy * dy + dz * dz)
             for a in range(c):  # separate loops: this one vectorises
                 ang[a] = _atan2(pv[a], pu[a])
             gap[i] = _largest_gap(pu, pv, ang, c, lo, hi)

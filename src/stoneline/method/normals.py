@@ -414,6 +414,17 @@ def _union(parent, parity, size, ru, rv, rel):  # pragma: no cover - numba
     size[ru] += size[rv]
 
 
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _roots_relation(points, normals, parent, parity, u, v):  # pragma: no cover - numba
+    """The roots of u and v, whether their parities differ, and the edge's relation n_v . R(n_u)."""
+    ru, pu = _find_parity(parent, parity, u)
+    rv, pv = _find_parity(parent, parity, v)
+    rel = 0.0
+    if ru != rv:
+        rel, _ = _edge_relation(points, normals, u, v)
+    return ru, rv, pu ^ pv, rel
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewpoint):  # pragma: no cover - numba
     """Patches by Kruskal on the reliable edges, then the patches' relative signs by votes.
@@ -441,14 +452,10 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewp
     for t in range(m_patch):
         if joined >= n_ok - 1:
             break  # one tree spans every defined point
-        u = eu[t]
-        v = ev[t]
-        ru, pu = _find_parity(parent, parity, u)
-        rv, pv = _find_parity(parent, parity, v)
+        ru, rv, flip, rel = _roots_relation(points, normals, parent, parity, eu[t], ev[t])
         if ru == rv:
             continue
-        rel, _ = _edge_relation(points, normals, u, v)
-        _union(parent, parity, size, ru, rv, pu ^ pv ^ (1 if rel < 0 else 0))
+        _union(parent, parity, size, ru, rv, flip ^ (1 if rel < 0 else 0))
         joined += 1
     if joined < n_ok - 1 and m_patch < len(eu):
         # stage 2: votes of the remaining edges between patches, summed per patch pair
@@ -457,14 +464,10 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewp
         vote = np.empty(m2)
         q = 0
         for t in range(m_patch, len(eu)):
-            u = eu[t]
-            v = ev[t]
-            ru, pu = _find_parity(parent, parity, u)
-            rv, pv = _find_parity(parent, parity, v)
+            ru, rv, flip, rel = _roots_relation(points, normals, parent, parity, eu[t], ev[t])
             if ru == rv:
                 continue
-            rel, _ = _edge_relation(points, normals, u, v)
-            if pu ^ pv:
+            if flip:
                 rel = -rel  # the vote on the roots' relative sign
             if ru > rv:
                 ru, rv = rv, ru

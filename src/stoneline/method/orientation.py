@@ -112,8 +112,7 @@ def solve_orientation(parts: list) -> tuple[list, int]:
     flip = _spread(mst, ea, eb, np.where(votes >= 0, 1.0, -1.0), best, n_nodes)
     for k, cand in candidates.items():
         # as untiled: the majority of the component's SEED_POINTS highest points (a tie: the highest's facing)
-        top = sorted(cand, key=lambda c: -c[0])[:SEED_POINTS]
-        if sum((-1.0 if f < 0 else 1.0) * flip[node] for _, node, f in top) < 0:
+        if sum((-1.0 if f < 0 else 1.0) * flip[node] for _, node, f in cand[:SEED_POINTS]) < 0:
             flip[:n_nodes][label == k] *= -1.0
     out = []
     for t, s in enumerate(parts):
@@ -150,16 +149,15 @@ def _votes(parts: list, base: list, n_nodes: int):
 
 
 def _cloud_seeds(parts: list, base: list, label: np.ndarray) -> tuple[dict, dict]:
-    """Per cloud component: (height, node, facing) of the highest owned point of its nodes, and all its candidates."""
-    best, candidates = {}, {}
+    """Per cloud component: its candidates (height, node, facing), highest first, and the highest of them."""
+    candidates: dict = {}
     for t, s in enumerate(parts):
         for c, points in s.seeds.items():
             k = int(label[base[t] + c])
-            for height, facing in points:
-                candidates.setdefault(k, []).append((height, base[t] + c, facing))
-                if k not in best or height > best[k][0]:
-                    best[k] = (height, base[t] + c, facing)
-    return best, candidates
+            candidates.setdefault(k, []).extend((height, base[t] + c, facing) for height, facing in points)
+    for cand in candidates.values():
+        cand.sort(key=lambda c: -c[0])  # stable: equal heights keep the tile order
+    return {k: cand[0] for k, cand in candidates.items()}, candidates
 
 
 def _spread(mst, ea, eb, agree, best: dict, n_nodes: int) -> np.ndarray:

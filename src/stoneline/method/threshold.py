@@ -131,9 +131,13 @@ def threshold(stats: ScoreStats, *, percentile: float | None, sigma: float, floo
 
 def labels_above(score: np.ndarray, xi: float) -> np.ndarray:
     """Ridge (s < 0) / valley (s > 0) labels where |s| > ``xi`` (Eqs. 15-16), else 0."""
-    labels = np.zeros(len(score), dtype=np.uint8)
     with np.errstate(invalid="ignore"):
-        feat = np.abs(score) > xi
+        return _kinds(score, np.abs(score) > xi)
+
+
+def _kinds(score: np.ndarray, feat: np.ndarray) -> np.ndarray:
+    """Ridge (s < 0) / valley (s > 0) where ``feat``, else 0."""
+    labels = np.zeros(len(score), dtype=np.uint8)
     labels[feat & (score < 0)] = RIDGE
     labels[feat & (score > 0)] = VALLEY
     return labels
@@ -174,9 +178,5 @@ def labels_near_maxima(score: np.ndarray, xi: float, idx: np.ndarray, counts: np
     if nms <= 0:
         return labels_above(score, xi)
     top = largest_near(score, idx, counts)
-    labels = np.zeros(len(score), dtype=np.uint8)
     with np.errstate(invalid="ignore"):
-        feat = (top > xi) & (np.abs(score) >= nms * top) & (score != 0)
-    labels[feat & (score < 0)] = RIDGE
-    labels[feat & (score > 0)] = VALLEY
-    return labels
+        return _kinds(score, (top > xi) & (np.abs(score) >= nms * top))
