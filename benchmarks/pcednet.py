@@ -14,7 +14,13 @@ other files of the same sets (which we do not have), and the means of the
 PCEDNet paper's own result tables.  The bar of a set is the higher of the
 best two.
 
-    python benchmarks/pcednet.py [--data ../shared/data] [--preset paper] [--variants]
+    python benchmarks/pcednet.py [--data ../shared/data] [--preset paper] [--variants] [--ceilings]
+
+Next to each F1 the table gives the score's *ceiling*: the best F1 that one
+global threshold on |s| could reach on the file, chosen with the truth in
+hand.  It bounds every threshold rule on that score (a local rule such as the
+suppression can pass it); ``--ceilings`` gives the ceilings of every score
+the method offers, per set.
 
 Reads ../shared/data when it is there (it is not part of the product).
 """
@@ -58,8 +64,20 @@ def exact_f1(predicted: np.ndarray, truth: np.ndarray) -> tuple[float, float, fl
     return precision, recall, (2 * tp / (2 * tp + fp + fn) if tp + fp + fn else 1.0)
 
 
+def threshold_ceiling(score: np.ndarray, truth: np.ndarray) -> float:
+    """The best exact F1 of ``|score| > t`` over every threshold t (NaN scores never flagged)."""
+    a = np.nan_to_num(np.abs(score), nan=-1.0)
+    order = np.argsort(-a, kind="stable")
+    a, hit = a[order], truth[order]
+    last = np.r_[a[1:] != a[:-1], True] & (a > 0)  # cut only between distinct values, above 0
+    tp = np.cumsum(hit)[last]
+    flagged = np.flatnonzero(last) + 1
+    f1 = 2 * tp / (flagged + truth.sum())  # 2TP / (2TP + FP + FN), FP + FN = flagged + truth - 2TP
+    return float(f1.max()) if len(f1) else 0.0
+
+
 def score_file(path: Path, params: DetectParams) -> dict:
-    """Default detection on one labelled file: precision, recall, F1, the share of points flagged, seconds."""
+    """Detection on one labelled file: precision, recall, F1, the score's ceiling, the share flagged, seconds."""
     cloud = read_cloud(path)
     truth = truth_from_colors(cloud.colors) > 0
     t = time.perf_counter()
@@ -68,7 +86,7 @@ def score_file(path: Path, params: DetectParams) -> dict:
     predicted = np.isin(det.labels, (RIDGE, VALLEY))
     p, r, f = exact_f1(predicted, truth)
     return {"points": len(truth), "precision": p, "recall": r, "f1": f, "flagged": float(predicted.mean()),
-            "truth": float(truth.mean()), "seconds": seconds}
+            "truth": float(truth.mean()), "ceiling": threshold_ceiling(det.score, truth), "seconds": seconds}
 
 
 def best(scores: dict) -> tuple[str, float]:
@@ -89,13 +107,15 @@ def table(data: Path, params: DetectParams = DetectParams()) -> tuple[list, list
             row = score_file(path, params)
             method, f = best(anchors["files"].get(path.name, {"-": float("nan")}))
             files.append({"set": set_name, "file": name, **row, "best_anchor": method, "best_anchor_f1": f})
-            mine.append(row["f1"])
+            mine.append((row["f1"], row["ceiling"]))
         other = anchors["other_files_of_the_same_sets"][set_name]
         o_method, o_f1 = best(other["mean_F1"])
         tables = anchors["published_tables"]["sets"].get(set_name, {})
         t_key, t_f1 = best({k: v["mean_F1"] for k, v in tables.items()}) if tables else ("-", float("nan"))
         t_method = tables[t_key]["method"] if tables else "-"
-        sets.append({"set": set_name, "files": len(mine), "stoneline": float(np.mean(mine)) if mine else float("nan"),
+        f1s = np.array(mine, dtype=float).reshape(-1, 2)
+        sets.append({"set": set_name, "files": len(mine), "stoneline": float(f1s[:, 0].mean()) if mine else float("nan"),
+                     "ceiling": float(f1s[:, 1].mean()) if mine else float("nan"),
                      "anchor_mean_here": float(np.mean([best(anchors["files"][f"{n}.ply"])[1] for n in names
                                                         if f"{n}.ply" in anchors["files"]])),
                      "other_files": other["files"], "best_other": f"{o_f1:.3f} ({o_method})",
@@ -104,18 +124,21 @@ def table(data: Path, params: DetectParams = DetectParams()) -> tuple[list, list
 
 
 def markdown(files: list, sets: list) -> str:
-    out = ["| set | file | points | truth share | flagged | precision | recall | F1 | best published on this file |",
-           "|---|---|---|---|---|---|---|---|---|"]
+    out = ["| set | file | points | truth share | flagged | precision | recall | F1 | score's ceiling | "
+           "best published on this file |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
     for r in files:
         out.append(f"| {r['set']} | {r['file']} | {r['points']} | {r['truth']:.3f} | {r['flagged']:.3f} | "
-                   f"{r['precision']:.3f} | {r['recall']:.3f} | **{r['f1']:.3f}** | "
+                   f"{r['precision']:.3f} | {r['recall']:.3f} | **{r['f1']:.3f}** | {r['ceiling']:.3f} | "
                    f"{r['best_anchor_f1']:.3f} ({r['best_anchor']}) |")
-    out += ["", "| set | files here | stoneline, mean F1 here | best published per file here, mean | "
-                "best published on the other files | best in the paper's tables | goal (other files) |",
-            "|---|---|---|---|---|---|---|"]
+    out += ["", "| set | files here | stoneline, mean F1 here | score's ceiling here | "
+                "best published per file here, mean | best published on the other files | "
+                "best in the paper's tables | goal (other files) |",
+            "|---|---|---|---|---|---|---|---|"]
     for s in sets:
-        out.append(f"| {s['set']} | {s['files']} | **{s['stoneline']:.3f}** | {s['anchor_mean_here']:.3f} | "
-                   f"{s['best_other']} ({s['other_files']} files) | {s['best_tables']} | {s['goal']:.2f} |")
+        out.append(f"| {s['set']} | {s['files']} | **{s['stoneline']:.3f}** | {s['ceiling']:.3f} | "
+                   f"{s['anchor_mean_here']:.3f} | {s['best_other']} ({s['other_files']} files) | "
+                   f"{s['best_tables']} | {s['goal']:.2f} |")
     return "\n".join(out)
 
 
@@ -157,17 +180,40 @@ def variants_table(data: Path) -> str:
     return "\n".join(out)
 
 
+def ceilings_table(data: Path) -> str:
+    """Per set, the mean ceiling of every score the method offers (the default's settings otherwise)."""
+    from dataclasses import replace
+
+    from stoneline.method.score import METHODS
+
+    d = DetectParams()
+    scores = {"wcp (default)": d, "wcp, plain centroid": replace(d, weights="none")}
+    scores.update({m: replace(d, method=m) for m in METHODS if m != "wcp"})
+    out = ["| score | " + " | ".join(SETS) + " |", "|---" * (len(SETS) + 1) + "|"]
+    for label, params in scores.items():
+        files, _ = table(data, params)
+        means = [np.mean([r["ceiling"] for r in files if r["set"] == s]) for s in SETS]
+        out.append(f"| {label} | " + " | ".join(f"{m:.3f}" for m in means) + " |")
+        print(out[-1], flush=True)
+    return "\n".join(out)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
     ap.add_argument("--preset", default="default", help="a detection preset (default or paper)")
     ap.add_argument("--variants", action="store_true", help="per-set means of the settings compared instead")
+    ap.add_argument("--ceilings", action="store_true", help="per-set ceilings of every score instead")
     args = ap.parse_args(argv)
     if not (args.data / "gt" / "anchors.json").exists():
         print(f"{args.data / 'gt'}: no anchors.json; the benchmark data (../shared/data) is not here")
         return 1
     if args.variants:
         variants_table(args.data)
+        return 0
+    if args.ceilings:
+        print("| score | " + " | ".join(SETS) + " |\n" + "|---" * (len(SETS) + 1) + "|")
+        ceilings_table(args.data)
         return 0
     files, sets = table(args.data, PRESETS[args.preset])
     print(markdown(files, sets))

@@ -27,7 +27,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from stoneline.io import read_cloud, sample_surface
-from stoneline.method.neighbors import build_tree, estimate_radius, radius_neighbors
+from stoneline.method.neighbors import build_tree, estimate_radius, mean_spacing, radius_neighbors
 from stoneline.method.normals import orient_normals, pca_normals
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.run import detect_points, lines_from_detection
@@ -56,15 +56,28 @@ def sign_agreement(points, truth_normals) -> float:
     return float(np.mean(np.einsum("ij,ij->i", det.normals[ok], truth_normals[ok]) > 0))
 
 
+def high_water_kb() -> int:
+    """This process's peak resident memory (VmHWM), in kB.
+
+    Not ``getrusage``: Linux carries its ``ru_maxrss`` across ``exec``, so a
+    child started by a large parent reports the parent's peak.
+    """
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1])
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # not Linux
+
+
 def memory_child(path: str) -> None:
     """Run detect on the points saved at ``path`` and print the peak RSS (child process)."""
     pts = np.load(path)
     n = len(pts)
     detect_points(pts[:2000], DetectParams())  # imports and cached kernels loaded
-    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    detect_points(pts, DetectParams())
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    print(json.dumps({"points": n, "peak_rss_kb": peak, "before_detect_kb": base}))
+    base = high_water_kb()
+    det = detect_points(pts, DetectParams())
+    peak = high_water_kb()
+    print(json.dumps({"points": n, "peak_rss_kb": peak, "before_detect_kb": base,
+                      "radius_scale": det.info.radius_scale}))
 
 
 OPEN3D_PEER = """
@@ -152,15 +165,18 @@ def main() -> None:
         print(f"normal sign agreement with the mesh, {mesh} (200k samples): {sign_agreement(p, n):.4f}")
 
     big, _ = sampled("stanford-bunny.obj", args.memory_points)
-    with tempfile.TemporaryDirectory() as tmp:
-        np.save(f"{tmp}/big.npy", big)
-        del big
-        out = subprocess.run([sys.executable, __file__, "--child", f"{tmp}/big.npy"],
-                             capture_output=True, text=True, check=True)
-    m = json.loads(out.stdout.strip().splitlines()[-1])
-    print(f"peak RSS, detect on {m['points']} points: {m['peak_rss_kb'] / 1024:.0f} MB = "
-          f"{m['peak_rss_kb'] * 1024 / m['points']:.0f} bytes per point (whole process; target <= 1024); "
-          f"before detect {m['before_detect_kb'] / 1024:.0f} MB")
+    # the same points with Gaussian noise of 0.5 mean spacing: the noise rule widens the neighbour arrays
+    spacing = mean_spacing(big[:200_000]) * np.sqrt(200_000 / len(big))
+    noisy = big + np.random.default_rng(0).normal(0.0, 0.5 * spacing, big.shape)
+    for label, cloud in (("clean", big), ("noise 0.5 spacing", noisy)):
+        with tempfile.TemporaryDirectory() as tmp:
+            np.save(f"{tmp}/big.npy", cloud)
+            out = subprocess.run([sys.executable, __file__, "--child", f"{tmp}/big.npy"],
+                                 capture_output=True, text=True, check=True)
+        m = json.loads(out.stdout.strip().splitlines()[-1])
+        print(f"peak RSS, detect on {m['points']} points, {label} (radius x {m['radius_scale']:.2f}): "
+              f"{m['peak_rss_kb'] / 1024:.0f} MB = {m['peak_rss_kb'] * 1024 / m['points']:.0f} bytes per point "
+              f"(whole process; target <= 1024); before detect {m['before_detect_kb'] / 1024:.0f} MB")
 
 
 if __name__ == "__main__":

@@ -206,3 +206,23 @@ def test_noise_level_measures_noise_not_curvature():
     assert 0.4 * sigma / r < nu < 0.8 * sigma / r
     assert noise_scale(0.01, 0.025) == 1.0 and noise_scale(0.1, 0.025) == pytest.approx(2.0)
     assert noise_scale(10.0, 0.025) == 2.0 and noise_scale(0.1, None) == 1.0 and noise_scale(np.nan, 0.025) == 1.0
+
+
+@pytest.mark.parametrize("method", ["grid", "kdtree"])
+def test_row_summaries_match_the_distances_and_need_no_distance_array(method):
+    """nearest / fourth / duplicate / full are the distance array's row figures; distances=False drops the array."""
+    rng = np.random.default_rng(11)
+    base = rng.uniform(size=(3000, 3))
+    pts = np.concatenate([base, base[:200]])  # 200 exact copies
+    r, k = 0.08, 16
+    a = radius_neighbors(pts, r, k, reach=1.5, method=method)
+    b = radius_neighbors(pts, r, k, reach=1.5, method=method, distances=False)
+    assert b.dist is None
+    for name in ("idx", "counts", "counts_reach", "nearest", "fourth", "duplicate", "full"):
+        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=name in ("nearest", "fourth")), name
+    from stoneline.method.neighbors import nearest_distinct
+
+    assert np.array_equal(a.nearest, nearest_distinct(a.dist[:, 1:]).astype(np.float32), equal_nan=True)
+    assert np.array_equal(a.fourth, np.where(np.isfinite(a.dist[:, 4]), a.dist[:, 4], np.nan), equal_nan=True)
+    assert a.duplicate.sum() == 400 and np.array_equal(a.duplicate, a.dist[:, 1] == 0)
+    assert np.array_equal(a.full, a.dist[:, -1] < r) and a.truncated == a.full.sum() > 0

@@ -198,12 +198,15 @@ def test_a_tile_without_points_adds_nothing(box_file, monkeypatch):
 
 
 def test_a_noisy_clouds_wider_neighbour_arrays_make_smaller_tiles():
-    """The memory model counts the neighbour slots the noise rule adds (8 bytes each)."""
-    from stoneline.tiling.memory import tile_points_for
+    """The memory model counts the neighbour slots the noise rule adds (an int32 index each)."""
+    from stoneline.tiling.memory import NEIGHBOR_SLOT_BYTES, TILE_BYTES_PER_POINT, tile_points_for
 
+    extra = DetectParams().width_at(2.0) - DetectParams().width
+    assert extra == 3 * DetectParams().width  # twice the radius, four times the neighbours
     plain = tile_points_for(8 * 2**30, 10_000_000, 2)
-    noisy = tile_points_for(8 * 2**30, 10_000_000, 2, extra_slots=DetectParams().width_at(2.0) - DetectParams().width)
-    assert noisy < 0.75 * plain
+    noisy = tile_points_for(8 * 2**30, 10_000_000, 2, extra_slots=extra)
+    expected = TILE_BYTES_PER_POINT / (TILE_BYTES_PER_POINT + NEIGHBOR_SLOT_BYTES * extra)
+    assert noisy / plain == pytest.approx(expected, rel=1e-3) and noisy < 0.8 * plain
 
 
 def test_the_noise_of_a_sample_matches_the_whole_clouds():

@@ -30,8 +30,10 @@ class Neighborhoods:
     idx : (n, k) int32 ndarray
         Neighbour indices sorted by distance, column 0 the point itself,
         padded with -1 past ``counts[i]``.
-    dist : (n, k) float32 ndarray
-        Distances matching ``idx`` (``inf`` in the padding).
+    dist : (n, k) float32 ndarray or None
+        Distances matching ``idx`` (``inf`` in the padding); None when the
+        search was asked for the row summaries below only (``distances=False``:
+        the array is as large as ``idx``).
     counts : (n,) int32 ndarray
         Number of entries within ``radius`` per row (at least 1: the point);
         they are a prefix of the row.
@@ -42,14 +44,28 @@ class Neighborhoods:
     truncated : int
         Number of points whose neighbourhood filled all k slots, so that
         farther points within r may have been dropped (the k nearest are kept).
+    nearest : (n,) float32 ndarray
+        Distance to the nearest distinct neighbour (the first > 0 of the
+        row; NaN if none).
+    fourth : (n,) float32 ndarray
+        Distance to the neighbour in column min(4, k - 1) (NaN in the padding).
+    duplicate : (n,) bool ndarray
+        The row's column 1 is at distance 0: the point has an exact copy.
+    full : (n,) bool ndarray
+        Every slot of the row is within r (k = max_neighbors only: farther
+        neighbours within r may be missing); ``truncated`` counts them.
     """
 
     idx: np.ndarray
-    dist: np.ndarray
+    dist: np.ndarray | None
     counts: np.ndarray
     counts_reach: np.ndarray
     radius: float
     truncated: int
+    nearest: np.ndarray
+    fourth: np.ndarray
+    duplicate: np.ndarray
+    full: np.ndarray
 
 
 def build_tree(points: np.ndarray) -> cKDTree:
@@ -237,6 +253,7 @@ def radius_neighbors(
     tree: cKDTree | None = None,
     reach: float = 1.0,
     method: str = "auto",
+    distances: bool = True,
 ) -> Neighborhoods:
     """All neighbours within ``radius`` (at most ``max_neighbors``, nearest first).
 
@@ -266,6 +283,10 @@ def radius_neighbors(
     method : {"auto", "grid", "kdtree"}, default="auto"
         "auto": the grid unless it would be too fine or too crowded; "grid":
         the grid even when crowded (still the KD-tree where too fine).
+    distances : bool, default=True
+        Keep the (n, k) distance array; False keeps only its row summaries
+        (``nearest``, ``fourth``, ``duplicate``, ``full``), and the grid
+        search never holds it.
 
     Returns
     -------
@@ -277,23 +298,32 @@ def radius_neighbors(
         raise InvalidParameterError(f"radius_neighbors: method must be auto, grid or kdtree, got {method!r}")
     n = len(points)
     k = int(min(max_neighbors, n))
+    capped = k == max_neighbors  # a full row may have lost neighbours within r
     if method == "grid" or (method == "auto" and n >= _GRID_MIN_POINTS and k >= 1):
-        out = _grid_neighbors(points, float(radius), k, float(reach), force=method == "grid")
+        out = _grid_neighbors(points, float(radius), k, float(reach), distances, force=method == "grid")
         if out is not None:
-            idx, dist, counts, counts_reach, n_trunc = out
-            truncated = int(n_trunc) if k == max_neighbors else 0
-            return Neighborhoods(idx=idx, dist=dist, counts=counts, counts_reach=counts_reach,
-                                 radius=float(radius), truncated=truncated)
+            idx, dist, counts, counts_reach, rows = out
+            full = rows[3].astype(bool) & capped
+            return Neighborhoods(idx=idx, dist=dist if distances else None, counts=counts,
+                                 counts_reach=counts_reach, radius=float(radius),
+                                 truncated=int(np.count_nonzero(full)), nearest=rows[0], fourth=rows[1],
+                                 duplicate=rows[2].astype(bool), full=full)
     if tree is None:
         tree = build_tree(points)
     dist, idx = tree.query(points, k=k, distance_upper_bound=reach * radius, workers=-1)
     if k == 1:
         dist, idx = dist[:, None], idx[:, None]
     idx, counts, counts_reach = _compact(idx, dist, n, radius)
-    truncated = int(np.count_nonzero(dist[:, -1] < radius)) if k == max_neighbors else 0
-    dist = dist.astype(np.float32)  # only for callers that want it: halve its memory
-    return Neighborhoods(idx=idx, dist=dist, counts=counts, counts_reach=counts_reach,
-                         radius=float(radius), truncated=truncated)
+    dist = dist.astype(np.float32)  # halve its memory
+    fourth = dist[:, min(4, k - 1)].copy() if k else np.full(n, np.nan, np.float32)
+    fourth[~np.isfinite(fourth)] = np.nan
+    full = (dist[:, -1] < radius) & capped if k else np.zeros(n, dtype=bool)
+    return Neighborhoods(idx=idx, dist=dist if distances else None, counts=counts, counts_reach=counts_reach,
+                         radius=float(radius), truncated=int(np.count_nonzero(full)),
+                         nearest=nearest_distinct(dist[:, 1:]).astype(np.float32) if k > 1
+                         else np.full(n, np.nan, np.float32),
+                         fourth=fourth, duplicate=dist[:, 1] == 0 if k > 1 else np.zeros(n, dtype=bool),
+                         full=full)
 
 
 #: Most cells per axis of the search grid (beyond it: the KD-tree).
@@ -356,7 +386,7 @@ def _bounds(p, n_chunks):  # pragma: no cover - numba
     return lo, hi
 
 
-def _grid_neighbors(points, radius, k, reach, force=False):
+def _grid_neighbors(points, radius, k, reach, distances=True, force=False):
     """The grid search of :func:`radius_neighbors`; None where the KD-tree should serve."""
     pts = np.ascontiguousarray(points, dtype=np.float64)
     n = len(pts)
@@ -382,12 +412,13 @@ def _grid_neighbors(points, radius, k, reach, force=False):
     ps = pts[order]
     # allocated by numpy, which asks for huge pages: half the page faults
     idx = np.empty((n, k), dtype=np.int32)
-    dist = np.empty((n, k), dtype=np.float32)
+    dist = np.empty((n, k) if distances else (1, 1), dtype=np.float32)
     counts = np.empty(n, dtype=np.int32)
     counts_reach = np.empty(n, dtype=np.int32)
-    n_trunc = _grid_search(ps, order, ukeys, starts, dims, radius, reach_r * reach_r, n_chunks,
-                           idx, dist, counts, counts_reach)
-    return idx, dist, counts, counts_reach, n_trunc
+    rows = np.empty((4, n), dtype=np.float32)
+    _grid_search(ps, order, ukeys, starts, dims, radius, reach_r * reach_r, n_chunks,
+                 idx, dist, distances, counts, counts_reach, rows)
+    return idx, dist, counts, counts_reach, rows
 
 
 @nb.njit(cache=True, parallel=True, error_model="numpy")
@@ -486,7 +517,7 @@ def _grid_work(ukeys, starts, dims, n_chunks):  # pragma: no cover - numba
 
 @nb.njit(cache=True, parallel=True, error_model="numpy")
 def _grid_search(ps, order, ukeys, starts, dims, radius, reach2, n_chunks,
-                 idx, dist, counts, counts_reach):  # pragma: no cover - numba
+                 idx, dist, distances, counts, counts_reach, rows):  # pragma: no cover - numba
     """k nearest within sqrt(reach2) of every point, laid out as :func:`_compact` does.
 
     ``ps`` are the points in cell order (``ps[s] = points[order[s]]``).
@@ -496,11 +527,13 @@ def _grid_search(ps, order, ukeys, starts, dims, radius, reach2, n_chunks,
     ordered by a stable counting sort on the squared distance (2 m + 1
     buckets over [0, reach2), then an insertion pass inside the buckets), so
     equal distances keep the scan order and the k nearest are a prefix.
+    ``dist`` is written only where ``distances``; ``rows`` gets each row's
+    summaries (:class:`Neighborhoods`): the nearest distinct distance, the
+    distance in column min(4, k - 1), a copy at distance 0, a full row.
     """
-    n = len(ps)
     nc = len(ukeys)
     k = idx.shape[1]
-    trunc = np.zeros(n, dtype=np.uint8)
+    col4 = min(4, k - 1)
     for ch in nb.prange(n_chunks):
         r0 = np.empty(9, dtype=np.int64)
         r1 = np.empty(9, dtype=np.int64)
@@ -570,24 +603,28 @@ def _grid_search(ps, order, ukeys, starts, dims, radius, reach2, n_chunks,
                 i = order[s]
                 mk = min(m + 1, k)
                 idx[i, 0] = i
-                dist[i, 0] = 0.0
+                if distances:
+                    dist[i, 0] = 0.0
                 c_in = 1
+                near = np.nan
                 for a in range(1, mk):
                     d = np.sqrt(sd[a - 1])
                     idx[i, a] = order[su[a - 1]]
-                    dist[i, a] = d
+                    if distances:
+                        dist[i, a] = d
                     c_in += d < radius
+                    if d > 0 and near != near:
+                        near = d
                 for a in range(mk, k):
                     idx[i, a] = -1
-                    dist[i, a] = np.inf
+                    if distances:
+                        dist[i, a] = np.inf
                 counts[i] = c_in
                 counts_reach[i] = mk
-                if mk == k and (k == 1 or np.sqrt(sd[k - 2]) < radius):
-                    trunc[i] = 1
-    n_trunc = 0
-    for i in range(n):
-        n_trunc += trunc[i]
-    return n_trunc
+                rows[0, i] = near
+                rows[1, i] = 0.0 if col4 == 0 else (np.sqrt(sd[col4 - 1]) if col4 < mk else np.nan)
+                rows[2, i] = 1.0 if mk > 1 and sd[0] == 0.0 else 0.0
+                rows[3, i] = 1.0 if mk == k and (k == 1 or np.sqrt(sd[k - 2]) < radius) else 0.0
 
 
 @nb.njit(cache=True, parallel=True)

@@ -38,7 +38,7 @@ lines          polylines grown in the piece
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -188,11 +188,10 @@ def neighbour_pass(points: np.ndarray, radius: float, params: DetectParams, *, t
     the neighbourhoods, each point's distance to its nearest distinct
     neighbour (NaN if none) and to its 4th neighbour (NaN if none).
     """
-    nbh = neighbors.radius_neighbors(points, radius, width or params.width, tree=tree, reach=BOUNDARY_REACH)
-    local = nbh.dist[:, min(4, nbh.dist.shape[1] - 1)].copy()
-    local[~np.isfinite(local)] = np.nan
-    nn = neighbors.nearest_distinct(nbh.dist[:, 1:]) if nbh.dist.shape[1] > 1 else np.full(len(points), np.nan)
-    return nbh, nn, local
+    # no later stage reads the distances, only their row summaries: the grid search never holds them
+    nbh = neighbors.radius_neighbors(points, radius, width or params.width, tree=tree, reach=BOUNDARY_REACH,
+                                     distances=False)
+    return nbh, nbh.nearest.astype(np.float64), nbh.fourth
 
 
 def kept_copies(points: np.ndarray, rows: np.ndarray, dup: np.ndarray) -> np.ndarray:
@@ -229,17 +228,14 @@ def _neighbors(state: dict, ctx: Context) -> dict:
     radius, scale, width, nbh, nn, local = _search(out["xyz"], ctx)
     gone = np.zeros(0, np.int64)
     kept = gone
-    if nbh.dist.shape[1] > 1 and np.any(nbh.dist[:, 1] == 0):
+    if np.any(nbh.duplicate):
         # exact duplicates: keep the first copy of each, and search again without the others
-        rep = kept_copies(out["xyz"], out["ids"], nbh.dist[:, 1] == 0)
+        rep = kept_copies(out["xyz"], out["ids"], nbh.duplicate)
         copy = (rep != np.arange(len(rep))) & out["core"]
         gone, kept = out["ids"][copy], out["ids"][rep[copy]]
         out = _take(out, np.flatnonzero(rep == np.arange(len(rep))))
         radius, scale, width, nbh, nn, local = _search(out["xyz"], ctx)
-    # rows whose every slot is within r (farther neighbours may be missing); then the distances go:
-    # no later stage reads them, and they are half the arrays (a noisy cloud's are wide)
-    full = nbh.dist[:, -1] < nbh.radius if nbh.idx.shape[1] == width else np.zeros(len(nn), dtype=bool)
-    out.update(radius=radius, radius_scale=scale, width=width, nbh=replace(nbh, dist=None), full=full, nn=nn,
+    out.update(radius=radius, radius_scale=scale, width=width, nbh=nbh, full=nbh.full, nn=nn,
                local=local, copies=(gone, kept))
     return out
 

@@ -10,9 +10,9 @@ MAX_TILE_POINTS = 2_000_000
 MIN_TILE_POINTS = 250_000
 #: Peak memory of one tile's passes, bytes per point read (detection alone measures ~1 KB/pt).
 TILE_BYTES_PER_POINT = 1300
-#: Bytes of one neighbour slot of a point (int32 index, float32 distance): the noise rule widens the
-#: arrays by (scale^2 - 1) x the default width, a tile's points by that many slots more.
-NEIGHBOR_SLOT_BYTES = 8
+#: Bytes of one neighbour slot of a point (its int32 index; the search keeps no distance array): the
+#: noise rule widens the arrays by (scale^2 - 1) x the default width, a tile's points by that many slots more.
+NEIGHBOR_SLOT_BYTES = 4
 #: Memory per input point outside the working tiles: the driver's per-row results (labels, scores,
 #: normals: 17 B, memory-mapped files whose pages may stay resident) and the sparse points the lines grow on.
 #: The tiles' states between passes are files on the workers' disks, not memory.
@@ -20,7 +20,7 @@ RESULT_BYTES_PER_POINT = 24
 #: Memory of each process of a run (driver, scheduler, each nanny and worker) before any data.
 PROCESS_BYTES = 300 * 2**20
 #: Peak memory of an untiled run, bytes per point (``draw`` measures 770-775 B/pt at 1M-3M points
-#: and 683 at 20M, ``detect`` 630-683; docs/performance.md, docs/robustness.md).
+#: and 683 at 20M, ``detect`` 542 clean and 897 with noise of 0.5 spacing at 1M; docs/performance.md, docs/robustness.md).
 UNTILED_BYTES_PER_POINT = 850
 
 
