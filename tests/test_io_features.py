@@ -27,7 +27,9 @@ def test_columns_and_comments(rng):
     det = _detection(5, rng)
     xyz = rng.normal(size=(5, 3))
     cols = feature_columns(xyz, det.labels, det.normals, det.score)
-    assert list(cols) == ["x", "y", "z", "nx", "ny", "nz", "score", "label", "red", "green", "blue"]
+    assert list(cols) == ["x", "y", "z", "nx", "ny", "nz", "score", "label", "red", "green", "blue",
+                          "scalar_label", "scalar_score"]
+    assert np.array_equal(cols["scalar_label"], cols["label"]) and np.array_equal(cols["scalar_score"], cols["score"])
     assert cols["x"].dtype == np.float64 and cols["nx"].dtype == np.float32 and cols["score"].dtype == np.float32
     assert np.array_equal(np.c_[cols["red"], cols["green"], cols["blue"]], label_colors(det.labels))
     assert feature_comments(det, "dir/é.ply") == [

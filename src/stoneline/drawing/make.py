@@ -37,5 +37,6 @@ def make_sheet(points: DrawPoints, polylines: list, params: DrawingParams = Draw
                           metadata=metadata)
     info = {"frame": frame.rule, "units": units, "units_guessed": params.units is None, "extent": extent,
             "scale": sheet.scale, "paper": [sheet.width, sheet.height],
-            "right": frame.right.tolist(), "up": frame.up.tolist(), "toward": frame.toward.tolist()}
+            "right": frame.right.tolist(), "up": frame.up.tolist(), "toward": frame.toward.tolist(),
+            "front": frame.toward.tolist()}
     return sheet, info

@@ -2,9 +2,13 @@
 
 One vertex per input point, in input order: global ``x, y, z`` (float64),
 ``nx, ny, nz`` and ``score`` (float32), ``label`` (uint8, the codes of
-:mod:`stoneline.labels`) and its ``red, green, blue``; the header comments
-record the version, the input, the label codes, the radius and threshold and
-the detection parameters.
+:mod:`stoneline.labels`) and its ``red, green, blue``, then the same label
+and score again as ``scalar_label`` and ``scalar_score``: CloudCompare, the
+surveyors' everyday viewer, loads a PLY's ``scalar_*`` properties as scalar
+fields (named without the prefix, so a user filters on "label" and "score")
+and drops any other property it does not know.  The header comments record
+the version, the input, the label codes, the radius and threshold and the
+detection parameters.
 """
 
 from __future__ import annotations
@@ -31,6 +35,8 @@ def feature_columns(xyz, labels, normals, score) -> dict:
         "nz": normals[:, 2].astype(np.float32),
         "score": score.astype(np.float32), "label": labels,
         "red": rgb[:, 0], "green": rgb[:, 1], "blue": rgb[:, 2],
+        # CloudCompare's scalar fields (it drops "score" and "label" themselves)
+        "scalar_label": labels, "scalar_score": score.astype(np.float32),
     }
 
 
