@@ -198,6 +198,8 @@ def test_draw_writes_the_drawing_in_every_format(drawn):
     assert "http://" not in html and "https://" not in html
     r = json.loads((out / "report.json").read_text())
     assert r["drawing"]["units"] == "m" and r["drawing"]["units_guessed"]
+    front = np.array(r["drawing"]["front"])  # toward the front viewer, a horizontal unit vector (up is +z)
+    assert np.isclose(np.linalg.norm(front), 1.0) and abs(front[2]) < 1e-9
 
 
 def test_draw_options_choose_views_scale_paper_and_pens(drawn, tmp_path, capsys):
@@ -206,10 +208,11 @@ def test_draw_options_choose_views_scale_paper_and_pens(drawn, tmp_path, capsys)
     scan, _ = drawn
     out = tmp_path / "opts"
     args = ["draw", str(scan), "-o", str(out), "-q", "--views", "front,top", "--units", "m", "--scale", "1:20",
-            "--paper", "A3", "--pen", "outline=0.5,valley=0.13"]
+            "--paper", "A3", "--pen", "outline=0.5,valley=0.13", "--front=-x"]
     assert main(args) == 0
     r = json.loads((out / "report.json").read_text())
     assert r["drawing"]["scale"] == 20.0 and not r["drawing"]["units_guessed"]
+    assert r["drawing"]["front"] == [-1.0, 0.0, 0.0] and r["drawing"]["frame"].endswith("front given")
     root = ET.parse(out / "drawing.svg").getroot()
     assert float(root.get("width")[:-2]) in (297.0, 420.0)
     groups = {g.get("{http://www.inkscape.org/namespaces/inkscape}label"): g for g in root.iter("{http://www.w3.org/2000/svg}g")}
