@@ -94,3 +94,38 @@ def xyz_ply(path: Path, xyz) -> Path:
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     write_ply(path, {"x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]})
     return Path(path)
+
+
+#: The parts of :func:`statue_scene`.
+STATUE, GROUND, BUSH, FLOATER = 0, 1, 2, 3
+
+
+def statue_scene(rng, density=4000.0):
+    """A statue on the ground of an outdoor scan: (points, part of each point: STATUE, GROUND, BUSH, FLOATER).
+
+    The statue is a 1 x 1 x 0.5 pedestal (its bottom unseen) carrying a
+    column of radius 0.3 and height 1.2 with its top. The ground is z = 0,
+    3 x 3, without the pedestal's footprint. A bush (scattered points, a
+    ball of radius 0.3) stands on the ground 0.5 from the pedestal, and 150
+    floaters hang in the air about the scene. ``density``: surface points
+    per unit area.
+    """
+    ped = _faces_of_box(rng, (-0.5, -0.5, 0.0), (0.5, 0.5, 0.5), int(density * 3.0), skip=("-z",))
+    ped = ped[~((ped[:, 2] > 0.5 - 1e-9) & (np.hypot(ped[:, 0], ped[:, 1]) < 0.3))]  # the column stands there
+    m = int(density * 2 * np.pi * 0.3 * 1.2)
+    t, h = rng.uniform(0, 2 * np.pi, m), rng.uniform(0.5, 1.7, m)
+    column = np.c_[0.3 * np.cos(t), 0.3 * np.sin(t), h]
+    m = int(density * np.pi * 0.09)
+    rr, t = 0.3 * np.sqrt(rng.uniform(0, 1, m)), rng.uniform(0, 2 * np.pi, m)
+    top = np.c_[rr * np.cos(t), rr * np.sin(t), np.full(m, 1.7)]
+    statue = np.concatenate([ped, column, top])
+    g = rng.uniform(-1.5, 1.5, (int(density * 8.0), 2))
+    g = g[np.max(np.abs(g), axis=1) > 0.5]
+    ground = np.c_[g, np.zeros(len(g))]
+    b = rng.normal(size=(3000, 3))
+    b = b / np.linalg.norm(b, axis=1)[:, None] * 0.3 * rng.uniform(0, 1, (3000, 1)) ** (1 / 3)
+    bush = b + [1.3, 0.0, 0.3]
+    floaters = rng.uniform([-1.5, -1.5, 0.3], [1.5, 1.5, 2.5], (150, 3))
+    floaters = floaters[np.max(np.abs(floaters[:, :2]), axis=1) > 0.7]  # clear of the statue
+    parts = [statue, ground, bush, floaters]
+    return np.concatenate(parts), np.concatenate([np.full(len(p), k) for k, p in enumerate(parts)])

@@ -42,7 +42,8 @@ def test_detect_writes_labelled_ply_in_input_order(scan, tmp_path, capsys):
     assert "20000 points" in line or "points" in line and "ridge" in line and "radius" in line
     v = PlyData.read(str(out))["vertex"]
     names = [p.name for p in v.properties]
-    assert names == ["x", "y", "z", "nx", "ny", "nz", "score", "label", "red", "green", "blue"]
+    assert names == ["x", "y", "z", "nx", "ny", "nz", "score", "label", "red", "green", "blue", "scalar_label",
+                     "scalar_score"]
     assert v["x"].dtype == np.float64 and v["label"].dtype == np.uint8 and v["nx"].dtype == np.float32
     src = PlyData.read(str(scan))["vertex"]
     assert np.array_equal(v["x"], src["x"]) and np.array_equal(v["y"], src["y"]) and np.array_equal(v["z"], src["z"])

@@ -53,7 +53,7 @@ def test_draw_report_keys_counts_and_lengths():
     r = draw_report("in.ply", _run(), {"read": 0.123456, "total": 1.0}, ("a", "b"))
     assert list(r) == ["input", "points", "offset", "created", "versions", "parameters", "seconds", "counts", "files"]
     assert r["offset"] == [1.0, 2.0, 3.0] and r["seconds"] == {"read": 0.1235, "total": 1.0}
-    assert r["counts"]["points"] == {"none": 2, "ridge": 2, "valley": 1, "boundary": 1}
+    assert r["counts"]["points"] == {"none": 2, "ridge": 2, "valley": 1, "boundary": 1, "removed": 0}
     assert r["counts"]["lines"] == {"ridge": 1, "valley": 0, "boundary": 0}
     assert r["counts"]["line_length"] == {"ridge": 5.0, "valley": 0.0, "boundary": 0.0}
     assert r["counts"]["merged_duplicates"] == 2 and r["counts"]["dropped_nonfinite"] == 0

@@ -34,7 +34,8 @@ def test_summary_names_are_unique_and_the_lists_partition_the_method():
 
 def test_passes_cut_where_a_summary_is_needed():
     assert [[s.name for s in p] for p in passes(STAGES)] == [
-        ["neighbors", "normals", "roughness"], ["score", "boundary"], ["labels", "refine", "sparse"], ["grow", "join"]]
+        ["voxels"], ["isolate", "neighbors", "normals", "roughness"], ["score", "boundary"],
+        ["labels", "refine", "sparse"], ["grow", "join"]]
     # detection alone: no cloud pass
     assert [[s.name for s in p] for p in passes(DETECT_STAGES)][-1] == ["labels"]
 
@@ -84,6 +85,6 @@ def test_every_parameter_is_read_by_a_declared_stage():
 
 @pytest.mark.parametrize("field, first", [("voxel", "sparse"), ("tau", "grow"), ("percentile", "score"),
                                           ("boundary_angle", "boundary"), ("boundary_test", "boundary"),
-                                          ("neighbors", "neighbors")])
+                                          ("neighbors", "voxels"), ("isolate", "voxels")])
 def test_a_parameter_names_the_first_stage_it_changes(field, first):
     assert next(s.name for s in STAGES if field in s.params) == first

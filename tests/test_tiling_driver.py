@@ -221,3 +221,22 @@ def test_the_noise_of_a_sample_matches_the_whole_clouds():
     r_part, s_part, approx = sample_radius(noisy[rng.random(len(noisy)) < 0.3], len(noisy), DetectParams())
     assert exact and not approx and s_full.factor > 1.2
     assert s_part.noise == pytest.approx(s_full.noise, rel=0.08) and r_part == pytest.approx(r_full, rel=0.05)
+
+
+def test_isolation_tiled_is_untiled_bit_for_bit(tmp_path):
+    """The object alone: the voxels of all tiles decide, so the tiles remove exactly the points untiled removes."""
+    from conftest import statue_scene
+
+    from stoneline.labels import REMOVED
+
+    xyz, _ = statue_scene(np.random.default_rng(5), density=3000.0)
+    path = tmp_path / "scene.npy"
+    np.save(path, xyz)
+    un = draw_cloud(read_cloud(path), DetectParams(), LineParams())
+    tr = draw_tiled(path, DetectParams(), LineParams(), TileParams(tiles=6, scheduler="inline"))
+    assert un.detection.info.removed["ground"] > 0 and un.detection.info.removed["floater"] > 0
+    assert tr.detection.info.removed == un.detection.info.removed
+    assert np.array_equal(tr.detection.labels, un.detection.labels)
+    assert np.count_nonzero(tr.detection.labels == REMOVED) == sum(un.detection.info.removed.values())
+    assert np.array_equal(tr.points.xyz, un.points.xyz)  # the drawing leaves the removed points out
+    assert len(tr.lines.polylines) == len(un.lines.polylines)

@@ -78,7 +78,7 @@ def draw_report(input_path: Path, result, seconds: dict, files, drawing: dict | 
             "resolved": {
                 "radius": det.radius, "threshold": det.threshold,
                 "mean_spacing": di.mean_spacing, "mean_neighbors": di.mean_neighbors,
-                "noise": di.noise, "radius_scale": di.radius_scale,
+                "noise": di.noise, "radius_scale": di.radius_scale, "ground": di.ground,
                 "refine_radius": li.refine_radius, "voxel": li.voxel,
                 "growth_radius": li.growth_radius, "orientation": di.orientation,
             },
@@ -92,6 +92,7 @@ def draw_report(input_path: Path, result, seconds: dict, files, drawing: dict | 
             "line_length": lines.lengths(),
             "dropped_nonfinite": di.dropped_nonfinite,
             "merged_duplicates": di.merged_duplicates,
+            "removed": dict(di.removed),
             "refine_truncated": li.refine_truncated,
         },
         "files": list(files),

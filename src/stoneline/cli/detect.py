@@ -42,10 +42,12 @@ def command(args) -> int:
 
 def summary(name: str, n: int, det, seconds: float) -> str:
     """One line: points, radius, the count of each label, what was dropped or merged, seconds."""
-    from stoneline.labels import BOUNDARY, RIDGE, VALLEY
+    from stoneline.labels import BOUNDARY, REMOVED, RIDGE, VALLEY
 
-    c = np.bincount(det.labels, minlength=4)
+    c = np.bincount(det.labels, minlength=REMOVED + 1)
     extra = f", {det.info.dropped_nonfinite} non-finite dropped" if det.info.dropped_nonfinite else ""
+    if c[REMOVED]:
+        extra += f", {c[REMOVED]} not the object removed"
     if det.info.merged_duplicates:
         extra += f", {det.info.merged_duplicates} duplicate points merged"
     return (f"{name}: {n} points, radius {det.radius:.6g}, ridge {c[RIDGE]}, valley {c[VALLEY]}, "

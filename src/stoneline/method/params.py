@@ -137,6 +137,12 @@ class DetectParams:
         Trust the normals the file carries instead of estimating them.
     toward : tuple of 3 floats, default=(0, 0, 1)
         Orientation seed direction when the file records no viewpoint.
+    isolate : {"auto", "on", "off"}, default="auto"
+        Remove what is not the object before detection
+        (:mod:`~stoneline.method.isolate`): floaters and far clusters, and
+        in a cloud that carries them the ground it stands on.  The points
+        removed get label 4 "removed".  "auto": on for point clouds, off for
+        meshes and their samples (they are clean); "on" and "off" force it.
     method : {"wcp", "curvature", "ssi", "pfr-lsv", "std"}, default="wcp"
         The feature score: "wcp" is the paper's weighted centroid projection;
         the others are its comparison methods (:mod:`stoneline.method.score`),
@@ -159,6 +165,7 @@ class DetectParams:
     boundary_test: str = "robust"
     use_normals: bool = False
     toward: tuple = (0.0, 0.0, 1.0)
+    isolate: str = "auto"
     method: str = "wcp"
 
     #: The constraint table: validation, command-line options and help (:mod:`stoneline.constraints`).
@@ -188,6 +195,9 @@ class DetectParams:
                                                                 "centroid shift and neighbour support; "
                                                                 "angle = the paper's angle criterion alone"),
         "use_normals": Param((), "trust the input's normals"),
+        "isolate": Param((OneOf(("auto", "on", "off")),), "remove what is not the object (floaters, far "
+                                                             "clusters, the ground of a scan): auto = on for "
+                                                             "point clouds, off for meshes"),
         "toward": Param((Satisfies(_a_direction, "a non-zero direction x,y,z"),),
                         "orientation seed direction when the file records no viewpoint",
                         type=parse_direction, display=_show_direction),
@@ -214,7 +224,7 @@ class DetectParams:
 PRESETS = {
     "default": DetectParams(),
     "paper": DetectParams(neighbors=16, percentile=80.0, weights="paper", mu_r=1e-3, min_depth=0.0,
-                          noise_tolerance=None, nms=0.0, min_contrast=0.0, boundary_test="angle"),
+                          noise_tolerance=None, nms=0.0, min_contrast=0.0, boundary_test="angle", isolate="off"),
 }
 
 

@@ -73,6 +73,11 @@ class DetectionInfo:
         The weight scales used (None where the score has no weights).
     score_units : {"length", "ratio"} or None
         For a comparison method: whether its score is a length.
+    removed : dict of str to int
+        Points removed as not the object, by reason (:mod:`~stoneline.method.isolate`;
+        empty when isolation is off).
+    ground : float or None
+        Height (z, local coordinates) of the ground removed (None: none was).
     seconds : dict of str to float
     tiles : TilingInfo or None
     """
@@ -91,6 +96,8 @@ class DetectionInfo:
     mu_r: float | None = None
     mu_theta: float | None = None
     score_units: str | None = None
+    removed: dict = field(default_factory=dict)
+    ground: float | None = None
     seconds: dict = field(default_factory=dict)
     tiles: TilingInfo | None = None
 
@@ -134,8 +141,8 @@ class Detection:
 
     def label_counts(self) -> dict:
         """Points per label name."""
-        counts = np.bincount(self.labels, minlength=4)
-        return {LABEL_NAMES[k]: int(counts[k]) for k in range(4)}
+        counts = np.bincount(self.labels, minlength=len(LABEL_NAMES))
+        return {name: int(counts[k]) for k, name in LABEL_NAMES.items()}
 
 
 @dataclass

@@ -14,14 +14,14 @@ import numpy as np
 
 from stoneline.cloud import PointCloud, check_extent
 from stoneline.errors import InvalidInputError, InvalidParameterError
-from stoneline.labels import LABEL_NAMES
+from stoneline.labels import LABEL_NAMES, REMOVED
 from stoneline.method import neighbors
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.results import Detection, DetectionInfo, DrawPoints, Lines, LinesInfo, Result
-from stoneline.method.stages import DETECT_STAGES, LINE_STAGES, Context, passes
+from stoneline.method.stages import DETECT_STAGES, LINE_STAGES, Context, automatic_radius, first_copies, passes
 
-#: What detection hands on, per point, in the piece's order.
-DETECT_OUTPUTS = ("ids", "labels", "band", "score", "normals", "local")
+#: What detection hands on, per point, in the piece's order (and the input rows removed as not the object).
+DETECT_OUTPUTS = ("ids", "labels", "band", "score", "normals", "local", "removed")
 
 
 def live_keys(stages, keep) -> set:
@@ -105,7 +105,9 @@ def detection_info(ctx: Context, params: DetectParams, seconds: dict, **extra) -
     nc, orient, scales = s["neighbor_counts"], s["orientation"], s["scales"]
     scale = s.get("radius_scale")
     noise = None if scale is None or not np.isfinite(scale.noise) else float(scale.noise)
+    iso = s["isolation"]
     return DetectionInfo(params=params, mean_spacing=s["spacing"], mean_neighbors=nc.mean_neighbors,
+                         removed=dict(s["removed"]) if params.isolate != "off" else {}, ground=iso.ground,
                          noise=noise, radius_scale=1.0 if scale is None else float(scale.factor),
                          merged_duplicates=len(nc.gone), truncated_neighborhoods=nc.truncated,
                          orientation=orient.rule, components=orient.components,
@@ -122,6 +124,9 @@ def detect_points(points: np.ndarray, params: DetectParams = DetectParams(), *, 
     returned in the order given.  Exact duplicates are merged: the method
     runs on the first copy of each, and every copy gets its result
     (``used`` marks the copies kept; ``info.merged_duplicates`` counts the others).
+    Unless ``params.isolate`` is "off" ("auto" counts as on here), the
+    points that are not the object (:mod:`~stoneline.method.isolate`) are
+    removed first: label 4, score and normal NaN, not ``used``.
 
     Parameters
     ----------
@@ -143,8 +148,15 @@ def detect_points(points: np.ndarray, params: DetectParams = DetectParams(), *, 
     if n < 4:
         raise InvalidInputError(f"cloud has {n} points; at least 4 are needed")
     check_extent(*neighbors.bounds(points))
-    ctx = Context(detect=params, lines=LineParams(), radius=params.radius, viewpoint=viewpoint, summaries={})
-    state = _whole(np.asarray(points, dtype=np.float64), input_normals=input_normals)
+    points = np.asarray(points, dtype=np.float64)
+    radius, scale = params.radius, None
+    if radius is None:  # on the first copies of the whole cloud, as the tiled runner does
+        first = first_copies(points)
+        if len(first) == 1:
+            raise InvalidInputError("all points are identical: no extent to measure")
+        radius, scale = automatic_radius(points if len(first) == n else points[first], params)
+    ctx = Context(detect=params, lines=LineParams(), radius=radius, scale=scale, viewpoint=viewpoint, summaries={})
+    state = _whole(points, input_normals=input_normals)
     state, seconds = run_stages(DETECT_STAGES, state, ctx, keep=DETECT_OUTPUTS, on_stage=on_stage)
     # back to the input's order; a merged copy gets the result of the copy kept
     ids = state["ids"]
@@ -158,7 +170,13 @@ def detect_points(points: np.ndarray, params: DetectParams = DetectParams(), *, 
     for out, key in ((labels, "labels"), (band, "band"), (score, "score"), (nrm, "normals"), (local, "local")):
         out[ids] = state[key]
         out[nc.gone] = out[nc.kept]
-    if len(nc.gone):
+    removed = state["removed"]
+    if len(removed):
+        labels[removed] = REMOVED
+        score[removed] = np.nan
+        nrm[removed] = np.nan
+        local[removed] = np.nan
+    if len(nc.gone) or len(removed):
         used = np.zeros(n, dtype=bool)
         used[ids] = True
     return Detection(labels=labels, score=score, normals=nrm, radius=ctx.summaries["radius"],
@@ -178,6 +196,8 @@ def detect_cloud(cloud: PointCloud, params: DetectParams = DetectParams(), *, on
     n_bad = len(xyz) - len(finite)
     if n_bad and not len(finite):
         raise InvalidInputError(f"no point has finite coordinates (all {n_bad} are NaN or infinite)")
+    if params.isolate == "auto":  # a mesh (or its samples) is clean: only scans are isolated
+        params = replace(params, isolate="off" if from_mesh(cloud) else "on")
     normals = cloud.normals
     sel = finite if n_bad else slice(None)
     det = detect_points(xyz[sel], params, input_normals=None if normals is None else normals[sel],

@@ -18,6 +18,7 @@ Per-point state (the keys of the dict a stage reads and returns):
 xyz, ids       local coordinates (n, 3) and input row of each point
 core           (n,) bool: the piece owns the point (all, in memory)
 colors         (n, 3) uint8 or None; input_normals (n, 3) or None
+removed        input rows of the owned points removed as not the object (label 4)
 radius         the neighbourhood radius r (a scalar); radius_scale: the noise rule's part in it
 width          the width of the neighbour arrays (grown with the radius)
 nbh            :class:`~stoneline.method.neighbors.Neighborhoods` (without the distances)
@@ -45,7 +46,7 @@ import numpy as np
 
 from stoneline.errors import InvalidInputError
 from stoneline.labels import BOUNDARY, LINE_KINDS, NONE, RIDGE, VALLEY
-from stoneline.method import boundary, neighbors, normals, orientation, threshold
+from stoneline.method import boundary, isolate, neighbors, normals, orientation, threshold
 from stoneline.method.curves import Polyline
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.score import wcp
@@ -145,6 +146,65 @@ def _take(state: dict, rows, keys=("xyz", "ids", "core", "colors", "input_normal
     for k in keys:
         v = state.get(k)
         out[k] = None if v is None else (np.ascontiguousarray(v[rows]) if k == "xyz" else v[rows])
+    return out
+
+
+# ---------------------------------------------------------------- 0. the object alone
+
+
+def isolating(ctx: Context) -> bool:
+    """Whether the run removes what is not the object.
+
+    "auto" is resolved by the caller ("off" for meshes); the voxels need the
+    radius before any stage runs, which both runners fix (a context without
+    one, as a caller may build to run the stages, isolates nothing).
+    """
+    return ctx.detect.isolate != "off" and ctx.radius is not None
+
+
+def _voxel_part(state: dict, ctx: Context):
+    if not isolating(ctx):
+        return None
+    return isolate.voxel_stats(state["xyz"][state["core"]], isolate.CELL * ctx.radius)
+
+
+def _isolation_merge(parts: list, ctx: Context) -> isolate.Isolation:
+    if not isolating(ctx):
+        return isolate.decide(isolate.voxel_stats(np.zeros((0, 3)), 1.0), 1.0)
+    cell = isolate.CELL * ctx.radius
+    return isolate.decide(isolate.merge_stats(parts), cell)
+
+
+ISOLATION = Summary("isolation", ("xyz", "core"), _voxel_part, _isolation_merge,
+                    lambda ctx: isolate.voxel_stats(np.zeros((0, 3)), 1.0) if isolating(ctx) else None)
+
+
+def _removed_part(state: dict, ctx: Context) -> np.ndarray:
+    return np.bincount(state["removed_reasons"], minlength=len(isolate.REASONS) + 1)
+
+
+#: The owned points removed, by reason name.
+REMOVED = Summary("removed", ("removed_reasons",), _removed_part,
+                  lambda parts, ctx: {name: int(sum(p[code] for p in parts)) for code, name in isolate.REASONS.items()},
+                  lambda ctx: np.zeros(len(isolate.REASONS) + 1, np.int64))
+
+
+def first_copies(xyz: np.ndarray) -> np.ndarray:
+    """Rows of the first copy of each distinct point (the points the automatic radius is measured on)."""
+    order = np.lexsort(xyz.T[::-1])
+    s = xyz[order]
+    new = np.r_[True, np.any(s[1:] != s[:-1], axis=1)]
+    return np.sort(order[new])
+
+
+def _isolate(state: dict, ctx: Context) -> dict:
+    """Drop the points that are not the object (the voxels :func:`~stoneline.method.isolate.decide` removed)."""
+    reasons = isolate.point_reasons(state["xyz"], ctx.summary("isolation"))
+    gone = reasons > 0
+    out = {"removed": state["ids"][gone & state["core"]],
+           "removed_reasons": reasons[gone & state["core"]]}
+    if gone.any():
+        out.update(_take(state, np.flatnonzero(~gone)))
     return out
 
 
@@ -702,6 +762,14 @@ def _halo_sparse(ctx: Context, r: float) -> float:
 
 #: Detection, in order (DESIGN §2 steps 1-7): labelled points.
 DETECT_STAGES = (
+    # the object alone: the voxels of the whole cloud decide, so the stage reads nothing beyond a point
+    Stage("voxels", ("xyz", "core"), (), lambda state, ctx: {}, feeds=(ISOLATION,), params=("isolate", "radius",
+                                                                                           "neighbors",
+                                                                                           "noise_tolerance")),
+    Stage("isolate", ("xyz", "ids", "core"),
+          ("xyz", "ids", "core", "colors", "input_normals", "removed", "removed_reasons"), _isolate,
+          needs=("isolation",), feeds=(REMOVED,),
+          params=("isolate",)),
     Stage("neighbors", ("xyz",), ("xyz", "ids", "core", "colors", "input_normals", "radius", "radius_scale", "width",
                                   "nbh", "full", "nn", "local", "copies"),
           _neighbors, feeds=(RADIUS, RADIUS_SCALE, SPACING, NEIGHBOR_COUNTS),

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import os
 import shutil
+from dataclasses import replace
 import tempfile
 import time
 
@@ -29,7 +30,8 @@ from stoneline.io.writers import mapped_array
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.results import Detection, DrawPoints, Lines, Result, TilingInfo
 from stoneline.method.run import detection_info, lines_info, merge_summaries, run_cloud
-from stoneline.method.stages import STAGES, Context, halo_width, passes
+from stoneline.labels import REMOVED
+from stoneline.method.stages import STAGES, Context, first_copies, halo_width, passes
 from stoneline.tiling import memory
 from stoneline.tiling import plan as tplan
 from stoneline.tiling.executors import DaskExecutor, InlineExecutor, collect
@@ -50,20 +52,12 @@ def density(sample: np.ndarray, keep: float, origin, cell, dims) -> np.ndarray:
     return np.round(counts / min(max(keep, 1e-12), 1.0)).astype(np.int64).reshape(tuple(dims))
 
 
-def _first_copies(xyz: np.ndarray) -> np.ndarray:
-    """Rows of the first copy of each distinct point."""
-    order = np.lexsort(xyz.T[::-1])
-    s = xyz[order]
-    new = np.r_[True, np.any(s[1:] != s[:-1], axis=1)]
-    return np.sort(order[new])
-
-
 def sample_radius(sample: np.ndarray, n_finite: int, params: DetectParams):
     """The automatic radius and its noise scale: exactly as untiled when the sample is the whole cloud, else scaled to the sample."""
     from stoneline.method.stages import automatic_radius
 
     if len(sample) == n_finite:
-        first = _first_copies(sample)
+        first = first_copies(sample)
         if len(first) < len(sample):  # untiled, duplicates are merged before the radius
             sample = sample[first]
         return (*automatic_radius(sample, params), True)
@@ -117,6 +111,7 @@ class _Rows:
         self.labels[out["ids"]] = out["labels"]
         self.score[out["ids"]] = out["score"]
         self.normals[out["ids"]] = out["normals"]
+        self.labels[out["removed"]] = REMOVED  # score and normal stay NaN
 
     def copy_rows(self, gone: np.ndarray, kept: np.ndarray) -> None:
         """Copies of a duplicated point get the result of the copy kept, as untiled."""
@@ -209,6 +204,8 @@ def draw_tiled(path, dparams: DetectParams, lparams: LineParams, tparams: TilePa
 
     if dparams.use_normals:
         raise InvalidParameterError("--use-normals is not available with --tiles")
+    if dparams.isolate == "auto":  # tiled inputs are scans (LAS/LAZ, PLY, NPY clouds)
+        dparams = replace(dparams, isolate="on")
     t0 = time.perf_counter()
     progress = on_progress or (lambda *a: None)
     source = open_source(path)

@@ -203,7 +203,8 @@ def _outputs(job: TileJob, state: dict) -> dict:
     """The owned points' results, and a ``draw_rate`` sample of them for the drawing's depth buffers."""
     core = state["core"]
     out = {"ids": state["ids"][core], "labels": state["labels"][core],
-           "score": state["score"][core].astype(np.float32), "normals": state["normals"][core].astype(np.float32)}
+           "score": state["score"][core].astype(np.float32), "normals": state["normals"][core].astype(np.float32),
+           "removed": state["removed"]}
     rows = np.flatnonzero(core)
     if job.draw_rate < 1.0:
         rows = rows[row_sample(state["ids"][rows], job.draw_rate)]
@@ -218,7 +219,7 @@ def _outputs(job: TileJob, state: dict) -> dict:
 def _empty_outputs(job: TileJob) -> dict:
     z = np.zeros(0)
     return {"ids": z.astype(np.int64), "labels": z.astype(np.uint8), "score": z.astype(np.float32),
-            "normals": np.zeros((0, 3), np.float32),
+            "normals": np.zeros((0, 3), np.float32), "removed": z.astype(np.int64),
             "draw": {"ids": z.astype(np.int64), "xyz": np.zeros((0, 3)), "local": z.astype(np.float32),
                      "labels": z.astype(np.uint8),
                      "normals": np.zeros((0, 3), np.float32), "colors": None}}
