@@ -106,3 +106,32 @@ def test_a_point_a_million_cells_away_is_a_floater(rng):
     st = isolate.voxel_stats(xyz, 0.05)
     reasons = isolate.point_reasons(xyz, isolate.decide(st, 0.05))
     assert reasons[7] == isolate.FLOATER and np.count_nonzero(reasons) == 1
+
+
+def test_crop_keeps_the_box_in_file_coordinates(scene):
+    """--crop: the box is in the file's coordinates (offset added back); the rest goes, reason "crop"."""
+    xyz, part, _ = scene
+    offset = np.array([1000.0, -2000.0, 50.0])
+    box = (999.4, -2000.6, 50.0 - 1e-9, 1000.6, -1999.4, 51.8)  # the statue's 1.2 x 1.2 column of space
+    det = detect_points(xyz, DetectParams(crop=box, isolate="off"), offset=offset)
+    outside = isolate.outside_box(xyz, box, offset)
+    assert np.array_equal(det.labels == REMOVED, outside)
+    assert det.info.removed == {"floater": 0, "ground": 0, "crop": int(outside.sum())}
+    assert not outside[part == STATUE].any()
+
+
+def test_a_crop_that_leaves_nothing_is_a_clear_error(scene):
+    from stoneline.errors import InvalidInputError
+
+    xyz, _, _ = scene
+    with pytest.raises(InvalidInputError, match=r"--crop leaves 0 of .* points.*box's coordinates"):
+        detect_points(xyz, DetectParams(crop=(10, 10, 10, 11, 11, 11)))
+
+
+@pytest.mark.parametrize("text", ["1,2,3", "0,0,0,1,1,x", "0,0,0,0,1,1"])
+def test_a_bad_crop_box_names_the_option(text):
+    from stoneline.errors import InvalidParameterError
+    from stoneline.method.params import parse_box
+
+    with pytest.raises(InvalidParameterError, match="crop|xmin"):
+        DetectParams(crop=parse_box(text))

@@ -240,3 +240,22 @@ def test_isolation_tiled_is_untiled_bit_for_bit(tmp_path):
     assert np.count_nonzero(tr.detection.labels == REMOVED) == sum(un.detection.info.removed.values())
     assert np.array_equal(tr.points.xyz, un.points.xyz)  # the drawing leaves the removed points out
     assert len(tr.lines.polylines) == len(un.lines.polylines)
+
+
+def test_a_crop_that_empties_tiles_is_untiled_bit_for_bit(tmp_path):
+    """Tiles left without a point by --crop still report their removed rows; the rest is as untiled."""
+    from conftest import statue_scene
+
+    from stoneline.labels import REMOVED
+
+    xyz, _ = statue_scene(np.random.default_rng(6), density=3000.0)
+    path = tmp_path / "scene.npy"
+    np.save(path, xyz)
+    dp = DetectParams(crop=(-0.6, -0.6, -0.01, 0.6, 0.6, 1.8))
+    un = draw_cloud(read_cloud(path), dp, LineParams())
+    tr = draw_tiled(path, dp, LineParams(), TileParams(tiles=12, scheduler="inline"))
+    assert un.detection.info.removed["crop"] > 0.4 * len(xyz)
+    assert tr.detection.info.removed == un.detection.info.removed
+    assert np.array_equal(tr.detection.labels, un.detection.labels)
+    assert np.count_nonzero(tr.detection.labels == REMOVED) == sum(un.detection.info.removed.values())
+    assert len(tr.lines.polylines) == len(un.lines.polylines)

@@ -25,6 +25,7 @@ decides exactly as one in memory. The reasons:
   times as tall as it is wide. A CAD part's flat bottom and a relief's flat
   background are therefore kept: the bottom face lies under the part, and
   the relief is far wider than it is tall.
+- ``CROP``: outside the box the user gave (``--crop``), before the rest.
 - ``FLOATER``: what is left unconnected to the object. Voxels are joined
   across faces, edges and corners (26-connectivity), and every component
   with fewer than ``MIN_COMPONENT_SHARE`` of the largest one's points is
@@ -45,15 +46,15 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-__all__ = ["CELL", "FLOATER", "GROUND", "KEPT", "REASONS", "Isolation", "VoxelStats", "decide", "merge_stats",
+__all__ = ["CELL", "CROP", "FLOATER", "GROUND", "KEPT", "outside_box", "REASONS", "Isolation", "VoxelStats", "decide", "merge_stats",
            "point_reasons", "voxel_stats"]
 
-KEPT, FLOATER, GROUND = 0, 1, 2
+KEPT, FLOATER, GROUND, CROP = 0, 1, 2, 3
 #: A voxel at the ground's level that is not flat (the foot of the object, a bush's bottom): only its
-#: points within GROUND_TOLERANCE cells of the level are ground.
-_NEAR_GROUND = 3
+#: points within GROUND_TOLERANCE cells of the level are ground (a voxel's mark, never a point's reason).
+_NEAR_GROUND = 4
 #: Name of each reason a point is removed (report.json counts them by these names).
-REASONS = {FLOATER: "floater", GROUND: "ground"}
+REASONS = {FLOATER: "floater", GROUND: "ground", CROP: "crop"}
 
 #: Voxel side in radii r.
 CELL = 1.0
@@ -123,6 +124,8 @@ def _keys(xyz: np.ndarray, cell: float) -> np.ndarray:
 
 
 def _aggregate(keys, count, s1, s2) -> VoxelStats:
+    if not len(keys):
+        return VoxelStats(keys=keys, count=count, s1=s1, s2=s2)
     codes = _codes(keys)
     order = np.argsort(codes, kind="stable")
     codes = codes[order]
@@ -135,7 +138,7 @@ def voxel_stats(xyz: np.ndarray, cell: float) -> VoxelStats:
     """The :class:`VoxelStats` of points ``xyz`` (local coordinates) on the grid of side ``cell``."""
     if not len(xyz):
         z = np.zeros((0, 3), np.int64)
-        return VoxelStats(keys=z, count=np.zeros(0, np.int64), s1=z, s2=np.zeros((0, 6), np.int64))
+        return VoxelStats(keys=z, count=np.zeros(0, np.int64), s1=z.copy(), s2=np.zeros((0, 6), np.int64))
     keys = _keys(xyz, cell)
     q = np.clip(np.floor((np.asarray(xyz, dtype=np.float64) / cell - keys) * QUANT), 0, QUANT - 1).astype(np.int64)
     prods = np.stack([q[:, 0] * q[:, 0], q[:, 0] * q[:, 1], q[:, 0] * q[:, 2],
@@ -259,6 +262,15 @@ def decide(st: VoxelStats, cell: float) -> Isolation:
     gone = reason > 0
     return Isolation(cell=float(cell), codes=codes[gone], reason=reason[gone],
                      ground=None if level is None else float(level * cell))
+
+
+def outside_box(xyz: np.ndarray, box, offset=None) -> np.ndarray:
+    """Points (local coordinates, ``offset`` added for the file's) outside ``box`` = (xmin, ymin, zmin, xmax, ymax, zmax)."""
+    b = np.asarray(box, dtype=np.float64)
+    p = np.asarray(xyz, dtype=np.float64)
+    if offset is not None:
+        p = p + np.asarray(offset, dtype=np.float64)
+    return ~np.all((p >= b[:3]) & (p <= b[3:]), axis=1)
 
 
 def point_reasons(xyz: np.ndarray, iso: Isolation) -> np.ndarray:

@@ -24,7 +24,8 @@ from stoneline.constraints import (
 )
 from stoneline.errors import InvalidParameterError
 
-__all__ = ["LINE_PRESETS", "PRESETS", "WEIGHTINGS", "DetectParams", "LineParams", "is_whole", "parse_direction"]
+__all__ = ["LINE_PRESETS", "PRESETS", "WEIGHTINGS", "DetectParams", "LineParams", "is_whole", "parse_box",
+           "parse_direction"]
 
 WEIGHTINGS = ("robust", "paper", "none")
 
@@ -44,6 +45,22 @@ def parse_direction(text: str) -> tuple:
     if len(v) != 3:
         raise InvalidParameterError(f"expected an axis like +z or x,y,z, got {text!r}")
     return v
+
+
+def parse_box(text: str) -> tuple:
+    """``xmin,ymin,zmin,xmax,ymax,zmax`` -> 6 floats; the text of ``--crop``."""
+    try:
+        v = tuple(float(c) for c in str(text).split(","))
+    except ValueError:
+        raise InvalidParameterError(f"expected xmin,ymin,zmin,xmax,ymax,zmax, got {text!r}") from None
+    if len(v) != 6:
+        raise InvalidParameterError(f"expected xmin,ymin,zmin,xmax,ymax,zmax (6 numbers), got {text!r}")
+    return v
+
+
+def _a_box(v) -> bool:
+    t = np.asarray(v, dtype=float)
+    return t.shape == (6,) and bool(np.isfinite(t).all()) and bool(np.all(t[:3] < t[3:]))
 
 
 def _show_direction(v) -> str:
@@ -137,6 +154,10 @@ class DetectParams:
         Trust the normals the file carries instead of estimating them.
     toward : tuple of 3 floats, default=(0, 0, 1)
         Orientation seed direction when the file records no viewpoint.
+    crop : tuple of 6 floats or None, default=None
+        A box (xmin, ymin, zmin, xmax, ymax, zmax) in the file's
+        coordinates: the points outside it are removed (label 4, reason
+        "crop") before anything else, with or without ``isolate``.
     isolate : {"auto", "on", "off"}, default="auto"
         Remove what is not the object before detection
         (:mod:`~stoneline.method.isolate`): floaters and far clusters, and
@@ -166,6 +187,7 @@ class DetectParams:
     use_normals: bool = False
     toward: tuple = (0.0, 0.0, 1.0)
     isolate: str = "auto"
+    crop: tuple | None = None
     method: str = "wcp"
 
     #: The constraint table: validation, command-line options and help (:mod:`stoneline.constraints`).
@@ -198,6 +220,9 @@ class DetectParams:
         "isolate": Param((OneOf(("auto", "on", "off")),), "remove what is not the object (floaters, far "
                                                              "clusters, the ground of a scan): auto = on for "
                                                              "point clouds, off for meshes"),
+        "crop": Param((Satisfies(_a_box, "a box xmin,ymin,zmin,xmax,ymax,zmax with each min < max"),),
+                      "keep only the points in this box (file coordinates)", none="no box", type=parse_box,
+                      display=lambda v: ",".join(f"{c:g}" for c in v)),
         "toward": Param((Satisfies(_a_direction, "a non-zero direction x,y,z"),),
                         "orientation seed direction when the file records no viewpoint",
                         type=parse_direction, display=_show_direction),

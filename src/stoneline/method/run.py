@@ -43,6 +43,9 @@ def run_pass(stages, state: dict, ctx: Context, *, keep=(), on_stage=None, secon
     """
     parts = []
     for i, stage in enumerate(stages):
+        if "ids" in state and not len(state["ids"]):  # a tile whose points were all removed
+            parts.extend((f, f.empty(ctx)) for s in stages[i:] for f in s.feeds)
+            break
         if on_stage is not None:
             on_stage(stage.name)
         t = time.perf_counter()
@@ -107,7 +110,8 @@ def detection_info(ctx: Context, params: DetectParams, seconds: dict, **extra) -
     noise = None if scale is None or not np.isfinite(scale.noise) else float(scale.noise)
     iso = s["isolation"]
     return DetectionInfo(params=params, mean_spacing=s["spacing"], mean_neighbors=nc.mean_neighbors,
-                         removed=dict(s["removed"]) if params.isolate != "off" else {}, ground=iso.ground,
+                         removed=dict(s["removed"]) if params.isolate != "off" or params.crop else {},
+                         ground=iso.ground,
                          noise=noise, radius_scale=1.0 if scale is None else float(scale.factor),
                          merged_duplicates=len(nc.gone), truncated_neighborhoods=nc.truncated,
                          orientation=orient.rule, components=orient.components,
@@ -117,7 +121,8 @@ def detection_info(ctx: Context, params: DetectParams, seconds: dict, **extra) -
 
 
 def detect_points(points: np.ndarray, params: DetectParams = DetectParams(), *, input_normals: np.ndarray | None = None,
-                  viewpoint: np.ndarray | None = None, on_stage=None) -> Detection:
+                  viewpoint: np.ndarray | None = None, offset: np.ndarray | None = None,
+                  on_stage=None) -> Detection:
     """Label the feature points of a cloud (DESIGN §2 steps 1-7): the detection stages in memory.
 
     The stages run on the points in :func:`~stoneline.method.neighbors.spatial_order`; the results are
@@ -137,6 +142,8 @@ def detect_points(points: np.ndarray, params: DetectParams = DetectParams(), *, 
         Used as they are when ``params.use_normals``.
     viewpoint : (3,) float ndarray, optional
         Sensor position; normals are oriented toward it.
+    offset : (3,) float ndarray, optional
+        Added to ``points`` gives the file's coordinates (``params.crop`` is in them).
     on_stage : callable, optional
         Called with each stage's name when it starts.
 
@@ -155,7 +162,8 @@ def detect_points(points: np.ndarray, params: DetectParams = DetectParams(), *, 
         if len(first) == 1:
             raise InvalidInputError("all points are identical: no extent to measure")
         radius, scale = automatic_radius(points if len(first) == n else points[first], params)
-    ctx = Context(detect=params, lines=LineParams(), radius=radius, scale=scale, viewpoint=viewpoint, summaries={})
+    ctx = Context(detect=params, lines=LineParams(), radius=radius, scale=scale, viewpoint=viewpoint,
+                  offset=None if offset is None else np.asarray(offset, dtype=np.float64), summaries={})
     state = _whole(points, input_normals=input_normals)
     state, seconds = run_stages(DETECT_STAGES, state, ctx, keep=DETECT_OUTPUTS, on_stage=on_stage)
     # back to the input's order; a merged copy gets the result of the copy kept
@@ -201,7 +209,7 @@ def detect_cloud(cloud: PointCloud, params: DetectParams = DetectParams(), *, on
     normals = cloud.normals
     sel = finite if n_bad else slice(None)
     det = detect_points(xyz[sel], params, input_normals=None if normals is None else normals[sel],
-                        viewpoint=cloud.viewpoint, on_stage=on_stage)
+                        viewpoint=cloud.viewpoint, offset=cloud.offset, on_stage=on_stage)
     det.info.dropped_nonfinite = int(n_bad)
     if not n_bad:
         return det

@@ -81,7 +81,8 @@ class Context:
     """What a stage reads besides the per-point state.
 
     ``radius``: given (``--radius``, or fixed for all tiles) or None (the
-    neighbours stage estimates it); ``scale``: how the noise rule scaled a
+    neighbours stage estimates it); ``offset``: added to the local
+    coordinates gives the file's (for ``--crop``; None: zero); ``scale``: how the noise rule scaled a
     radius fixed for all tiles (None: not scaled); ``summaries``: the merged cloud-wide
     summaries so far, by name.
     """
@@ -90,6 +91,7 @@ class Context:
     lines: LineParams
     piece: Piece = Piece()
     radius: float | None = None
+    offset: np.ndarray | None = None
     scale: "RadiusScale | None" = None
     viewpoint: np.ndarray | None = None
     summaries: dict | None = None
@@ -162,10 +164,18 @@ def isolating(ctx: Context) -> bool:
     return ctx.detect.isolate != "off" and ctx.radius is not None
 
 
+def _cropped(xyz: np.ndarray, ctx: Context) -> np.ndarray:
+    """The points outside ``--crop`` (none without a box)."""
+    if ctx.detect.crop is None:
+        return np.zeros(len(xyz), dtype=bool)
+    return isolate.outside_box(xyz, ctx.detect.crop, ctx.offset)
+
+
 def _voxel_part(state: dict, ctx: Context):
     if not isolating(ctx):
         return None
-    return isolate.voxel_stats(state["xyz"][state["core"]], isolate.CELL * ctx.radius)
+    own = state["core"] & ~_cropped(state["xyz"], ctx)
+    return isolate.voxel_stats(state["xyz"][own], isolate.CELL * ctx.radius)
 
 
 def _isolation_merge(parts: list, ctx: Context) -> isolate.Isolation:
@@ -200,7 +210,13 @@ def first_copies(xyz: np.ndarray) -> np.ndarray:
 def _isolate(state: dict, ctx: Context) -> dict:
     """Drop the points that are not the object (the voxels :func:`~stoneline.method.isolate.decide` removed)."""
     reasons = isolate.point_reasons(state["xyz"], ctx.summary("isolation"))
+    reasons[_cropped(state["xyz"], ctx)] = isolate.CROP
     gone = reasons > 0
+    if ctx.piece.whole and np.count_nonzero(~gone) < 4:
+        what = "--crop" if ctx.detect.crop is not None and (reasons == isolate.CROP).any() else "--isolate"
+        raise InvalidInputError(f"{what} leaves {np.count_nonzero(~gone)} of {len(gone)} points; at least 4 are "
+                                "needed" + (" (check the box's coordinates)" if what == "--crop" else
+                                            " (try --isolate off)"))
     out = {"removed": state["ids"][gone & state["core"]],
            "removed_reasons": reasons[gone & state["core"]]}
     if gone.any():
@@ -763,13 +779,12 @@ def _halo_sparse(ctx: Context, r: float) -> float:
 #: Detection, in order (DESIGN §2 steps 1-7): labelled points.
 DETECT_STAGES = (
     # the object alone: the voxels of the whole cloud decide, so the stage reads nothing beyond a point
-    Stage("voxels", ("xyz", "core"), (), lambda state, ctx: {}, feeds=(ISOLATION,), params=("isolate", "radius",
-                                                                                           "neighbors",
-                                                                                           "noise_tolerance")),
+    Stage("voxels", ("xyz", "core"), (), lambda state, ctx: {}, feeds=(ISOLATION,),
+          params=("isolate", "crop", "radius", "neighbors", "noise_tolerance")),
     Stage("isolate", ("xyz", "ids", "core"),
           ("xyz", "ids", "core", "colors", "input_normals", "removed", "removed_reasons"), _isolate,
           needs=("isolation",), feeds=(REMOVED,),
-          params=("isolate",)),
+          params=("isolate", "crop")),
     Stage("neighbors", ("xyz",), ("xyz", "ids", "core", "colors", "input_normals", "radius", "radius_scale", "width",
                                   "nbh", "full", "nn", "local", "copies"),
           _neighbors, feeds=(RADIUS, RADIUS_SCALE, SPACING, NEIGHBOR_COUNTS),

@@ -229,6 +229,7 @@ def draw_tiled(path, dparams: DetectParams, lparams: LineParams, tparams: TilePa
         radius, scale, exact, plan = _plan(source, sc, sample, keep, dparams, lparams, tparams, n_workers)
         del sample
         ctx = Context(detect=dparams, lines=lparams, radius=radius, scale=scale, viewpoint=_viewpoint(source, sc),
+                      offset=np.asarray(sc.offset, dtype=np.float64),
                       summaries={"radius": radius, "radius_scale": scale})
         jobs = _jobs(source, sc, plan, ctx, tparams, n_workers, store)
         rows = _Rows(sc.count, store)

@@ -144,6 +144,7 @@ def context(job: TileJob, summaries: dict) -> Context:
     tile = job.plan.tiles[job.tile]
     return Context(detect=job.detect, lines=job.lines, piece=Piece(job.tile, tile.lo, tile.hi, job.plan),
                    radius=summaries["radius"], scale=summaries.get("radius_scale"), viewpoint=job.viewpoint,
+                   offset=np.asarray(job.scan.offset, dtype=np.float64),
                    summaries=dict(summaries))
 
 
@@ -243,9 +244,15 @@ def tile_pass(job: TileJob, k: int, summaries: dict):
         state = _state_before(job, k, summaries)
         ctx = context(job, summaries)
         last = k == len(TILE_PASSES) - 1
-        if not len(state["ids"]):  # a tile planned from a sample can turn out empty
+        if not len(state["ids"]):  # a tile planned from a sample can turn out empty, or lose all to isolation
             parts = [(f, f.empty(ctx)) for s in TILE_PASSES[k] for f in s.feeds] + [(_SECONDS, {})]
-            return parts, (_empty_outputs(job) if last else None)
+            if not last:
+                _save(job, k, state)  # its removed rows
+                return parts, None
+            out = _empty_outputs(job)
+            if "removed" in state:
+                out["removed"] = state["removed"]
+            return parts, out
         seconds: dict = {}
         state, parts = run_pass(TILE_PASSES[k], state, ctx, keep=_later(k), seconds=seconds)
         parts.append((_SECONDS, seconds))
