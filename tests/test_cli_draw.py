@@ -273,3 +273,39 @@ def test_parse_memory():
     assert parse_memory("6G") == 6 * 2**30
     assert parse_memory("512MiB") == 512 * 2**20
     assert parse_memory("1e9") == 1e9
+
+
+def test_title_block_and_metadata_in_every_format(drawn, tmp_path):
+    """--title --object-id --site --author --date: drawn in the title block, and in each format's own metadata."""
+    import xml.etree.ElementTree as ET
+
+    import ezdxf
+
+    scan, _ = drawn
+    out = tmp_path / "titled"
+    fields = {"title": "Stele of X", "object-id": "INV 1987.42", "site": "Pisa, Museo dell'Opera",
+              "author": "A. Illustrator", "date": "2026-12-17"}
+    args = ["draw", str(scan), "-o", str(out), "-q"] + [a for k, v in fields.items() for a in (f"--{k}", v)]
+    assert main(args) == 0
+    r = json.loads((out / "report.json").read_text())
+    assert r["drawing"]["title_block"] == {k.replace("-", "_"): v for k, v in fields.items()}
+    root = ET.parse(out / "drawing.svg").getroot()
+    texts = [t.text for t in root.iter("{http://www.w3.org/2000/svg}text")]
+    assert "Stele of X" in texts and "Object: INV 1987.42" in texts and "Site: Pisa, Museo dell'Opera" in texts
+    assert "Drawn by: A. Illustrator, 2026-12-17" in texts and any(t.startswith("Scale 1:") for t in texts)
+    dc = "{http://purl.org/dc/elements/1.1/}"
+    work = root.find(".//{http://creativecommons.org/ns#}Work")
+    assert work.find(dc + "title").text == "Stele of X" and work.find(dc + "identifier").text == "INV 1987.42"
+    assert work.find(dc + "coverage").text == "Pisa, Museo dell'Opera" and work.find(dc + "date").text == "2026-12-17"
+    assert work.find(f"{dc}creator/{{http://creativecommons.org/ns#}}Agent/{dc}title").text == "A. Illustrator"
+    pdf = (out / "drawing.pdf").read_bytes()
+    assert b"/Author (A. Illustrator)" in pdf and b"/Title (Stele of X, scale 1:" in pdf and b"INV 1987.42" in pdf
+    props = dict(ezdxf.readfile(out / "drawing.dxf").header.custom_vars)
+    assert props["Title"] == "Stele of X" and props["Object"] == "INV 1987.42" and props["Author"] == "A. Illustrator"
+    assert props["Site"] == "Pisa, Museo dell'Opera" and props["Date"] == "2026-12-17"
+
+
+def test_a_title_with_a_control_character_is_refused(drawn, tmp_path, capsys):
+    scan, _ = drawn
+    assert main(["draw", str(scan), "-o", str(tmp_path / "bad"), "-q", "--title", "a\nb"]) == 2
+    assert "--title" in capsys.readouterr().err and not (tmp_path / "bad").exists()

@@ -30,6 +30,8 @@ BAD = {
     (DrawingParams, "front"): ["w", "-z", "z"],
     (DrawingParams, "weights"): [(("FILL", 0.3),), (("OUTLINE", 0.0),), (("OUTLINE", math.nan),), "thick"],
     (TileParams, "scheduler"): ["localhost", 5],
+    (DetectParams, "crop"): [(0, 0, 0, 1, 1), (0, 0, 0, 0, 1, 1), (0, 0, 0, 1, 1, math.nan), "box"],
+    **{(DrawingParams, k): ["", "a\nb", "x" * 201, 5] for k in ("title", "object_id", "site", "author", "date")},
 }
 
 

@@ -292,3 +292,49 @@ def test_composed_sheet_is_the_same_every_time(rng):
     # the hidden back edge and the visible front edge are both drawn, each as few points as it needs
     assert {s.layer for s in a.strokes} >= {"RIDGE", "HIDDEN", "OUTLINE"}
     assert max(len(s.points) for s in a.strokes if s.layer in ("RIDGE", "HIDDEN")) <= 8
+
+
+def _bust(rng, n=40000):
+    """A head-like ellipsoid (deeper than wide, so its profile has the larger silhouette), face toward +y.
+
+    Mirror-symmetric about x = 0; the face carries the relief: a nose ridge, two eye sockets, a mouth.
+    """
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    a = np.array([0.075, 0.105, 0.12])  # half width, half depth, half height (m)
+    p = u * a
+    x, z = p[:, 0], p[:, 2]
+    face = np.clip(u[:, 1], 0.0, None) ** 2
+    bump = (0.014 * np.exp(-(x / 0.007) ** 2) * (np.abs(z) < 0.035)  # nose
+            - 0.010 * np.exp(-((np.abs(x) - 0.03) ** 2 + (z - 0.035) ** 2) / 0.011 ** 2)  # eyes
+            - 0.006 * np.exp(-((z + 0.055) / 0.004) ** 2) * (np.abs(x) < 0.025))  # mouth
+    return p + (face * bump)[:, None] * u
+
+
+@pytest.mark.parametrize("turn", [0.0, 37.0, 90.0, 200.0, 311.0])
+def test_a_bust_faces_the_front_whatever_the_files_axes(rng, turn):
+    """The face in front: not the back of the head (the same silhouette) nor the profile (a larger one)."""
+    from stoneline.labels import CREASES
+    from stoneline.method.run import detect_points
+
+    t = np.radians(turn)
+    rot = np.array([[np.cos(t), -np.sin(t), 0.0], [np.sin(t), np.cos(t), 0.0], [0.0, 0.0, 1.0]])
+    pts = _bust(rng) @ rot.T
+    det = detect_points(pts)
+    frame = object_frame(pts, normals=det.normals, relief=np.isin(det.labels, CREASES))
+    face = rot @ [0.0, 1.0, 0.0]
+    assert frame.toward @ face > np.cos(np.radians(3.0)), (frame.rule, frame.toward)
+    assert "mirror symmetry" in frame.rule and "most relief" in frame.rule
+    # the profile is the larger silhouette: the old rule would have put it in front
+    assert "largest silhouette" not in frame.rule
+
+
+def test_a_bust_with_y_up_faces_the_front(rng):
+    """The same head in a y-up file (a mesh's convention), up given."""
+    from stoneline.labels import CREASES
+    from stoneline.method.run import detect_points
+
+    pts = _bust(rng)[:, [0, 2, 1]] * [1.0, 1.0, -1.0]  # x, z, -y: up is +y, the face toward -z
+    det = detect_points(pts)
+    frame = object_frame(pts, up=(0.0, 1.0, 0.0), normals=det.normals, relief=np.isin(det.labels, CREASES))
+    assert frame.toward @ [0.0, 0.0, -1.0] > np.cos(np.radians(3.0)), (frame.rule, frame.toward)

@@ -30,7 +30,9 @@ def test_line_comments_and_jsonable():
     assert line_comments("/data/獅子.ply") == [f"stoneline {__version__} draw", "input \\u7345\\u5b50.ply",
                                                "kind 1 ridge 2 valley 3 boundary"]
     assert jsonable(DrawingParams()) == {"views": ["front", "left"], "up": None, "front": None, "units": None,
-                                         "scale": None, "paper": "A4", "weights": []}
+                                         "scale": None, "paper": "A4", "weights": [],
+                                         "title": None, "object_id": None, "site": None, "author": None,
+                                         "date": None}
     assert json.dumps(jsonable(DetectParams()))  # every field is JSON
 
 

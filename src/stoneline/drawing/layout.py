@@ -190,7 +190,7 @@ def scale_bar(x: float, y: float, n: float, max_paper: float) -> tuple[list, lis
 def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("front", "left"),
                   units: str = "mm", scale: float | None = None, paper: str = "A4", spacing: float,
                   local_spacing=None, weights: dict | None = None, title: str = "",
-                  metadata: dict | None = None) -> Sheet:
+                  metadata: dict | None = None, title_block: dict | None = None) -> Sheet:
     """Lay the requested views out on one sheet at a standard scale.
 
     Parameters
@@ -215,7 +215,10 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
     weights : dict, optional
         Printed line widths in mm per layer (defaults: DEFAULT_WEIGHTS).
     title : str
+        The block's title when ``title_block`` gives none (the input's name).
     metadata : dict, optional
+    title_block : dict, optional
+        The title block's fields: title, object_id, site, author, date.
 
     Returns
     -------
@@ -238,7 +241,7 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
     for g in geoms:
         c, r = cell[g.name]
         _place_view(sheet, g, col_x[c], row_y[r], width[c] / n, height[r] / n)
-    _add_footer(sheet, title)
+    _add_footer(sheet, title, title_block, views)
     return sheet
 
 
@@ -316,13 +319,59 @@ def _place_view(sheet: Sheet, g: ViewGeometry, cell_x: float, cell_y: float, cel
     sheet.labels.append(Label(left + gw / 2, top + gh + 6.0, g.name, 3.0, "middle"))
 
 
-def _add_footer(sheet: Sheet, title: str) -> None:
-    """The footer: a scale bar (left), the scale and the title (right)."""
+#: The title block's fields, as the CLI names them (--title, --object-id, --site, --author, --date).
+TITLE_FIELDS = ("title", "object_id", "site", "author", "date")
+
+
+def _block_rows(block: dict) -> list:
+    """The rows under the title: the catalogue number, the site, who drew it and when (those given)."""
+    rows = [f"{caption}: {block[key]}" for key, caption in (("object_id", "Object"), ("site", "Site"))
+            if block.get(key)]
+    who = ", ".join(v for v in (block.get("author"), block.get("date")) if v)
+    if who:
+        rows.append(("Drawn by: " if block.get("author") else "Date: ") + who)
+    return rows
+
+
+def _text_width(text: str, size: float) -> float:
+    """About how wide a line of text is on paper (mm), for sizing the block: 0.85 cap heights a character."""
+    return 0.85 * size * len(text)
+
+
+def _add_footer(sheet: Sheet, title: str, block: dict | None = None, views=()) -> None:
+    """The footer: a scale bar (left) and the title block (right).
+
+    The block holds the title, the fields of ``block`` that are given
+    (:data:`TITLE_FIELDS`: catalogue number, site, author and date), the
+    scale, the views and the software, in a frame on the ANNOTATION layer.
+    """
+    from stoneline import __version__
+
     W, H, n = sheet.width, sheet.height, sheet.scale
     fy = H - MARGIN - 8.0
     bar_strokes, bar_labels, _ = scale_bar(MARGIN + 2.0, fy, n, min(60.0, (W - 2 * MARGIN) / 3))
     sheet.strokes.extend(bar_strokes)
     sheet.labels.extend(bar_labels)
-    sheet.labels.append(Label(W - MARGIN, fy, f"Scale {scale_text(n)}", 3.5, "end"))
-    if title:
-        sheet.labels.append(Label(W - MARGIN, fy + 5.5, title, 2.5, "end"))
+    block = block or {}
+    rows = [(text, 2.2) for text in _block_rows(block)]
+    head = (block.get("title") or title, 3.2)
+    scale_row = f"Scale {scale_text(n)}"
+    tail = f"views: {', '.join(views)}   stoneline {__version__}" if views else f"stoneline {__version__}"
+    texts = [head] + rows
+    width = max([_text_width(t, s) for t, s in texts] + [_text_width(scale_row, 3.5) + _text_width(tail, 2.0) + 4.0,
+                                                         60.0]) + 4.0
+    width = min(width, W - 2 * MARGIN - 70.0) if W - 2 * MARGIN > 140.0 else width
+    # rows of 3.4 mm under a 4.4 mm title, a rule, then the scale (5.5 mm): at most 21.6 mm, within FOOTER
+    pitch, x1, bottom = 3.4, W - MARGIN, H - MARGIN
+    height = 4.4 + pitch * len(rows) + 1.5 + 5.5
+    x0, top = x1 - width, bottom - height
+    rule = top + 4.4 + pitch * len(rows) + 1.5
+    sheet.strokes.append(Stroke(np.array([[x0, top], [x1, top], [x1, bottom], [x0, bottom], [x0, top]]),
+                                "ANNOTATION"))
+    sheet.strokes.append(Stroke(np.array([[x0, rule], [x1, rule]]), "ANNOTATION"))
+    if head[0]:
+        sheet.labels.append(Label(x0 + 2.0, top + 4.4, head[0], head[1], "start"))
+    for k, (text, size) in enumerate(rows):
+        sheet.labels.append(Label(x0 + 2.0, top + 4.4 + pitch * (k + 1), text, size, "start"))
+    sheet.labels.append(Label(x0 + 2.0, bottom - 1.2, scale_row, 3.5, "start"))
+    sheet.labels.append(Label(x1 - 2.0, bottom - 1.2, tail, 2.0, "end"))

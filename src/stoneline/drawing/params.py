@@ -129,6 +129,13 @@ class _PenWidths(Rule):
             return f"{name} must be (layer, mm) pairs, got {value!r}"
 
 
+def _a_text(v) -> bool:
+    return isinstance(v, str) and 0 < len(v) <= 200 and v.isprintable()
+
+
+_TEXT = Satisfies(_a_text, "printable text of 1-200 characters")
+
+
 @dataclass(frozen=True)
 class DrawingParams:
     """Parameters of the published drawing (DESIGN §3).
@@ -150,6 +157,10 @@ class DrawingParams:
     weights : tuple of (layer, mm) pairs, default=()
         Printed line widths overriding the defaults (outline 0.35, ridge
         0.25, valley 0.18, boundary 0.25, hidden 0.18 mm).
+    title, object_id, site, author, date : str or None, default=None
+        The title block (title: the input's file name when None) and the
+        metadata of every drawing file (SVG Dublin Core, PDF document info,
+        DXF custom properties) and of report.json.
     """
 
     views: tuple = ("front", "left")
@@ -159,6 +170,11 @@ class DrawingParams:
     scale: float | None = None
     paper: str = "A4"
     weights: tuple = ()
+    title: str | None = None
+    object_id: str | None = None
+    site: str | None = None
+    author: str | None = None
+    date: str | None = None
 
     #: The constraint table: validation, command-line options and help (:mod:`stoneline.constraints`).
     constraints: ClassVar[dict] = {
@@ -174,6 +190,11 @@ class DrawingParams:
         "paper": Param((OneOf(_papers),), "sheet size"),
         "weights": Param((_PenWidths(),), "printed line widths in mm, e.g. outline=0.5,valley=0.13", flag="--pen",
                          parse=parse_pen, display=_show_pens),
+        "title": Param((_TEXT,), "the drawing's title (title block and metadata)", none="the input's file name"),
+        "object_id": Param((_TEXT,), "the object's catalogue or inventory number", none="none"),
+        "site": Param((_TEXT,), "the site or collection", none="none"),
+        "author": Param((_TEXT,), "who made the drawing", none="none"),
+        "date": Param((_TEXT,), "the drawing's date, e.g. 2026-12-17", none="none"),
     }
 
     def __post_init__(self):

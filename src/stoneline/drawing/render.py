@@ -48,6 +48,37 @@ SVG_NS_STONELINE = "urn:stoneline:run:1"
 DXF_CHUNK = 250
 
 _ANCHORS = ("start", "middle", "end")
+
+#: The title block's fields in the standard metadata of each format: (Dublin Core element, DXF / PNG key).
+_BLOCK_KEYS = {"title": ("title", "Title"), "object_id": ("identifier", "Object"), "site": ("coverage", "Site"),
+               "author": ("creator", "Author"), "date": ("date", "Date")}
+
+
+def _title_block(sheet: Sheet) -> dict:
+    """The title block's fields given (``sheet.metadata["title_block"]``), printable strings only."""
+    block = sheet.metadata.get("title_block") if isinstance(sheet.metadata, dict) else None
+    if not isinstance(block, dict):
+        return {}
+    return {k: str(v) for k, v in block.items() if k in _BLOCK_KEYS and v}
+
+
+def _dublin_core(sheet: Sheet) -> str:
+    """The RDF / Dublin Core block of an SVG's metadata (Inkscape's Document Metadata reads it)."""
+    block = _title_block(sheet)
+    parts = ['<rdf:RDF xmlns:rdf="http://www.w3.org/1999/02/22-rdf-syntax-ns#" '
+             'xmlns:dc="http://purl.org/dc/elements/1.1/" xmlns:cc="http://creativecommons.org/ns#">',
+             '<cc:Work rdf:about=""><dc:format>image/svg+xml</dc:format>']
+    for key, value in block.items():
+        element = _BLOCK_KEYS[key][0]
+        if element == "creator":
+            parts.append(f"<dc:creator><cc:Agent><dc:title>{escape(value)}</dc:title></cc:Agent></dc:creator>")
+        else:
+            parts.append(f"<dc:{element}>{escape(value)}</dc:{element}>")
+    source = sheet.metadata.get("input") if isinstance(sheet.metadata, dict) else None
+    if source:
+        parts.append(f"<dc:source>{escape(str(source))}</dc:source>")
+    parts.append("</cc:Work></rdf:RDF>")
+    return "".join(parts)
 _INKSCAPE = "http://www.inkscape.org/namespaces/inkscape"
 _SODIPODI = "http://sodipodi.sourceforge.net/DTD/sodipodi-0.dtd"
 _CONTROL = re.compile(r"[\x00-\x1f\x7f]")
@@ -236,7 +267,7 @@ def write_svg(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
         f'xmlns:sodipodi="{_SODIPODI}" xmlns:stoneline="{SVG_NS_STONELINE}" version="1.1" '
         f'width="{W}mm" height="{H}mm" viewBox="0 0 {W} {H}">\n',
         '<sodipodi:namedview id="namedview" pagecolor="#ffffff" inkscape:document-units="mm"/>\n',
-        f'<metadata id="metadata"><stoneline:run scale="{scale_text(sheet.scale)}">'
+        f'<metadata id="metadata">{_dublin_core(sheet)}<stoneline:run scale="{scale_text(sheet.scale)}">'
         f'{escape(meta)}</stoneline:run></metadata>\n',
     ]
     by_layer = {layer: [] for layer in LAYERS}
@@ -310,12 +341,19 @@ def _render(func: str, sheet: Sheet, path, fmt: str, dpi: float, show_hidden: bo
     from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
 
-    title = f"stoneline drawing, scale {scale_text(sheet.scale)}"
+    block = _title_block(sheet)
+    title = f"{block['title']}, scale {scale_text(sheet.scale)}" if "title" in block else \
+        f"stoneline drawing, scale {scale_text(sheet.scale)}"
+    keywords = "; ".join(f"{_BLOCK_KEYS[k][1]}: {block[k]}" for k in ("object_id", "site", "date") if k in block)
     if fmt == "pdf":
         # CreationDate None: no timestamp, so the same sheet gives the same bytes.
-        metadata = {"CreationDate": None, "Creator": "stoneline", "Title": title, "Subject": meta}
+        metadata = {"CreationDate": None, "Creator": "stoneline", "Title": title, "Subject": meta,
+                    **({"Author": block["author"]} if "author" in block else {}),
+                    **({"Keywords": keywords} if keywords else {})}
     else:
-        metadata = {"Software": None, "Title": title, "stoneline": meta}
+        metadata = {"Software": None, "Title": title, "stoneline": meta,
+                    **({"Author": block["author"]} if "author" in block else {}),
+                    **({"Description": keywords} if keywords else {})}
     ha = {"start": "left", "middle": "center", "end": "right"}
     try:
         with _MPL_LOCK, matplotlib.style.context(["default", _RC]):
@@ -555,6 +593,8 @@ def _dxf_document(func: str, sheet: Sheet, meta: str, show_hidden: bool):
         if layer == "HIDDEN" and not show_hidden:
             lay.off()
     doc.header.custom_vars.append("scale", scale_text(s))
+    for key, value in _title_block(sheet).items():  # the title block, as AutoCAD's drawing properties show them
+        doc.header.custom_vars.append(_BLOCK_KEYS[key][1], value)
     pieces = _chunks(meta)
     if len(pieces) <= 1:
         doc.header.custom_vars.append("stoneline", meta)

@@ -147,7 +147,7 @@ def _occupied_area(p2: np.ndarray, cell: float) -> float:
 
 
 def object_frame(points: np.ndarray, *, up=None, front=None, normals: np.ndarray | None = None,
-                 is_mesh: bool = False, spacing: float | None = None) -> Frame:
+                 is_mesh: bool = False, spacing: float | None = None, relief: np.ndarray | None = None) -> Frame:
     """Choose the object's frame.
 
     Parameters
@@ -159,14 +159,20 @@ def object_frame(points: np.ndarray, *, up=None, front=None, normals: np.ndarray
         axis, positive.
     front : (3,) array or None
         The direction from the object toward the front viewer (made
-        orthogonal to ``up``); None: of the two horizontal principal axes,
-        the one whose view shows the larger silhouette; its sign is the
-        side most of the surface faces (from ``normals``), or, when that is
-        balanced (a closed surface), the side facing -y (+z when y is up).
+        orthogonal to ``up``); None: for a mirror-symmetric object (a bust,
+        a statue, a mask: :func:`symmetry_axis`) the horizontal axis in its
+        plane of symmetry, facing the side the most relief faces (the face,
+        not the back of the head); otherwise, of the two horizontal
+        principal axes, the one whose view shows the larger silhouette.
+        Where the relief does not tell, the sign is the side most of the
+        surface faces (from ``normals``), or, when that is balanced (a
+        closed surface), the side facing -y (+z when y is up).
     normals : (n, 3) float ndarray, optional
     is_mesh : bool, default=False
     spacing : float, optional
         Point spacing, for the silhouette area estimate.
+    relief : (n,) bool ndarray, optional
+        The relief's points (ridges and valleys), for the sign of the front.
 
     Returns
     -------
@@ -187,7 +193,15 @@ def object_frame(points: np.ndarray, *, up=None, front=None, normals: np.ndarray
     up = np.asarray(up, dtype=np.float64)
     up = up / np.linalg.norm(up)
     if front is None:
-        front = _default_front(sample, up, normals, spacing, rules)
+        axis = symmetry_axis(sample, up)
+        if axis is None:
+            front = _default_front(sample, up, normals, spacing, rules)
+        else:
+            rules.append("front in the plane of mirror symmetry")
+            rel = None if relief is None else np.asarray(relief, dtype=bool)[finite]
+            nrm = None if normals is None else np.asarray(normals)[finite]
+            sign = _relief_sign(axis, nrm, rel, rules)
+            front = (sign if sign is not None else _front_sign(axis, up, normals, rules)) * axis
     else:
         rules.append("front given")
     t = np.asarray(front, dtype=np.float64)
@@ -209,6 +223,80 @@ def _default_up(sample: np.ndarray, is_mesh: bool, rules: list) -> np.ndarray:
     k = int(np.argmax(np.abs(longest)))
     rules.append(f"up = +{'xyz'[k]} (closest file axis to the longest principal axis)")
     return np.eye(3)[k]
+
+
+#: A plane is the object's plane of symmetry where the mirrored points lie this much closer to the
+#: object (90th percentile of the distances) than at the median plane and at the perpendicular one.
+SYMMETRY_RATIO = 0.5
+#: The side that carries this many times the relief of the opposite side is the front.
+RELIEF_RATIO = 1.15
+
+
+def symmetry_axis(sample: np.ndarray, up: np.ndarray, *, step: float = 2.0) -> np.ndarray | None:
+    """The horizontal axis in the object's vertical plane of mirror symmetry, or None (none clear).
+
+    Vertical planes through the centroid are tried every ``step`` degrees,
+    then refined to a quarter degree about the best. Each plane mirrors a
+    sample of the points, and the 90th percentile of the distances from the
+    mirrored points to the object is measured. The best plane must be ``SYMMETRY_RATIO``
+    times closer than the median plane and than the plane perpendicular to
+    it: a box is symmetric both ways and chooses nothing. A slab thinner
+    than a fifth of its width, which mirrors onto itself, has no front by
+    symmetry either. A face is symmetric about its
+    sagittal plane; its front-to-back section is not. The axis snaps to a
+    file axis within 5 degrees. ``sample``: centred points.
+    """
+    from scipy.spatial import cKDTree
+
+    if len(sample) < 50:
+        return None
+    tree = cKDTree(sample)
+    probe = sample[:: max(1, len(sample) // 4000)]
+    e1 = np.cross(up, [1.0, 0.0, 0.0] if abs(up[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(up, e1)
+
+    def misfit(deg):
+        t = np.radians(deg)
+        n = np.cos(t) * e1 + np.sin(t) * e2
+        side = probe @ n
+        mirrored = probe - 2.0 * (side - side.mean())[:, None] * n
+        # the 90th percentile: a face's relief is a small part of a head, a median would not see it
+        return float(np.quantile(tree.query(mirrored)[0], 0.9))
+
+    coarse = np.arange(0.0, 180.0, step)
+    d = np.array([misfit(a) for a in coarse])
+    fine = np.arange(coarse[d.argmin()] - step, coarse[d.argmin()] + step + 1e-9, 0.25)
+    f = np.array([misfit(a) for a in fine])
+    best = fine[f.argmin()]
+    # a box or a cylinder is symmetric about perpendicular planes too: then symmetry does not choose
+    if not f.min() < SYMMETRY_RATIO * min(np.median(d), misfit(best + 90.0)):
+        return None
+    t = np.radians(best)
+    normal = np.cos(t) * e1 + np.sin(t) * e2
+    axis = np.cross(up, normal)
+    if np.ptp(probe @ normal) < 0.2 * np.ptp(probe @ axis):  # a thin slab mirrors onto itself: no front
+        return None
+    for k in range(3):  # a file axis within 5 degrees: the object was modelled along it
+        e = np.eye(3)[k]
+        if abs(e @ up) < 0.5 and abs(axis @ e) > np.cos(np.radians(5.0)):
+            axis = np.sign(axis @ e) * (e - (e @ up) * up)
+            break
+    return axis / np.linalg.norm(axis)
+
+
+def _relief_sign(axis: np.ndarray, normals, relief, rules: list) -> float | None:
+    """+1 or -1: the side of ``axis`` the most relief faces (cosine-weighted), or None where it does not tell."""
+    if normals is None or relief is None or not relief.any():
+        return None
+    n = np.ascontiguousarray(normals[relief], dtype=np.float64)
+    n = n[np.isfinite(n).all(axis=1)]
+    proj = n @ axis
+    ahead, behind = np.maximum(proj, 0.0).sum(), np.maximum(-proj, 0.0).sum()
+    if max(ahead, behind) > RELIEF_RATIO * min(ahead, behind) and len(n) >= 50:
+        rules.append(f"facing the side with the most relief ({max(ahead, behind) / (ahead + behind):.0%} of it)")
+        return 1.0 if ahead > behind else -1.0
+    return None
 
 
 def _default_front(sample: np.ndarray, up: np.ndarray, normals, spacing, rules: list) -> np.ndarray:
