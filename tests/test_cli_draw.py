@@ -309,3 +309,23 @@ def test_a_title_with_a_control_character_is_refused(drawn, tmp_path, capsys):
     scan, _ = drawn
     assert main(["draw", str(scan), "-o", str(tmp_path / "bad"), "-q", "--title", "a\nb"]) == 2
     assert "--title" in capsys.readouterr().err and not (tmp_path / "bad").exists()
+
+
+def test_the_default_section_is_drawn_and_written_in_3d(drawn, tmp_path):
+    """--section auto: a vertical cut through the centre, beside the views on layer SECTION, and sections.ply."""
+    from stoneline.io import read_lines_ply
+
+    scan, out = drawn
+    r = json.loads((out / "report.json").read_text())
+    (cut,) = r["drawing"]["sections"]
+    assert cut["name"] == "A" and cut["view"] == "left" and cut["profiles"] >= 1
+    profiles = read_lines_ply(out / "sections.ply")
+    assert len(profiles) == cut["profiles"]
+    normal, origin = np.array(cut["normal"]), np.array(cut["origin"])
+    for pl in profiles:  # in the input's coordinates, on the cutting plane
+        assert np.abs((pl.points - origin) @ normal).max() < 1e-6 * np.abs(origin).max() + 1e-9
+    svg = (out / "drawing.svg").read_text()
+    assert 'inkscape:label="SECTION"' in svg and "section A-A" in svg
+    off = tmp_path / "nosection"
+    assert main(["draw", str(scan), "-o", str(off), "-q", "--section", "off"]) == 0
+    assert read_lines_ply(off / "sections.ply") == [] and "section A-A" not in (off / "drawing.svg").read_text()

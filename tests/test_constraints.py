@@ -32,6 +32,7 @@ BAD = {
     (TileParams, "scheduler"): ["localhost", 5],
     (DetectParams, "crop"): [(0, 0, 0, 1, 1), (0, 0, 0, 0, 1, 1), (0, 0, 0, 1, 1, math.nan), "box"],
     **{(DrawingParams, k): ["", "a\nb", "x" * 201, 5] for k in ("title", "object_id", "site", "author", "date")},
+    (DrawingParams, "section"): ["sideways", "x=", "w=1", 5],
 }
 
 
@@ -146,7 +147,7 @@ def test_every_rule_is_enforced(cls, field, spec):
     (DrawingParams, {"units": "km"}, "--units must be one of mm, cm, m, got 'km'"),
     (DrawingParams, {"paper": "A5"}, "--paper must be one of A4, A3, A2, fit, got 'A5'"),
     (DrawingParams, {"weights": (("FILL", 0.3),)},
-     "--pen: unknown layer 'FILL'; expected one of outline, ridge, valley, boundary, hidden, annotation"),
+     "--pen: unknown layer 'FILL'; expected one of outline, ridge, valley, boundary, hidden, section, annotation"),
     (DrawingParams, {"weights": (("OUTLINE", 6.0),)}, "--pen: the outline width must be in (0, 5] mm, got 6.0"),
     (DrawingParams, {"weights": "thick"}, "--pen must be (layer, mm) pairs, got 'thick'"),
     (TileParams, {"workers": 2}, "--workers needs --tiles auto|N"),

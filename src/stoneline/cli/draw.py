@@ -22,7 +22,7 @@ __all__ = ["DRAW_FILES", "HELP", "add_arguments", "command", "run_draw"]
 HELP = "the whole method: feature points and 3D feature lines"
 
 #: Files ``draw`` writes into its output directory (and only these).
-DRAW_FILES = ("features.ply", "lines.ply", "lines.obj", "lines_3d.dxf", "preview.png",
+DRAW_FILES = ("features.ply", "lines.ply", "lines.obj", "lines_3d.dxf", "sections.ply", "preview.png",
               "drawing.svg", "drawing.pdf", "drawing.dxf", "drawing.png", "viewer.html", "report.json")
 
 
@@ -157,6 +157,9 @@ def _write(outdir: Path, input_path: Path, run: _Run, t0: float) -> dict:
         write_lines_ply(stage / "lines.ply", lines, offset=offset, comments=head)
         write_lines_obj(stage / "lines.obj", lines, offset=offset, comments=head)
         write_lines_dxf3d(stage / "lines_3d.dxf", lines, offset=offset, comments=head)
+        # the section profiles in 3D object coordinates: the same layout, kind 0
+        write_lines_ply(stage / "sections.ply", sheet.sections, offset=offset, kinds=(0,),
+                        comments=head + ["section profiles (kind 0), in the input's coordinates"])
         plot_lines(points.xyz, lines, stage / "preview.png", title=input_path.name)
         write_svg(sheet, stage / "drawing.svg")
         write_pdf(sheet, stage / "drawing.pdf")

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from stoneline.drawing.sheet import DEFAULT_WEIGHTS, Label, Sheet, Stroke, ViewBox, scale_text
+from stoneline.drawing.section import hatch
 from stoneline.drawing.views import Frame
 from stoneline.drawing.visibility import depth_buffer, outline_contours, split_visible_lines
 from stoneline.errors import InvalidParameterError
@@ -34,6 +35,7 @@ STANDARD_SCALES = (0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 25, 50, 100, 200, 250, 500, 1
 FIRST_ANGLE = {"bottom": (1, 0), "right": (0, 1), "front": (1, 1), "left": (2, 1), "back": (3, 1), "top": (1, 2)}
 
 MARGIN = 12.0  # mm of paper around the drawing
+HATCH_STEP = 1.2  # mm of paper between a section's hatch lines
 GAP = 15.0  # mm of paper between views
 FOOTER = 24.0  # mm of paper under the views for the scale bar and the title
 MIN_FIT_WIDTH = 130.0  # mm: a "fit" sheet still holds the footer side by side
@@ -65,6 +67,9 @@ class ViewGeometry:
     inner: list = field(default_factory=list)  # (k, 2) open chains
     lines: list = field(default_factory=list)  # ((k, 2), layer)
     bounds: tuple = (0.0, 0.0, 0.0, 0.0)  # h0, v0, h1, v1
+    hatched: list = field(default_factory=list)  # (k, 2) closed profiles hatched on the sheet (a section's)
+    marks: list = field(default_factory=list)  # ((2,) position, text): a cut line's letters
+    label: str = ""  # the name printed under the view (default: its name)
 
 
 def view_geometry(points_mm: np.ndarray, polylines_mm: list, frame: Frame, view: str, spacing_mm: float,
@@ -105,11 +110,55 @@ def view_geometry(points_mm: np.ndarray, polylines_mm: list, frame: Frame, view:
                         bounds=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
 
 
+def section_geometry(frame: Frame, name: str, view: str, origin, normal, profiles: list, *,
+                     to_mm: float = 1.0) -> ViewGeometry:
+    """A section's geometry in object mm: its profiles seen in ``view``, the closed ones hatched."""
+    lines, hatched = [], []
+    for pl in profiles:
+        hv = frame.project(np.asarray(pl.points, dtype=np.float64) * to_mm, view)[:, :2]
+        lines.append((np.vstack([hv, hv[:1]]) if pl.closed else hv, "SECTION"))
+        if pl.closed:
+            hatched.append(hv)
+    allpts = np.vstack([ln for ln, _ in lines]) if lines else np.zeros((1, 2))
+    lo, hi = allpts.min(axis=0), allpts.max(axis=0)
+    return ViewGeometry(name=f"section {name}", lines=lines, hatched=hatched,
+                        bounds=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])),
+                        label=f"section {name}-{name}")
+
+
+def _mark_cut(geoms: list, frame: Frame, cut: tuple, to_mm: float) -> None:
+    """The cut's trace on the front view (where it crosses it): a line past the view, a letter at each end."""
+    name, _, origin, normal, _ = cut
+    front = next((g for g in geoms if g.name == "front"), None)
+    if front is None:
+        return
+    h, v, _ = frame.axes("front")
+    n = np.asarray(normal, dtype=np.float64)
+    across = np.array([n @ h, n @ v])
+    if not np.linalg.norm(across) > 0.5:  # the plane is (nearly) the view's own: no trace
+        return
+    across /= np.linalg.norm(across)
+    along = np.array([-across[1], across[0]])
+    o = np.asarray(origin, dtype=np.float64) * to_mm
+    c = np.array([o @ h, o @ v])
+    h0, v0, h1, v1 = front.bounds
+    reach = 0.54 * (abs(along[0]) * (h1 - h0) + abs(along[1]) * (v1 - v0))  # just past the view
+    centre = np.array([(h0 + h1) / 2, (v0 + v1) / 2])
+    mid = c + along * ((centre - c) @ along)
+    ends = np.array([mid - reach * along, mid + reach * along])
+    front.lines.append((ends, "ANNOTATION"))
+    front.marks.extend([(ends[0] - 0.04 * reach * along, name), (ends[1] + 0.04 * reach * along, name)])
+
+
 def _grid(views: list) -> tuple[dict, dict, dict]:
     """Column widths and row heights (object mm) and each view's (col, row), compacted."""
-    cols = sorted({FIRST_ANGLE[g.name][0] for g in views})
-    rows = sorted({FIRST_ANGLE[g.name][1] for g in views})
-    cell = {g.name: (cols.index(FIRST_ANGLE[g.name][0]), rows.index(FIRST_ANGLE[g.name][1])) for g in views}
+    place = {g.name: FIRST_ANGLE.get(g.name) for g in views}
+    extra = [g.name for g in views if place[g.name] is None]  # sections: beside the views, in the front's row
+    for k, name in enumerate(extra):
+        place[name] = (max(c for c, _ in FIRST_ANGLE.values()) + 1 + k, FIRST_ANGLE["front"][1])
+    cols = sorted({place[g.name][0] for g in views})
+    rows = sorted({place[g.name][1] for g in views})
+    cell = {g.name: (cols.index(place[g.name][0]), rows.index(place[g.name][1])) for g in views}
     width = {c: 0.0 for c in range(len(cols))}
     height = {r: 0.0 for r in range(len(rows))}
     for g in views:
@@ -190,7 +239,8 @@ def scale_bar(x: float, y: float, n: float, max_paper: float) -> tuple[list, lis
 def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("front", "left"),
                   units: str = "mm", scale: float | None = None, paper: str = "A4", spacing: float,
                   local_spacing=None, weights: dict | None = None, title: str = "",
-                  metadata: dict | None = None, title_block: dict | None = None) -> Sheet:
+                  metadata: dict | None = None, title_block: dict | None = None,
+                  sections: list | None = None) -> Sheet:
     """Lay the requested views out on one sheet at a standard scale.
 
     Parameters
@@ -219,6 +269,10 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
     metadata : dict, optional
     title_block : dict, optional
         The title block's fields: title, object_id, site, author, date.
+    sections : list of (name, view, origin, normal, profiles), optional
+        Cuts drawn beside the views (:func:`section_geometry`): the view
+        they are seen in, a point of the plane and its normal (to mark the
+        cut on the front view), and the profile polylines (local coordinates).
 
     Returns
     -------
@@ -229,6 +283,9 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
     if paper not in PAPERS and paper != "fit":
         raise InvalidParameterError(f"--paper must be one of {', '.join(PAPERS)}, fit, got {paper!r}")
     geoms = _view_geometries(points, polylines, frame, views, UNITS_MM[units], spacing, local_spacing)
+    for cut in sections or ():
+        geoms.append(section_geometry(frame, *cut, to_mm=UNITS_MM[units]))
+        _mark_cut(geoms, frame, cut, UNITS_MM[units])
     width, height, cell = _grid(geoms)
     n, W, H = _sheet_size(width, height, scale, paper)
     cw, ch = _content_size(width, height, n)
@@ -315,8 +372,14 @@ def _place_view(sheet: Sheet, g: ViewGeometry, cell_x: float, cell_y: float, cel
         sheet.strokes.append(Stroke(to_sheet(c_), "OUTLINE", closed=True))
     for c_ in g.inner:
         sheet.strokes.append(Stroke(to_sheet(c_), "OUTLINE"))
+    for poly in g.hatched:  # the cut's conventional 45 degree hatching, 1.2 mm apart on paper
+        sheet.strokes.extend(Stroke(seg, "SECTION") for seg in hatch(to_sheet(poly), HATCH_STEP))
+    for where, text in g.marks:
+        xy = to_sheet(np.asarray(where, dtype=np.float64).reshape(1, 2))[0]
+        sheet.labels.append(Label(float(xy[0]), float(xy[1]), text, 3.0, "middle"))
     sheet.views.append(ViewBox(g.name, (float(ox), float(oy)), (left, top, left + gw, top + gh)))
-    sheet.labels.append(Label(left + gw / 2, top + gh + 6.0, g.name, 3.0, "middle"))
+    below = 10.0 if g.marks else 6.0  # clear of a cut line's letter
+    sheet.labels.append(Label(left + gw / 2, top + gh + below, g.label or g.name, 3.0, "middle"))
 
 
 #: The title block's fields, as the CLI names them (--title, --object-id, --site, --author, --date).

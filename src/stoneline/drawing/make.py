@@ -9,6 +9,30 @@ from stoneline.labels import CREASES
 from stoneline.method.results import DrawPoints
 
 
+def section_cuts(pts: np.ndarray, frame, spec: str, offset, spacing: float) -> list:
+    """The sections of ``--section`` as (name, view, origin, normal, profiles) in local coordinates.
+
+    "auto": the plane through the centre of the object's bounding box,
+    across its right axis, seen like the side view; a plane across a file
+    axis is seen in the standard view that looks along it.
+    """
+    from stoneline.drawing.section import cut_profiles, parse_sections
+
+    out = []
+    for cut in parse_sections(spec):
+        if cut == "auto":
+            origin = (pts.min(axis=0) + pts.max(axis=0)) / 2
+            normal, name = frame.right, "A"
+        else:
+            normal = np.asarray(cut.normal, dtype=np.float64)
+            origin = normal * cut.value - (normal @ np.asarray(offset, dtype=np.float64)) * normal
+            name = cut.name
+        view = max(("left", "front", "top"), key=lambda v: abs(frame.axes(v)[2] @ normal))
+        profiles = cut_profiles(pts, origin, normal, spacing)
+        out.append((name, view, origin, normal, profiles))
+    return out
+
+
 def make_sheet(points: DrawPoints, polylines: list, params: DrawingParams = DrawingParams(), *,
                title: str = "", metadata: dict | None = None):
     """The 2D drawing sheet of a run: its :class:`~stoneline.method.results.DrawPoints` and 3D lines.
@@ -37,11 +61,16 @@ def make_sheet(points: DrawPoints, polylines: list, params: DrawingParams = Draw
     block = {k: getattr(params, k) for k in TITLE_FIELDS}
     block["title"] = block["title"] or title
     metadata = {**(metadata or {}), "title_block": {k: v for k, v in block.items() if v}}
+    cuts = section_cuts(pts, frame, params.section, points.offset, spacing)
     sheet = compose_sheet(pts, polylines, frame, views=params.views, units=units, scale=params.scale,
                           paper=params.paper, spacing=spacing, local_spacing=local, weights=weights, title=title,
-                          metadata=metadata, title_block=block)
+                          metadata=metadata, title_block=block, sections=cuts)
+    sheet.sections = [pl for cut in cuts for pl in cut[4]]
     info = {"frame": frame.rule, "units": units, "units_guessed": params.units is None, "extent": extent,
             "scale": sheet.scale, "paper": [sheet.width, sheet.height],
             "right": frame.right.tolist(), "up": frame.up.tolist(), "toward": frame.toward.tolist(),
-            "front": frame.toward.tolist(), "title_block": {k: v for k, v in block.items() if v}}
+            "front": frame.toward.tolist(), "title_block": {k: v for k, v in block.items() if v},
+            "sections": [{"name": c[0], "view": c[1], "origin": (np.asarray(c[2]) + points.offset).tolist(),
+                          "normal": np.asarray(c[3]).tolist(), "profiles": len(c[4]),
+                          "closed": int(sum(bool(pl.closed) for pl in c[4]))} for c in cuts]}
     return sheet, info

@@ -129,6 +129,16 @@ class _PenWidths(Rule):
             return f"{name} must be (layer, mm) pairs, got {value!r}"
 
 
+def _a_section(v) -> bool:
+    from stoneline.drawing.section import parse_sections
+
+    try:
+        parse_sections(v)
+    except InvalidParameterError:
+        return False
+    return isinstance(v, str)
+
+
 def _a_text(v) -> bool:
     return isinstance(v, str) and 0 < len(v) <= 200 and v.isprintable()
 
@@ -157,6 +167,11 @@ class DrawingParams:
     weights : tuple of (layer, mm) pairs, default=()
         Printed line widths overriding the defaults (outline 0.35, ridge
         0.25, valley 0.18, boundary 0.25, hidden 0.18 mm).
+    section : str, default="auto"
+        Sections drawn beside the views (:mod:`stoneline.drawing.section`):
+        "auto" one vertical cut through the object's centre, parallel to the
+        side view; "off" none; or ``x=0.5,y=1.2``: planes across file axes
+        at those file coordinates.
     title, object_id, site, author, date : str or None, default=None
         The title block (title: the input's file name when None) and the
         metadata of every drawing file (SVG Dublin Core, PDF document info,
@@ -170,6 +185,7 @@ class DrawingParams:
     scale: float | None = None
     paper: str = "A4"
     weights: tuple = ()
+    section: str = "auto"
     title: str | None = None
     object_id: str | None = None
     site: str | None = None
@@ -190,6 +206,9 @@ class DrawingParams:
         "paper": Param((OneOf(_papers),), "sheet size"),
         "weights": Param((_PenWidths(),), "printed line widths in mm, e.g. outline=0.5,valley=0.13", flag="--pen",
                          parse=parse_pen, display=_show_pens),
+        "section": Param((Satisfies(_a_section, "auto, off or AXIS=VALUE,... (x=0.5)"),),
+                         "sections beside the views: auto = a vertical cut through the centre, parallel to the "
+                         "side view; off; or planes across file axes, e.g. x=0.5,y=1.2"),
         "title": Param((_TEXT,), "the drawing's title (title block and metadata)", none="the input's file name"),
         "object_id": Param((_TEXT,), "the object's catalogue or inventory number", none="none"),
         "site": Param((_TEXT,), "the site or collection", none="none"),

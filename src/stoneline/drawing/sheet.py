@@ -16,7 +16,7 @@ import numpy as np
 from stoneline.labels import KIND_ACI, KIND_LAYERS, LINE_KINDS
 
 #: Layers, bottom to top, as they are stacked in the SVG and listed in the DXF.
-LAYERS = ("HIDDEN", "VALLEY", "BOUNDARY", "RIDGE", "OUTLINE", "ANNOTATION")
+LAYERS = ("HIDDEN", "VALLEY", "BOUNDARY", "RIDGE", "OUTLINE", "SECTION", "ANNOTATION")
 
 #: Printed line widths in mm per layer (DESIGN §3; the issue's defaults).
 DEFAULT_WEIGHTS = {
@@ -25,6 +25,7 @@ DEFAULT_WEIGHTS = {
     "VALLEY": 0.18,
     "BOUNDARY": 0.25,
     "HIDDEN": 0.18,
+    "SECTION": 0.35,
     "ANNOTATION": 0.18,
 }
 
@@ -36,11 +37,13 @@ LAYER_COLORS = {
     "VALLEY": "#555555",
     "BOUNDARY": "#000000",
     "HIDDEN": "#777777",
+    "SECTION": "#000000",
     "ANNOTATION": "#000000",
 }
 
 #: AutoCAD colour index per layer for the DXF (the line kinds' from :data:`stoneline.labels.KIND_ACI`).
-LAYER_ACI = {"OUTLINE": 7, **{KIND_LAYERS[k]: KIND_ACI[k] for k in LINE_KINDS}, "HIDDEN": 8, "ANNOTATION": 7}
+LAYER_ACI = {"OUTLINE": 7, **{KIND_LAYERS[k]: KIND_ACI[k] for k in LINE_KINDS}, "HIDDEN": 8, "SECTION": 7,
+             "ANNOTATION": 7}
 
 #: Dash pattern (mm on paper) of layers drawn dashed; others are continuous.
 DASHES = {"HIDDEN": (1.5, 1.0)}
@@ -135,6 +138,9 @@ class Sheet:
         Printed line width in mm per layer.
     metadata : dict
         Provenance (input, parameters, versions) written into the files.
+    sections : list of Polyline
+        The section profiles in 3D (local coordinates, kind 0), for sections.ply;
+        the sheet's SECTION strokes are drawn from them.
     """
 
     width: float
@@ -145,6 +151,7 @@ class Sheet:
     views: list = field(default_factory=list)
     weights: dict = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
     metadata: dict = field(default_factory=dict)
+    sections: list = field(default_factory=list)
 
     def layer_strokes(self, layer: str) -> list:
         """The strokes of one layer, in order."""

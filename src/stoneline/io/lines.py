@@ -58,8 +58,10 @@ def _save_dxf(doc, path) -> None:
 # --------------------------------------------------------------- validation
 
 
-def _check_polylines(func: str, polylines) -> list[tuple[np.ndarray, int, bool]]:
+def _check_polylines(func: str, polylines, kinds=None) -> list[tuple[np.ndarray, int, bool]]:
     """Validate writer input; return ``(points (m, 3) float64, kind, closed)`` triples.
+
+    ``kinds``: the kind codes allowed (default: the line kinds).
 
     ``closed`` is normalised to ``closed and m > 2`` (a two-point "loop" has
     no closing segment, as in :meth:`Polyline.segments`).
@@ -87,9 +89,11 @@ def _check_polylines(func: str, polylines) -> list[tuple[np.ndarray, int, bool]]
         if not np.isfinite(p).all():
             raise InvalidParameterError(f"{func}: polylines[{i}].points holds NaN or infinite values")
         kind = pl.kind
-        if isinstance(kind, (bool, np.bool_)) or not isinstance(kind, (int, np.integer)) or int(kind) not in KIND_NAMES:
+        allowed = KIND_NAMES if kinds is None else kinds
+        if isinstance(kind, (bool, np.bool_)) or not isinstance(kind, (int, np.integer)) or int(kind) not in allowed:
             raise InvalidParameterError(
-                f"{func}: polylines[{i}].kind must be {_KINDS_TEXT}, found {kind!r}"
+                f"{func}: polylines[{i}].kind must be "
+                f"{_KINDS_TEXT if kinds is None else ' or '.join(map(str, kinds))}, found {kind!r}"
             )
         out.append((p, int(kind), bool(pl.closed) and len(p) > 2))
     return out
@@ -124,7 +128,7 @@ def _write_error(path: Path, exc: OSError) -> InvalidParameterError:
 
 
 def write_lines_ply(path: str | os.PathLike, polylines: Sequence[Polyline],
-                    offset=(0.0, 0.0, 0.0), comments: Sequence[str] = ()) -> None:
+                    offset=(0.0, 0.0, 0.0), comments: Sequence[str] = (), kinds=None) -> None:
     """Write polylines as a binary little-endian PLY of vertices and edges.
 
     Layout (standard names, opens in MeshLab and CloudCompare)::
@@ -149,6 +153,8 @@ def write_lines_ply(path: str | os.PathLike, polylines: Sequence[Polyline],
         Added to every point: the file holds ``points + offset``.
     comments : sequence of str, default=()
         Header comment lines.
+    kinds : sequence of int, optional
+        The kind codes allowed instead of the line kinds (sections.ply: 0).
 
     Raises
     ------
@@ -162,7 +168,7 @@ def write_lines_ply(path: str | os.PathLike, polylines: Sequence[Polyline],
     :meth:`Polyline.segments`.
     """
     func = "write_lines_ply"
-    items = _check_polylines(func, polylines)
+    items = _check_polylines(func, polylines, kinds)
     off = _check_offset(func, offset)
     comments = _check_comments(func, comments)
     if items:
