@@ -147,7 +147,7 @@ def test_every_rule_is_enforced(cls, field, spec):
     (DrawingParams, {"units": "km"}, "--units must be one of mm, cm, m, got 'km'"),
     (DrawingParams, {"paper": "A5"}, "--paper must be one of A4, A3, A2, fit, got 'A5'"),
     (DrawingParams, {"weights": (("FILL", 0.3),)},
-     "--pen: unknown layer 'FILL'; expected one of outline, ridge, valley, boundary, hidden, section, annotation"),
+     "--pen: unknown layer 'FILL'; expected one of outline, ridge, valley, boundary, hidden, shading, contour, section, annotation"),
     (DrawingParams, {"weights": (("OUTLINE", 6.0),)}, "--pen: the outline width must be in (0, 5] mm, got 6.0"),
     (DrawingParams, {"weights": "thick"}, "--pen must be (layer, mm) pairs, got 'thick'"),
     (TileParams, {"workers": 2}, "--workers needs --tiles auto|N"),

@@ -338,3 +338,60 @@ def test_a_bust_with_y_up_faces_the_front(rng):
     det = detect_points(pts)
     frame = object_frame(pts, up=(0.0, 1.0, 0.0), normals=det.normals, relief=np.isin(det.labels, CREASES))
     assert frame.toward @ [0.0, 0.0, -1.0] > np.cos(np.radians(3.0)), (frame.rule, frame.toward)
+
+
+def test_a_sphere_lit_from_the_upper_left_is_stippled_on_its_lower_right(rng):
+    """The issue's check: the stipple density in the lower-right quadrant is more than twice the upper-left one."""
+    pts = sphere(rng, 40000)
+    normals = pts / np.linalg.norm(pts, axis=1)[:, None]
+    frame = object_frame(pts, front=(0.0, -1.0, 0.0))
+    sp = mean_spacing(pts)
+    sheet = compose_sheet(pts, [], frame, views=("front",), units="m", scale=20, spacing=sp, shading="stipple",
+                          normals=normals)
+    dots = np.array([s.points.mean(axis=0) for s in sheet.layer_strokes("SHADING")])
+    (box,) = [v.bounds for v in sheet.views]
+    cx, cy = (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
+    upper_left = np.count_nonzero((dots[:, 0] < cx) & (dots[:, 1] < cy))  # sheet y points down
+    lower_right = np.count_nonzero((dots[:, 0] > cx) & (dots[:, 1] > cy))
+    assert lower_right > 2 * max(upper_left, 1)
+    # dots are at least 0.2 mm across at print size
+    size = max(np.ptp(s.points, axis=0).max() for s in sheet.layer_strokes("SHADING")) + sheet.weights["SHADING"]
+    assert size >= 0.2
+
+
+def _torus(rng, n=60000, big=1.0, small=0.35):
+    """Points and normals of a torus about z (tube radius ``small`` about a circle of radius ``big``)."""
+    u, v = rng.uniform(0, 2 * np.pi, n), rng.uniform(0, 2 * np.pi, n)
+    keep = rng.uniform(0, 1, n) < (big + small * np.cos(v)) / (big + small)  # uniform on the surface
+    u, v = u[keep], v[keep]
+    normal = np.c_[np.cos(v) * np.cos(u), np.cos(v) * np.sin(u), np.sin(v)]
+    centre = np.c_[big * np.cos(u), big * np.sin(u), np.zeros(len(u))]
+    return centre + small * normal, normal
+
+
+def test_a_torus_seen_from_the_side_gets_its_occluding_contours(rng):
+    """Layer CONTOUR: where the surface turns away inside the outline, here the near rim of the hole."""
+    from scipy.spatial import cKDTree
+
+    from stoneline.drawing.layout import compose_sheet
+
+    pts, normals = _torus(rng)
+    tilt = np.radians(20.0)  # seen 20 degrees above its equator: the hole's near rim turns away inside the outline
+    rot = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(tilt), -np.sin(tilt)], [0.0, np.sin(tilt), np.cos(tilt)]])
+    pts, normals = pts @ rot.T, normals @ rot.T
+    frame = object_frame(pts, up=(0.0, 0.0, 1.0), front=(0.0, -1.0, 0.0))
+    sp = mean_spacing(pts)
+    local = cKDTree(pts).query(pts, 5)[0][:, 4]  # the drawing's splat radius: the 4th neighbour
+    sheet = compose_sheet(pts, [], frame, views=("front",), units="m", scale=20, spacing=sp, local_spacing=local)
+    strokes = sheet.layer_strokes("CONTOUR")
+    assert strokes, "no contour"
+    (view,) = sheet.views
+    got = np.vstack([s.points for s in strokes])
+    hv = np.c_[(got[:, 0] - view.origin[0]) * 20 / 1000, (view.origin[1] - got[:, 1]) * 20 / 1000]  # object m
+    # the analytic occluding contour inside the outline: the near half's points seen edge-on, about the hole
+    hvd, nd = frame.project(pts, "front"), frame.project(normals, "front")[:, 2]
+    rim = (hvd[:, 2] > 0) & (np.abs(nd) < 0.1) & (np.abs(hvd[:, 0]) < 0.5) & (np.abs(hvd[:, 1]) < 0.3)
+    assert rim.sum() > 10
+    d, _ = cKDTree(hv).query(hvd[rim, :2])
+    assert np.quantile(d, 0.8) < 6.0 * sp  # drawn along it (the depth step lies up to a splat radius off)
+    assert not sheet.layer_strokes("OUTLINE") or all(s.closed for s in sheet.layer_strokes("OUTLINE"))

@@ -35,6 +35,10 @@ def command(args) -> int:
 
     if args.units is None:
         args.units = SCAN_UNITS
+    if getattr(args, "shading", None) is None:  # the demo shows every element: isolated, a section, shading
+        args.shading = "stipple"
+    if getattr(args, "title", None) is None:
+        args.title = "Stone guardian lion (stoneline demo scan)"
     dparams, lparams, gparams = detect_params(args), line_params(args), drawing_params(args)
     check_outdir(args.output, [], DRAW_FILES)
     with as_file(files("stoneline") / "data" / SCAN) as scan:

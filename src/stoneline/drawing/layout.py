@@ -20,7 +20,7 @@ import numpy as np
 from stoneline.drawing.sheet import DEFAULT_WEIGHTS, Label, Sheet, Stroke, ViewBox, scale_text
 from stoneline.drawing.section import hatch
 from stoneline.drawing.views import Frame
-from stoneline.drawing.visibility import depth_buffer, outline_contours, split_visible_lines
+from stoneline.drawing.visibility import depth_buffer, outline_contours, shade_map, split_visible_lines
 from stoneline.errors import InvalidParameterError
 from stoneline.labels import KIND_LAYERS
 from stoneline.method.curves import Polyline, simplify_polyline, smooth_polyline
@@ -36,6 +36,9 @@ FIRST_ANGLE = {"bottom": (1, 0), "right": (0, 1), "front": (1, 1), "left": (2, 1
 
 MARGIN = 12.0  # mm of paper around the drawing
 HATCH_STEP = 1.2  # mm of paper between a section's hatch lines
+SHADINGS = ("none", "stipple")
+STIPPLE_PITCH = 0.7  # mm of paper: at most one dot per cell this wide
+DOT_RADIUS = 0.12  # mm of paper: a dot is a hexagon this wide drawn with the SHADING pen (0.2 mm): 0.44 mm across
 GAP = 15.0  # mm of paper between views
 FOOTER = 24.0  # mm of paper under the views for the scale bar and the title
 MIN_FIT_WIDTH = 130.0  # mm: a "fit" sheet still holds the footer side by side
@@ -69,18 +72,22 @@ class ViewGeometry:
     bounds: tuple = (0.0, 0.0, 0.0, 0.0)  # h0, v0, h1, v1
     hatched: list = field(default_factory=list)  # (k, 2) closed profiles hatched on the sheet (a section's)
     marks: list = field(default_factory=list)  # ((2,) position, text): a cut line's letters
+    shade: tuple | None = None  # (intensity (ny, nx), h0, v0, cell): the light on the view's surface
     label: str = ""  # the name printed under the view (default: its name)
 
 
 def view_geometry(points_mm: np.ndarray, polylines_mm: list, frame: Frame, view: str, spacing_mm: float,
                   radius_mm, *, coords: np.ndarray | None = None, line_coords: list | None = None,
-                  splat: float | None = None) -> ViewGeometry:
+                  splat: float | None = None, normals: np.ndarray | None = None,
+                  shading: bool = False) -> ViewGeometry:
     """Project, splat, outline and split the lines of one view (object mm).
 
     ``coords`` (``frame.coordinates(points_mm)``), ``line_coords`` (the same
     of each polyline, closed ones with their first vertex repeated at the
     end) and ``splat`` (the median of ``radius_mm``) may be given when
-    several views are drawn: they are the same for all.
+    several views are drawn: they are the same for all.  ``normals`` with
+    ``shading``: the points' normals, for the light on the view
+    (:func:`~stoneline.drawing.visibility.shade_map`).
     """
     hvd = frame.project(points_mm, view) if coords is None else frame.in_view(coords, view)
     cell = 0.75 * spacing_mm
@@ -106,7 +113,8 @@ def view_geometry(points_mm: np.ndarray, polylines_mm: list, frame: Frame, view:
     drawn = smooth + inner + [ln for ln, _ in lines]
     allpts = np.vstack(drawn) if drawn else hvd[:, :2]
     lo, hi = allpts.min(axis=0), allpts.max(axis=0)
-    return ViewGeometry(name=view, outline=smooth, inner=inner, lines=lines,
+    shade = shade_map(hvd, frame.project(normals, view), buf, tol) if shading and normals is not None else None
+    return ViewGeometry(name=view, outline=smooth, inner=inner, lines=lines, shade=shade,
                         bounds=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
 
 
@@ -240,7 +248,7 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
                   units: str = "mm", scale: float | None = None, paper: str = "A4", spacing: float,
                   local_spacing=None, weights: dict | None = None, title: str = "",
                   metadata: dict | None = None, title_block: dict | None = None,
-                  sections: list | None = None) -> Sheet:
+                  sections: list | None = None, shading: str = "none", normals=None) -> Sheet:
     """Lay the requested views out on one sheet at a standard scale.
 
     Parameters
@@ -273,6 +281,11 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
         Cuts drawn beside the views (:func:`section_geometry`): the view
         they are seen in, a point of the plane and its normal (to mark the
         cut on the front view), and the profile polylines (local coordinates).
+    shading : {"none", "stipple"}, default="none"
+        "stipple": dots on layer SHADING, denser where the surface is darker
+        under a light from the upper left at 45 degrees (``normals`` needed).
+    normals : (n, 3) float ndarray, optional
+        The points' normals, for the shading.
 
     Returns
     -------
@@ -282,7 +295,10 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
         raise InvalidParameterError(f"--units must be one of mm, cm, m, got {units!r}")
     if paper not in PAPERS and paper != "fit":
         raise InvalidParameterError(f"--paper must be one of {', '.join(PAPERS)}, fit, got {paper!r}")
-    geoms = _view_geometries(points, polylines, frame, views, UNITS_MM[units], spacing, local_spacing)
+    if shading not in SHADINGS:
+        raise InvalidParameterError(f"--shading must be one of {', '.join(SHADINGS)}, got {shading!r}")
+    geoms = _view_geometries(points, polylines, frame, views, UNITS_MM[units], spacing, local_spacing,
+                             normals=normals if shading == "stipple" else None, shading=shading == "stipple")
     for cut in sections or ():
         geoms.append(section_geometry(frame, *cut, to_mm=UNITS_MM[units]))
         _mark_cut(geoms, frame, cut, UNITS_MM[units])
@@ -303,7 +319,7 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
 
 
 def _view_geometries(points, polylines, frame: Frame, views, to_mm: float, spacing: float,
-                     local_spacing) -> list[ViewGeometry]:
+                     local_spacing, normals=None, shading: bool = False) -> list[ViewGeometry]:
     """Each view's geometry in object millimetres."""
     pts = np.asarray(points, dtype=np.float64) * to_mm
     lines_mm = [Polyline(pl.points * to_mm, pl.kind, pl.closed) for pl in polylines]
@@ -314,7 +330,7 @@ def _view_geometries(points, polylines, frame: Frame, views, to_mm: float, spaci
                    for pl in lines_mm]
     splat = float(np.median(radius))
     return [view_geometry(pts, lines_mm, frame, v, spacing * to_mm, radius, coords=coords, line_coords=line_coords,
-                          splat=splat) for v in views]
+                          splat=splat, normals=normals, shading=shading) for v in views]
 
 
 def _sheet_size(width: dict, height: dict, scale: float | None, paper: str) -> tuple[float, float, float]:
@@ -370,8 +386,10 @@ def _place_view(sheet: Sheet, g: ViewGeometry, cell_x: float, cell_y: float, cel
             sheet.strokes.append(Stroke(to_sheet(ln), layer))
     for c_ in g.outline:
         sheet.strokes.append(Stroke(to_sheet(c_), "OUTLINE", closed=True))
-    for c_ in g.inner:
-        sheet.strokes.append(Stroke(to_sheet(c_), "OUTLINE"))
+    for c_ in g.inner:  # occluding contours inside the outline (depth jumps): the CONTOUR pen
+        sheet.strokes.append(Stroke(to_sheet(c_), "CONTOUR"))
+    if g.shade is not None:
+        sheet.strokes.extend(_stipple(g, to_sheet, (left, top, left + gw, top + gh), n))
     for poly in g.hatched:  # the cut's conventional 45 degree hatching, 1.2 mm apart on paper
         sheet.strokes.extend(Stroke(seg, "SECTION") for seg in hatch(to_sheet(poly), HATCH_STEP))
     for where, text in g.marks:
@@ -380,6 +398,41 @@ def _place_view(sheet: Sheet, g: ViewGeometry, cell_x: float, cell_y: float, cel
     sheet.views.append(ViewBox(g.name, (float(ox), float(oy)), (left, top, left + gw, top + gh)))
     below = 10.0 if g.marks else 6.0  # clear of a cut line's letter
     sheet.labels.append(Label(left + gw / 2, top + gh + below, g.label or g.name, 3.0, "middle"))
+
+
+def _stipple(g: ViewGeometry, to_sheet, box: tuple, n: float) -> list:
+    """Dots on a paper grid of STIPPLE_PITCH over the view: a cell gets one with probability (darkness - 0.2) / 0.8.
+
+    Darkness is 1 - the light (:func:`~stoneline.drawing.visibility.shade_map`);
+    surfaces lit at 80 % or more stay white.  Seeded by the view's name: the
+    same drawing gives the same dots.
+    """
+    import zlib
+
+    light, h0, v0, cell = g.shade
+    x0, y0, x1, y1 = box
+    xs = np.arange(x0, x1, STIPPLE_PITCH)
+    ys = np.arange(y0, y1, STIPPLE_PITCH)
+    if not len(xs) or not len(ys):
+        return []
+    rng = np.random.default_rng(zlib.crc32(g.name.encode()))
+    gx, gy = np.meshgrid(xs, ys)
+    px = gx.ravel() + rng.uniform(0, STIPPLE_PITCH, gx.size)
+    py = gy.ravel() + rng.uniform(0, STIPPLE_PITCH, gx.size)
+    # paper -> the view's object mm (the inverse of to_sheet)
+    origin = to_sheet(np.zeros((1, 2)))[0]
+    h = (px - origin[0]) * n
+    v = (origin[1] - py) * n
+    j = np.floor((h - h0) / cell).astype(np.int64)
+    i = np.floor((v - v0) / cell).astype(np.int64)
+    ny, nx = light.shape
+    inside = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
+    lit = np.full(len(px), np.nan)
+    lit[inside] = light[i[inside], j[inside]]
+    dark = np.clip((1.0 - lit - 0.2) / 0.8, 0.0, 1.0)
+    keep = np.isfinite(lit) & (rng.uniform(0, 1, len(px)) < dark)
+    ring = DOT_RADIUS * np.c_[np.cos(np.arange(6) * np.pi / 3), np.sin(np.arange(6) * np.pi / 3)]
+    return [Stroke(ring + [x, y], "SHADING", closed=True) for x, y in zip(px[keep], py[keep])]
 
 
 #: The title block's fields, as the CLI names them (--title, --object-id, --site, --author, --date).

@@ -64,7 +64,8 @@ def make_sheet(points: DrawPoints, polylines: list, params: DrawingParams = Draw
     cuts = section_cuts(pts, frame, params.section, points.offset, spacing)
     sheet = compose_sheet(pts, polylines, frame, views=params.views, units=units, scale=params.scale,
                           paper=params.paper, spacing=spacing, local_spacing=local, weights=weights, title=title,
-                          metadata=metadata, title_block=block, sections=cuts)
+                          metadata=metadata, title_block=block, sections=cuts, shading=params.shading,
+                          normals=points.normals)
     sheet.sections = [pl for cut in cuts for pl in cut[4]]
     info = {"frame": frame.rule, "units": units, "units_guessed": params.units is None, "extent": extent,
             "scale": sheet.scale, "paper": [sheet.width, sheet.height],

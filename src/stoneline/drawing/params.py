@@ -129,6 +129,12 @@ class _PenWidths(Rule):
             return f"{name} must be (layer, mm) pairs, got {value!r}"
 
 
+def _shadings() -> tuple:
+    from stoneline.drawing.layout import SHADINGS
+
+    return SHADINGS
+
+
 def _a_section(v) -> bool:
     from stoneline.drawing.section import parse_sections
 
@@ -167,6 +173,9 @@ class DrawingParams:
     weights : tuple of (layer, mm) pairs, default=()
         Printed line widths overriding the defaults (outline 0.35, ridge
         0.25, valley 0.18, boundary 0.25, hidden 0.18 mm).
+    shading : {"none", "stipple"}, default="none"
+        "stipple": vector dots on layer SHADING, denser where the surface is
+        darker under a light from the upper left at 45 degrees.
     section : str, default="auto"
         Sections drawn beside the views (:mod:`stoneline.drawing.section`):
         "auto" one vertical cut through the object's centre, parallel to the
@@ -186,6 +195,7 @@ class DrawingParams:
     paper: str = "A4"
     weights: tuple = ()
     section: str = "auto"
+    shading: str = "none"
     title: str | None = None
     object_id: str | None = None
     site: str | None = None
@@ -209,6 +219,8 @@ class DrawingParams:
         "section": Param((Satisfies(_a_section, "auto, off or AXIS=VALUE,... (x=0.5)"),),
                          "sections beside the views: auto = a vertical cut through the centre, parallel to the "
                          "side view; off; or planes across file axes, e.g. x=0.5,y=1.2"),
+        "shading": Param((OneOf(_shadings),), "shading of the views: stipple = dots, denser where darker under a "
+                         "light from the upper left"),
         "title": Param((_TEXT,), "the drawing's title (title block and metadata)", none="the input's file name"),
         "object_id": Param((_TEXT,), "the object's catalogue or inventory number", none="none"),
         "site": Param((_TEXT,), "the site or collection", none="none"),

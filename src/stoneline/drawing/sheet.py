@@ -16,7 +16,7 @@ import numpy as np
 from stoneline.labels import KIND_ACI, KIND_LAYERS, LINE_KINDS
 
 #: Layers, bottom to top, as they are stacked in the SVG and listed in the DXF.
-LAYERS = ("HIDDEN", "VALLEY", "BOUNDARY", "RIDGE", "OUTLINE", "SECTION", "ANNOTATION")
+LAYERS = ("SHADING", "HIDDEN", "CONTOUR", "VALLEY", "BOUNDARY", "RIDGE", "OUTLINE", "SECTION", "ANNOTATION")
 
 #: Printed line widths in mm per layer (DESIGN §3; the issue's defaults).
 DEFAULT_WEIGHTS = {
@@ -25,6 +25,8 @@ DEFAULT_WEIGHTS = {
     "VALLEY": 0.18,
     "BOUNDARY": 0.25,
     "HIDDEN": 0.18,
+    "SHADING": 0.2,
+    "CONTOUR": 0.18,
     "SECTION": 0.35,
     "ANNOTATION": 0.18,
 }
@@ -37,12 +39,14 @@ LAYER_COLORS = {
     "VALLEY": "#555555",
     "BOUNDARY": "#000000",
     "HIDDEN": "#777777",
+    "SHADING": "#000000",
+    "CONTOUR": "#333333",
     "SECTION": "#000000",
     "ANNOTATION": "#000000",
 }
 
 #: AutoCAD colour index per layer for the DXF (the line kinds' from :data:`stoneline.labels.KIND_ACI`).
-LAYER_ACI = {"OUTLINE": 7, **{KIND_LAYERS[k]: KIND_ACI[k] for k in LINE_KINDS}, "HIDDEN": 8, "SECTION": 7,
+LAYER_ACI = {"OUTLINE": 7, **{KIND_LAYERS[k]: KIND_ACI[k] for k in LINE_KINDS}, "HIDDEN": 8, "SHADING": 7, "CONTOUR": 7, "SECTION": 7,
              "ANNOTATION": 7}
 
 #: Dash pattern (mm on paper) of layers drawn dashed; others are continuous.

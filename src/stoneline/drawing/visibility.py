@@ -542,3 +542,28 @@ def _inner_contours(buf: DepthBuffer, cov: np.ndarray, jump: float, min_cells: i
     lines = link_ends(lines, 4.0, 35.0, tangent_span=2.5)
     origin = np.array([buf.h0, buf.v0])
     return [origin + pl.points[:, :2] * buf.cell for pl in lines if pl.length() >= min_cells]
+
+
+#: The light of the shading: from the upper left at 45 degrees, and 45 degrees toward the viewer.
+LIGHT = np.array([-0.5, 0.5, np.sqrt(0.5)])
+
+
+def shade_map(hvd: np.ndarray, normals_hvd: np.ndarray, buf: DepthBuffer, tol: float) -> tuple:
+    """The light on the visible surface of a view: (ny, nx) intensity in [0, 1] (NaN: no surface), its grid.
+
+    Each point in front (within ``tol`` of the buffer's nearest depth) adds
+    max(0, n . LIGHT) to its cell of a grid twice as coarse as the buffer's;
+    a cell's intensity is the mean.  Returns ``(intensity, h0, v0, cell)``.
+    """
+    i, j = buf.cells(hvd[:, :2])
+    front = hvd[:, 2] >= buf.depth[i, j] - tol
+    n = np.asarray(normals_hvd, dtype=np.float64)
+    ok = front & np.isfinite(n).all(axis=1)
+    lit = np.clip(n[ok] @ LIGHT, 0.0, 1.0)
+    ny, nx = (buf.depth.shape[0] + 1) // 2, (buf.depth.shape[1] + 1) // 2
+    flat = (i[ok] // 2) * nx + j[ok] // 2
+    total = np.bincount(flat, weights=lit, minlength=ny * nx)
+    count = np.bincount(flat, minlength=ny * nx)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(count > 0, total / np.maximum(count, 1), np.nan).reshape(ny, nx)
+    return out, buf.h0, buf.v0, 2.0 * buf.cell
