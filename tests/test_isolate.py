@@ -71,7 +71,7 @@ def test_clean_shapes_lose_nothing(rng, shape):
 
 
 def test_floaters_about_a_relief_go_and_its_ground_stays(rng):
-    """A relief with clutter: the floaters are removed, the slab is not taken for a ground (it stands up from nothing)."""
+    """A relief with clutter: the floaters go; the slab is not taken for a ground (nothing stands up from it)."""
     slab = _relief(rng)
     floaters = rng.uniform([0, 0, 0.3], [1, 1, 1.0], (100, 3))
     det = detect_points(np.concatenate([slab, floaters]))

@@ -259,8 +259,8 @@ def test_dxf_layers_and_properties(tmp_path):
     lay = {l.dxf.name: l for l in doc.layers}
     assert [n for n in lay if n in LAYERS] == list(LAYERS)
     assert {n: lay[n].dxf.lineweight for n in LAYERS} == {
-        "SHADING": 20, "HIDDEN": 18, "CONTOUR": 18, "VALLEY": 18, "BOUNDARY": 25, "RIDGE": 25, "OUTLINE": 35, "SECTION": 35,
-        "ANNOTATION": 18}
+        "SHADING": 20, "HIDDEN": 18, "CONTOUR": 18, "VALLEY": 18, "BOUNDARY": 25, "RIDGE": 25, "OUTLINE": 35,
+        "SECTION": 35, "ANNOTATION": 18}
     assert lay["HIDDEN"].dxf.linetype == "DASHED" and lay["HIDDEN"].is_off()
     assert all(lay[n].dxf.linetype == "Continuous" and lay[n].is_on() for n in LAYERS if n != "HIDDEN")
     assert "DASHED" in doc.linetypes

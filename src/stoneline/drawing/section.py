@@ -110,7 +110,7 @@ def cut_profiles(points: np.ndarray, origin: np.ndarray, normal: np.ndarray, spa
 
 def _longest_paths(points: np.ndarray, reach: float) -> list:
     """Per connected component of the points within ``reach``: the longest path of its minimum spanning tree."""
-    from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+    from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
     from scipy.spatial import cKDTree
 
     graph = cKDTree(points).sparse_distance_matrix(cKDTree(points), reach, output_type="coo_matrix")

@@ -46,7 +46,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-__all__ = ["CELL", "CROP", "FLOATER", "GROUND", "KEPT", "outside_box", "REASONS", "Isolation", "VoxelStats", "decide", "merge_stats",
+__all__ = ["CELL", "CROP", "FLOATER", "GROUND", "KEPT", "REASONS", "Isolation", "VoxelStats", "decide", "merge_stats",
+           "outside_box",
            "point_reasons", "voxel_stats"]
 
 KEPT, FLOATER, GROUND, CROP = 0, 1, 2, 3
@@ -187,7 +188,7 @@ def _block_normals(st: VoxelStats, codes: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def _ground(st: VoxelStats, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray, float | None]:
-    """The voxels of the ground the object stands on (see the module docstring), those at its level, its height in cells."""
+    """The ground's voxels (see the module docstring), the other voxels at its level, its height in cells."""
     none = np.zeros(len(codes), dtype=bool), np.zeros(len(codes), dtype=bool), None
     total = st.count.sum()
     n_block, centroid, normal = _block_normals(st, codes)
@@ -223,7 +224,7 @@ def _ground(st: VoxelStats, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
 
 
 def _components(st: VoxelStats, codes: np.ndarray, keep: np.ndarray) -> np.ndarray:
-    """The voxels of ``keep`` whose 26-connected component has fewer than MIN_COMPONENT_SHARE of the largest's points."""
+    """The voxels of ``keep`` in 26-connected components under MIN_COMPONENT_SHARE of the largest's points."""
     idx = np.flatnonzero(keep)
     m = len(idx)
     if m == 0:
@@ -265,7 +266,7 @@ def decide(st: VoxelStats, cell: float) -> Isolation:
 
 
 def outside_box(xyz: np.ndarray, box, offset=None) -> np.ndarray:
-    """Points (local coordinates, ``offset`` added for the file's) outside ``box`` = (xmin, ymin, zmin, xmax, ymax, zmax)."""
+    """Points outside ``box`` = (xmin, ymin, zmin, xmax, ymax, zmax); ``xyz`` local, + ``offset`` the file's."""
     b = np.asarray(box, dtype=np.float64)
     p = np.asarray(xyz, dtype=np.float64)
     if offset is not None:
