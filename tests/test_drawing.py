@@ -395,3 +395,27 @@ def test_a_torus_seen_from_the_side_gets_its_occluding_contours(rng):
     d, _ = cKDTree(hv).query(hvd[rim, :2])
     assert np.quantile(d, 0.8) < 6.0 * sp  # drawn along it (the depth step lies up to a splat radius off)
     assert not sheet.layer_strokes("OUTLINE") or all(s.closed for s in sheet.layer_strokes("OUTLINE"))
+
+
+def test_a_rendered_sphere_is_lit_from_the_upper_left_under_its_lines(rng, tmp_path):
+    """--shading render: a grey raster per view under the lines, bright upper left, dark lower right, in the SVG."""
+    from stoneline.drawing.render import write_pdf
+
+    pts = sphere(rng, 40000)
+    normals = pts / np.linalg.norm(pts, axis=1)[:, None]
+    frame = object_frame(pts, front=(0.0, -1.0, 0.0))
+    sheet = compose_sheet(pts, [], frame, views=("front",), units="m", scale=20, spacing=mean_spacing(pts),
+                          shading="render", normals=normals)
+    (im,) = sheet.images
+    assert im.name == "front" and im.rgba.dtype == np.uint8 and im.rgba.shape[2] == 4
+    h, w = im.rgba.shape[:2]
+    grey, alpha = im.rgba[..., 0].astype(float), im.rgba[..., 3]
+    ul, lr = (slice(0, h // 2), slice(0, w // 2)), (slice(h // 2, h), slice(w // 2, w))
+    assert grey[ul][alpha[ul] > 0].mean() > grey[lr][alpha[lr] > 0].mean() + 60
+    assert alpha[0, 0] == 0 and alpha[h // 2, w // 2] == 255  # transparent off the sphere
+    write_svg(sheet, tmp_path / "r.svg")
+    svg = (tmp_path / "r.svg").read_text()
+    assert svg.index('inkscape:label="RENDER"') < svg.index('inkscape:label="OUTLINE"')  # under the lines
+    assert "data:image/png;base64," in svg
+    write_pdf(sheet, tmp_path / "r.pdf")
+    assert b"/Image" in (tmp_path / "r.pdf").read_bytes() or b"/XObject" in (tmp_path / "r.pdf").read_bytes()

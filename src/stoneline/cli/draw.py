@@ -26,6 +26,13 @@ DRAW_FILES = ("features.ply", "lines.ply", "lines.obj", "lines_3d.dxf", "section
               "drawing.svg", "drawing.pdf", "drawing.dxf", "drawing.png", "viewer.html", "report.json")
 
 
+def draw_files(gparams) -> tuple:
+    """The files ``draw`` writes: :data:`DRAW_FILES`, and ``render_<view>.png`` per view with ``--shading render``."""
+    if gparams is None or gparams.shading != "render":
+        return DRAW_FILES
+    return DRAW_FILES[:-1] + tuple(f"render_{v}.png" for v in gparams.views) + DRAW_FILES[-1:]
+
+
 def add_arguments(w) -> None:
     from stoneline.cli.options import add_detect_options, add_drawing_options, add_line_options, add_tile_options
 
@@ -44,7 +51,7 @@ def command(args) -> int:
     from stoneline.cli.options import detect_params, drawing_params, line_params, tile_params
 
     dparams, lparams, gparams, tparams = detect_params(args), line_params(args), drawing_params(args), tile_params(args)
-    check_outdir(args.output, [args.input], DRAW_FILES)
+    check_outdir(args.output, [args.input], draw_files(gparams))
     run_draw(args.input, args.output, dparams, lparams, args.sample, quiet=args.quiet, gparams=gparams,
              tparams=tparams)
     return EXIT_OK
@@ -143,7 +150,7 @@ def _write(outdir: Path, input_path: Path, run: _Run, t0: float) -> dict:
     from stoneline.drawing.html import write_viewer
     from stoneline.drawing.png import png_dpi
     from stoneline.drawing.preview import plot_lines
-    from stoneline.drawing.render import write_dxf, write_pdf, write_png, write_svg
+    from stoneline.drawing.render import png_bytes, write_dxf, write_pdf, write_png, write_svg
     from stoneline.io import staged_outputs, write_lines_dxf3d, write_lines_obj, write_lines_ply
     from stoneline.report import draw_report, line_comments
 
@@ -152,7 +159,8 @@ def _write(outdir: Path, input_path: Path, run: _Run, t0: float) -> dict:
     points, lines = result.points, result.lines.polylines
     offset = np.asarray(result.offset, dtype=np.float64)
     head = line_comments(input_path)
-    with staged_outputs(outdir, DRAW_FILES) as stage, no_glyph_warnings():
+    files = DRAW_FILES[:-1] + tuple(f"render_{im.name}.png" for im in run.sheet.images) + DRAW_FILES[-1:]
+    with staged_outputs(outdir, files) as stage, no_glyph_warnings():
         run.write_features(stage / "features.ply")
         write_lines_ply(stage / "lines.ply", lines, offset=offset, comments=head)
         write_lines_obj(stage / "lines.obj", lines, offset=offset, comments=head)
@@ -169,9 +177,11 @@ def _write(outdir: Path, input_path: Path, run: _Run, t0: float) -> dict:
         run.drawing_info["png_dpi"] = dpi
         write_viewer(stage / "viewer.html", points.xyz, lines, colors=points.colors, title=input_path.name,
                      metadata=run.provenance)
+        for im in sheet.images:  # --shading render: each view's render, also on its own
+            (stage / f"render_{im.name}.png").write_bytes(png_bytes(im.rgba))
         run.seconds = {**run.seconds, "write": time.perf_counter() - t, **result.detection.info.seconds,
                        **result.lines.info.seconds, "total": time.perf_counter() - t0}
-        report = draw_report(input_path, result, run.seconds, DRAW_FILES, drawing=run.drawing_info)
+        report = draw_report(input_path, result, run.seconds, files, drawing=run.drawing_info)
         (stage / "report.json").write_text(json.dumps(report, indent=2) + "\n")
     return report
 
@@ -186,4 +196,4 @@ def _print_summary(input_path: Path, outdir: Path, run: _Run, report: dict) -> N
           f"boundary {c['boundary']} -> lines: {n_lines['ridge']} ridge, {n_lines['valley']} valley, "
           f"{n_lines['boundary']} boundary; drawing at {scale_text(sheet.scale)} on "
           f"{sheet.width:.0f} x {sheet.height:.0f} mm, {run.seconds['total']:.2f} s")
-    print(f"  wrote {', '.join(DRAW_FILES)} to {outdir}")
+    print(f"  wrote {', '.join(report['files'])} to {outdir}")

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from stoneline.drawing.sheet import DEFAULT_WEIGHTS, Label, Sheet, Stroke, ViewBox, scale_text
+from stoneline.drawing.sheet import DEFAULT_WEIGHTS, Label, Sheet, SheetImage, Stroke, ViewBox, scale_text
 from stoneline.drawing.section import hatch
 from stoneline.drawing.views import Frame
 from stoneline.drawing.visibility import depth_buffer, outline_contours, shade_map, split_visible_lines
@@ -36,7 +36,8 @@ FIRST_ANGLE = {"bottom": (1, 0), "right": (0, 1), "front": (1, 1), "left": (2, 1
 
 MARGIN = 12.0  # mm of paper around the drawing
 HATCH_STEP = 1.2  # mm of paper between a section's hatch lines
-SHADINGS = ("none", "stipple")
+SHADINGS = ("none", "stipple", "render")
+RENDER_PX_PER_MM = 8.0  # the render's resolution on paper: 203 dpi
 STIPPLE_PITCH = 0.7  # mm of paper: at most one dot per cell this wide
 DOT_RADIUS = 0.12  # mm of paper: a dot is a hexagon this wide drawn with the SHADING pen (0.2 mm): 0.44 mm across
 GAP = 15.0  # mm of paper between views
@@ -281,9 +282,11 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
         Cuts drawn beside the views (:func:`section_geometry`): the view
         they are seen in, a point of the plane and its normal (to mark the
         cut on the front view), and the profile polylines (local coordinates).
-    shading : {"none", "stipple"}, default="none"
+    shading : {"none", "stipple", "render"}, default="none"
         "stipple": dots on layer SHADING, denser where the surface is darker
-        under a light from the upper left at 45 degrees (``normals`` needed).
+        under a light from the upper left at 45 degrees (``normals`` needed);
+        "render": a grey raster of that light under the lines of each view
+        (``sheet.images``).
     normals : (n, 3) float ndarray, optional
         The points' normals, for the shading.
 
@@ -298,7 +301,7 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
     if shading not in SHADINGS:
         raise InvalidParameterError(f"--shading must be one of {', '.join(SHADINGS)}, got {shading!r}")
     geoms = _view_geometries(points, polylines, frame, views, UNITS_MM[units], spacing, local_spacing,
-                             normals=normals if shading == "stipple" else None, shading=shading == "stipple")
+                             normals=normals if shading != "none" else None, shading=shading != "none")
     for cut in sections or ():
         geoms.append(section_geometry(frame, *cut, to_mm=UNITS_MM[units]))
         _mark_cut(geoms, frame, cut, UNITS_MM[units])
@@ -313,7 +316,7 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
                   metadata=dict(metadata or {}))
     for g in geoms:
         c, r = cell[g.name]
-        _place_view(sheet, g, col_x[c], row_y[r], width[c] / n, height[r] / n)
+        _place_view(sheet, g, col_x[c], row_y[r], width[c] / n, height[r] / n, shading)
     _add_footer(sheet, title, title_block, views)
     return sheet
 
@@ -359,7 +362,8 @@ def _sheet_size(width: dict, height: dict, scale: float | None, paper: str) -> t
     return (n, *fits[0])
 
 
-def _place_view(sheet: Sheet, g: ViewGeometry, cell_x: float, cell_y: float, cell_w: float, cell_h: float) -> None:
+def _place_view(sheet: Sheet, g: ViewGeometry, cell_x: float, cell_y: float, cell_w: float, cell_h: float,
+                shading: str = "none") -> None:
     """Add view ``g`` to the sheet, centred in its grid cell (top-left ``cell_x, cell_y``, size in mm on paper).
 
     Strokes go hidden lines first, then visible lines, the outline and the
@@ -388,8 +392,10 @@ def _place_view(sheet: Sheet, g: ViewGeometry, cell_x: float, cell_y: float, cel
         sheet.strokes.append(Stroke(to_sheet(c_), "OUTLINE", closed=True))
     for c_ in g.inner:  # occluding contours inside the outline (depth jumps): the CONTOUR pen
         sheet.strokes.append(Stroke(to_sheet(c_), "CONTOUR"))
-    if g.shade is not None:
+    if g.shade is not None and shading == "stipple":
         sheet.strokes.extend(_stipple(g, to_sheet, (left, top, left + gw, top + gh), n))
+    if g.shade is not None and shading == "render":
+        sheet.images.append(_render(g, to_sheet, (left, top, left + gw, top + gh), n))
     for poly in g.hatched:  # the cut's conventional 45 degree hatching, 1.2 mm apart on paper
         sheet.strokes.extend(Stroke(seg, "SECTION") for seg in hatch(to_sheet(poly), HATCH_STEP))
     for where, text in g.marks:
@@ -398,6 +404,37 @@ def _place_view(sheet: Sheet, g: ViewGeometry, cell_x: float, cell_y: float, cel
     sheet.views.append(ViewBox(g.name, (float(ox), float(oy)), (left, top, left + gw, top + gh)))
     below = 10.0 if g.marks else 6.0  # clear of a cut line's letter
     sheet.labels.append(Label(left + gw / 2, top + gh + below, g.label or g.name, 3.0, "middle"))
+
+
+def _light_at(g: ViewGeometry, to_sheet, px: np.ndarray, py: np.ndarray, n: float) -> np.ndarray:
+    """The light (:func:`~stoneline.drawing.visibility.shade_map`) at sheet positions ``px, py`` (NaN: no surface)."""
+    light, h0, v0, cell = g.shade
+    origin = to_sheet(np.zeros((1, 2)))[0]  # paper -> the view's object mm, the inverse of to_sheet
+    j = np.floor(((px - origin[0]) * n - h0) / cell).astype(np.int64)
+    i = np.floor(((origin[1] - py) * n - v0) / cell).astype(np.int64)
+    ny, nx = light.shape
+    inside = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
+    out = np.full(np.shape(px), np.nan)
+    out[inside] = light[i[inside], j[inside]]
+    return out
+
+
+def _render(g: ViewGeometry, to_sheet, box: tuple, n: float) -> SheetImage:
+    """The view's light as a grey raster over its box, RENDER_PX_PER_MM on paper; transparent off the surface.
+
+    Grey from 35 % (in shadow) to white (fully lit), so the lines stay legible on it.
+    """
+    x0, y0, x1, y1 = box
+    w = max(int(np.ceil((x1 - x0) * RENDER_PX_PER_MM)), 1)
+    h = max(int(np.ceil((y1 - y0) * RENDER_PX_PER_MM)), 1)
+    px, py = np.meshgrid(x0 + (np.arange(w) + 0.5) / RENDER_PX_PER_MM, y0 + (np.arange(h) + 0.5) / RENDER_PX_PER_MM)
+    lit = _light_at(g, to_sheet, px, py, n)
+    rgba = np.zeros((h, w, 4), np.uint8)
+    grey = np.clip(np.rint(255 * (0.35 + 0.65 * np.nan_to_num(lit))), 0, 255).astype(np.uint8)
+    rgba[..., 0] = rgba[..., 1] = rgba[..., 2] = grey
+    rgba[..., 3] = np.where(np.isfinite(lit), 255, 0)
+    return SheetImage(g.name, (float(x0), float(y0), float(x0 + w / RENDER_PX_PER_MM),
+                               float(y0 + h / RENDER_PX_PER_MM)), rgba)
 
 
 def _stipple(g: ViewGeometry, to_sheet, box: tuple, n: float) -> list:
@@ -409,7 +446,6 @@ def _stipple(g: ViewGeometry, to_sheet, box: tuple, n: float) -> list:
     """
     import zlib
 
-    light, h0, v0, cell = g.shade
     x0, y0, x1, y1 = box
     xs = np.arange(x0, x1, STIPPLE_PITCH)
     ys = np.arange(y0, y1, STIPPLE_PITCH)
@@ -419,16 +455,7 @@ def _stipple(g: ViewGeometry, to_sheet, box: tuple, n: float) -> list:
     gx, gy = np.meshgrid(xs, ys)
     px = gx.ravel() + rng.uniform(0, STIPPLE_PITCH, gx.size)
     py = gy.ravel() + rng.uniform(0, STIPPLE_PITCH, gx.size)
-    # paper -> the view's object mm (the inverse of to_sheet)
-    origin = to_sheet(np.zeros((1, 2)))[0]
-    h = (px - origin[0]) * n
-    v = (origin[1] - py) * n
-    j = np.floor((h - h0) / cell).astype(np.int64)
-    i = np.floor((v - v0) / cell).astype(np.int64)
-    ny, nx = light.shape
-    inside = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
-    lit = np.full(len(px), np.nan)
-    lit[inside] = light[i[inside], j[inside]]
+    lit = _light_at(g, to_sheet, px, py, n)
     dark = np.clip((1.0 - lit - 0.2) / 0.8, 0.0, 1.0)
     keep = np.isfinite(lit) & (rng.uniform(0, 1, len(px)) < dark)
     ring = DOT_RADIUS * np.c_[np.cos(np.arange(6) * np.pi / 3), np.sin(np.arange(6) * np.pi / 3)]

@@ -270,6 +270,7 @@ def write_svg(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
         f'<metadata id="metadata">{_dublin_core(sheet)}<stoneline:run scale="{scale_text(sheet.scale)}">'
         f'{escape(meta)}</stoneline:run></metadata>\n',
     ]
+    out.extend(_svg_images(sheet))
     by_layer = {layer: [] for layer in LAYERS}
     for p, layer, closed in strokes:
         by_layer[layer].append((p, closed))
@@ -282,6 +283,33 @@ def write_svg(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
                 fh.write("".join(out))
     except OSError as exc:
         raise _write_error(path, exc) from None
+
+
+def png_bytes(rgba: np.ndarray) -> bytes:
+    """An (h, w, 4) uint8 raster as PNG bytes, with no timestamp (the same raster, the same bytes)."""
+    import io
+
+    import matplotlib.image
+
+    buf = io.BytesIO()
+    matplotlib.image.imsave(buf, rgba, format="png", metadata={"Software": None})
+    return buf.getvalue()
+
+
+def _svg_images(sheet: Sheet) -> list[str]:
+    """The RENDER layer (under every line): each of ``sheet.images`` as an embedded PNG."""
+    import base64
+
+    if not sheet.images:
+        return []
+    out = ['<g id="layer-RENDER" inkscape:groupmode="layer" inkscape:label="RENDER">\n']
+    for im in sheet.images:
+        x0, y0, x1, y1 = im.box
+        data = base64.b64encode(png_bytes(im.rgba)).decode("ascii")
+        out.append(f'<image x="{_num(x0)}" y="{_num(y0)}" width="{_num(x1 - x0)}" height="{_num(y1 - y0)}" '
+                   f'preserveAspectRatio="none" href="data:image/png;base64,{data}"/>\n')
+    out.append("</g>\n")
+    return out
 
 
 def _svg_layer(sheet: Sheet, layer: str, items: list, show_hidden: bool) -> list[str]:
@@ -362,6 +390,9 @@ def _render(func: str, sheet: Sheet, path, fmt: str, dpi: float, show_hidden: bo
             ax.set_axis_off()
             ax.set_xlim(0.0, W)
             ax.set_ylim(H, 0.0)
+            for im in sheet.images:  # the renders, under every line
+                x0, y0, x1, y1 = im.box
+                ax.imshow(im.rgba, extent=(x0, x1, y1, y0), interpolation="bilinear", zorder=0.5)
             z = 1
             for layer in LAYERS:
                 if layer == "HIDDEN" and not show_hidden:

@@ -70,6 +70,18 @@ def _number(x: float) -> str:
 
 
 @dataclass(frozen=True)
+class SheetImage:
+    """A raster on the sheet, under the lines: ``rgba`` (h, w, 4) uint8 over the box (x0, y0, x1, y1) in sheet mm.
+
+    ``name``: the view it shades (the file render_<name>.png holds it too).
+    """
+
+    name: str
+    box: tuple
+    rgba: np.ndarray
+
+
+@dataclass(frozen=True)
 class Stroke:
     """A polyline on the sheet.
 
@@ -145,6 +157,8 @@ class Sheet:
     sections : list of Polyline
         The section profiles in 3D (local coordinates, kind 0), for sections.ply;
         the sheet's SECTION strokes are drawn from them.
+    images : list of SheetImage
+        Rasters under every line (``--shading render``): one per view.
     """
 
     width: float
@@ -156,6 +170,7 @@ class Sheet:
     weights: dict = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
     metadata: dict = field(default_factory=dict)
     sections: list = field(default_factory=list)
+    images: list = field(default_factory=list)
 
     def layer_strokes(self, layer: str) -> list:
         """The strokes of one layer, in order."""

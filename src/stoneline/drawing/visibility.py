@@ -553,7 +553,8 @@ def shade_map(hvd: np.ndarray, normals_hvd: np.ndarray, buf: DepthBuffer, tol: f
 
     Each point in front (within ``tol`` of the buffer's nearest depth) adds
     max(0, n . LIGHT) to its cell of a grid twice as coarse as the buffer's;
-    a cell's intensity is the mean.  Returns ``(intensity, h0, v0, cell)``.
+    a cell's intensity is the mean, and a covered cell without a point takes
+    the Gaussian mean of its neighbours'.  Returns ``(intensity, h0, v0, cell)``.
     """
     i, j = buf.cells(hvd[:, :2])
     front = hvd[:, 2] >= buf.depth[i, j] - tol
@@ -564,6 +565,15 @@ def shade_map(hvd: np.ndarray, normals_hvd: np.ndarray, buf: DepthBuffer, tol: f
     flat = (i[ok] // 2) * nx + j[ok] // 2
     total = np.bincount(flat, weights=lit, minlength=ny * nx)
     count = np.bincount(flat, minlength=ny * nx)
+    from scipy import ndimage
+
+    total, count = total.reshape(ny, nx), count.reshape(ny, nx).astype(np.float64)
+    # cells of the surface without a point of their own (gaps between the samples) take their neighbours' light
+    near_t, near_c = ndimage.gaussian_filter(total, 1.0), ndimage.gaussian_filter(count, 1.0)
+    cov = np.zeros((2 * ny, 2 * nx), dtype=bool)
+    cov[:buf.depth.shape[0], :buf.depth.shape[1]] = buf.covered
+    surface = cov.reshape(ny, 2, nx, 2).any(axis=(1, 3))
     with np.errstate(invalid="ignore", divide="ignore"):
-        out = np.where(count > 0, total / np.maximum(count, 1), np.nan).reshape(ny, nx)
+        out = np.where(count > 0, total / np.maximum(count, 1), np.where(surface & (near_c > 1e-3),
+                                                                           near_t / near_c, np.nan))
     return out, buf.h0, buf.v0, 2.0 * buf.cell
