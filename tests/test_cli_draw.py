@@ -329,3 +329,14 @@ def test_the_default_section_is_drawn_and_written_in_3d(drawn, tmp_path):
     off = tmp_path / "nosection"
     assert main(["draw", str(scan), "-o", str(off), "-q", "--section", "off"]) == 0
     assert read_lines_ply(off / "sections.ply") == [] and "section A-A" not in (off / "drawing.svg").read_text()
+
+
+def test_shading_render_writes_one_render_per_view(drawn, tmp_path):
+    scan, _ = drawn
+    out = tmp_path / "rendered"
+    assert main(["draw", str(scan), "-o", str(out), "-q", "--shading", "render", "--views", "front,top"]) == 0
+    r = json.loads((out / "report.json").read_text())
+    assert "render_front.png" in r["files"] and "render_top.png" in r["files"]
+    for view in ("front", "top"):
+        assert (out / f"render_{view}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "data:image/png;base64," in (out / "drawing.svg").read_text()
