@@ -237,20 +237,30 @@ def symmetry_axis(sample: np.ndarray, up: np.ndarray, *, step: float = 2.0) -> n
 
     Vertical planes through the centroid are tried every ``step`` degrees,
     then refined to a quarter degree about the best. Each plane mirrors a
-    sample of the points, and the 90th percentile of the distances from the
-    mirrored points to the object is measured. The best plane must be ``SYMMETRY_RATIO``
-    times closer than the median plane and than the plane perpendicular to
-    it: a box is symmetric both ways and chooses nothing. A slab thinner
-    than a fifth of its width, which mirrors onto itself, has no front by
-    symmetry either. A face is symmetric about its
-    sagittal plane; its front-to-back section is not. The axis snaps to a
-    file axis within 5 degrees. ``sample``: centred points.
+    sample of the points; the 90th percentile of the mirrored points'
+    distances to the object (a distance transform of its voxels, 1/128 of
+    its size) is the plane's misfit. A face is symmetric about its sagittal
+    plane; its front-to-back section is not. The best plane must fit
+    ``SYMMETRY_RATIO`` times better than the median plane and than the plane
+    perpendicular to it: a box is symmetric both ways and chooses nothing.
+    A slab thinner than a fifth of its width, which mirrors onto itself, has
+    no front by symmetry either. The axis snaps to a file axis within 5
+    degrees. ``sample``: centred points.
     """
-    from scipy.spatial import cKDTree
+    from scipy import ndimage
 
     if len(sample) < 50:
         return None
-    tree = cKDTree(sample)
+    # distances to the object from a distance transform of its occupied voxels (128 along the longest
+    # side): one transform serves every plane (a KD-tree query from a mirrored point far from the surface
+    # visits every leaf of the surface near it: seconds per plane on 400k points)
+    lo = sample.min(axis=0)
+    cell = float(np.ptp(sample, axis=0).max()) / 128.0 or 1.0
+    dims = np.floor(np.ptp(sample, axis=0) / cell).astype(np.int64) + 3
+    occupied = np.zeros(tuple(dims), dtype=bool)
+    occupied[tuple((np.floor((sample - lo) / cell).astype(np.int64) + 1).T)] = True
+    distance = ndimage.distance_transform_edt(~occupied) * cell
+    far = float(distance.max())
     probe = sample[:: max(1, len(sample) // 4000)]
     e1 = np.cross(up, [1.0, 0.0, 0.0] if abs(up[0]) < 0.9 else [0.0, 1.0, 0.0])
     e1 /= np.linalg.norm(e1)
@@ -261,8 +271,12 @@ def symmetry_axis(sample: np.ndarray, up: np.ndarray, *, step: float = 2.0) -> n
         n = np.cos(t) * e1 + np.sin(t) * e2
         side = probe @ n
         mirrored = probe - 2.0 * (side - side.mean())[:, None] * n
+        k = np.floor((mirrored - lo) / cell).astype(np.int64) + 1
+        inside = np.all((k >= 0) & (k < dims), axis=1)
+        d = np.full(len(k), far)
+        d[inside] = distance[tuple(k[inside].T)]
         # the 90th percentile: a face's relief is a small part of a head, a median would not see it
-        return float(np.quantile(tree.query(mirrored)[0], 0.9))
+        return float(np.quantile(d, 0.9))
 
     coarse = np.arange(0.0, 180.0, step)
     d = np.array([misfit(a) for a in coarse])

@@ -20,7 +20,7 @@ RESULT_BYTES_PER_POINT = 24
 #: Memory of each process of a run (driver, scheduler, each nanny and worker) before any data.
 PROCESS_BYTES = 300 * 2**20
 #: Peak memory of an untiled run, bytes per point (``draw`` measures 770-775 B/pt at 1M-3M points
-#: and 683 at 20M, ``detect`` 542 clean and 897 with noise of 0.5 spacing at 1M; docs/performance.md, docs/robustness.md).
+#: and 683 at 20M, ``detect`` 596 clean and 921 with noise of 0.5 spacing at 1M; docs/performance.md, docs/robustness.md).
 UNTILED_BYTES_PER_POINT = 850
 
 
