@@ -14,13 +14,16 @@ TILE_BYTES_PER_POINT = 1300
 #: noise rule widens the arrays by (scale^2 - 1) x the default width, a tile's points by that many slots more.
 NEIGHBOR_SLOT_BYTES = 4
 #: Memory per input point outside the working tiles: the driver's per-row results (labels, scores,
-#: normals: 17 B, memory-mapped files whose pages may stay resident) and the sparse points the lines grow on.
+#: normals: 17 B, memory-mapped files whose pages may stay resident), the sparse points the lines grow on,
+#: and the isolation's voxel sums while the driver merges them (104 B a voxel of about 6.5 points, the
+#: tiles' parts and their merge: about 40 B a point; method/isolate.py).
 #: The tiles' states between passes are files on the workers' disks, not memory.
-RESULT_BYTES_PER_POINT = 24
+RESULT_BYTES_PER_POINT = 64
 #: Memory of each process of a run (driver, scheduler, each nanny and worker) before any data.
 PROCESS_BYTES = 300 * 2**20
 #: Peak memory of an untiled run, bytes per point (``draw`` measures 770-775 B/pt at 1M-3M points
-#: and 683 at 20M, ``detect`` 596 clean and 921 with noise of 0.5 spacing at 1M; docs/performance.md, docs/robustness.md).
+#: and 683 at 20M, ``detect`` 596 clean and 921 with noise of 0.5 spacing at 1M; docs/performance.md,
+#: docs/robustness.md).
 UNTILED_BYTES_PER_POINT = 850
 
 
