@@ -39,6 +39,7 @@ HATCH_STEP = 1.2  # mm of paper between a section's hatch lines
 SHADINGS = ("none", "stipple", "render")
 RENDER_PX_PER_MM = 8.0  # the render's resolution on paper: 203 dpi
 STIPPLE_PITCH = 0.7  # mm of paper: at most one dot per cell this wide
+STIPPLE_WHITE = 0.7  # light at and above which no dot is drawn: about that of a surface facing the viewer
 DOT_RADIUS = 0.12  # mm of paper: a dot is a hexagon this wide drawn with the SHADING pen (0.2 mm): 0.44 mm across
 GAP = 15.0  # mm of paper between views
 FOOTER = 24.0  # mm of paper under the views for the scale bar and the title
@@ -438,11 +439,13 @@ def _render(g: ViewGeometry, to_sheet, box: tuple, n: float) -> SheetImage:
 
 
 def _stipple(g: ViewGeometry, to_sheet, box: tuple, n: float) -> list:
-    """Dots on a paper grid of STIPPLE_PITCH over the view: a cell gets one with probability (darkness - 0.2) / 0.8.
+    """Dots on a paper grid of STIPPLE_PITCH over the view: a cell gets one with probability darkness^1.5.
 
-    Darkness is 1 - the light (:func:`~stoneline.drawing.visibility.shade_map`);
-    surfaces lit at 80 % or more stay white.  Seeded by the view's name: the
-    same drawing gives the same dots.
+    Darkness is (STIPPLE_WHITE - light) / STIPPLE_WHITE, the light that of
+    :func:`~stoneline.drawing.visibility.shade_map`: a surface facing the
+    viewer (light 0.71) and anything brighter stays white, one turned away
+    from the light is densest.  Seeded by the view's name: the same drawing
+    gives the same dots.
     """
     import zlib
 
@@ -456,7 +459,7 @@ def _stipple(g: ViewGeometry, to_sheet, box: tuple, n: float) -> list:
     px = gx.ravel() + rng.uniform(0, STIPPLE_PITCH, gx.size)
     py = gy.ravel() + rng.uniform(0, STIPPLE_PITCH, gx.size)
     lit = _light_at(g, to_sheet, px, py, n)
-    dark = np.clip((1.0 - lit - 0.2) / 0.8, 0.0, 1.0)
+    dark = np.clip((STIPPLE_WHITE - lit) / STIPPLE_WHITE, 0.0, 1.0) ** 1.5
     keep = np.isfinite(lit) & (rng.uniform(0, 1, len(px)) < dark)
     ring = DOT_RADIUS * np.c_[np.cos(np.arange(6) * np.pi / 3), np.sin(np.arange(6) * np.pi / 3)]
     return [Stroke(ring + [x, y], "SHADING", closed=True) for x, y in zip(px[keep], py[keep])]

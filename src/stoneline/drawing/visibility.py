@@ -552,7 +552,8 @@ def shade_map(hvd: np.ndarray, normals_hvd: np.ndarray, buf: DepthBuffer, tol: f
     """The light on the visible surface of a view: (ny, nx) intensity in [0, 1] (NaN: no surface), its grid.
 
     Each point in front (within ``tol`` of the buffer's nearest depth) adds
-    max(0, n . LIGHT) to its cell of a grid twice as coarse as the buffer's;
+    max(0, n . LIGHT) to its cell (n turned toward the viewer where it points
+    away: a surface seen faces its viewer, whatever the orientation gave) of a grid twice as coarse as the buffer's;
     a cell's intensity is the mean, and a covered cell without a point takes
     the Gaussian mean of its neighbours'.  Returns ``(intensity, h0, v0, cell)``.
     """
@@ -560,7 +561,8 @@ def shade_map(hvd: np.ndarray, normals_hvd: np.ndarray, buf: DepthBuffer, tol: f
     front = hvd[:, 2] >= buf.depth[i, j] - tol
     n = np.asarray(normals_hvd, dtype=np.float64)
     ok = front & np.isfinite(n).all(axis=1)
-    lit = np.clip(n[ok] @ LIGHT, 0.0, 1.0)
+    n = n[ok] * np.where(n[ok, 2] < 0, -1.0, 1.0)[:, None]  # what the viewer sees faces the viewer
+    lit = np.clip(n @ LIGHT, 0.0, 1.0)
     ny, nx = (buf.depth.shape[0] + 1) // 2, (buf.depth.shape[1] + 1) // 2
     flat = (i[ok] // 2) * nx + j[ok] // 2
     total = np.bincount(flat, weights=lit, minlength=ny * nx)
