@@ -419,3 +419,26 @@ def test_a_rendered_sphere_is_lit_from_the_upper_left_under_its_lines(rng, tmp_p
     assert "data:image/png;base64," in svg
     write_pdf(sheet, tmp_path / "r.pdf")
     assert b"/Image" in (tmp_path / "r.pdf").read_bytes() or b"/XObject" in (tmp_path / "r.pdf").read_bytes()
+
+
+def test_a_hatched_sphere_has_its_strokes_on_the_lower_right(rng):
+    """--shading hatch: strokes at 45 degrees where the surface is dark, none where it faces the light."""
+    pts = sphere(rng, 40000)
+    normals = pts / np.linalg.norm(pts, axis=1)[:, None]
+    frame = object_frame(pts, front=(0.0, -1.0, 0.0))
+    sheet = compose_sheet(pts, [], frame, views=("front",), units="m", scale=20, spacing=mean_spacing(pts),
+                          shading="hatch", normals=normals)
+    strokes = sheet.layer_strokes("SHADING")
+    assert strokes
+    (view,) = sheet.views
+    cx, cy = (view.bounds[0] + view.bounds[2]) / 2, (view.bounds[1] + view.bounds[3]) / 2
+
+    def length(sel):
+        return sum(np.linalg.norm(s.points[1] - s.points[0]) for s in strokes if sel(s.points.mean(axis=0)))
+
+    lower_right = length(lambda p: p[0] > cx and p[1] > cy)
+    upper_left = length(lambda p: p[0] < cx and p[1] < cy)
+    assert lower_right > 2 * max(upper_left, 1e-9)
+    for s in strokes:  # 45 degrees, at least 1 mm
+        dx, dy = s.points[1] - s.points[0]
+        assert abs(abs(dx) - abs(dy)) < 1e-6 and np.hypot(dx, dy) >= 0.8

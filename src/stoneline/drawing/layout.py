@@ -36,7 +36,8 @@ FIRST_ANGLE = {"bottom": (1, 0), "right": (0, 1), "front": (1, 1), "left": (2, 1
 
 MARGIN = 12.0  # mm of paper around the drawing
 HATCH_STEP = 1.2  # mm of paper between a section's hatch lines
-SHADINGS = ("none", "stipple", "render")
+SHADINGS = ("none", "stipple", "hatch", "render")
+HATCH_SHADE_STEP = 0.8  # mm of paper between the shading's hatch lines (a second set between them where dark)
 RENDER_PX_PER_MM = 8.0  # the render's resolution on paper: 203 dpi
 STIPPLE_PITCH = 0.7  # mm of paper: at most one dot per cell this wide
 STIPPLE_WHITE = 0.7  # light at and above which no dot is drawn: about that of a surface facing the viewer
@@ -283,9 +284,10 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
         Cuts drawn beside the views (:func:`section_geometry`): the view
         they are seen in, a point of the plane and its normal (to mark the
         cut on the front view), and the profile polylines (local coordinates).
-    shading : {"none", "stipple", "render"}, default="none"
+    shading : {"none", "stipple", "hatch", "render"}, default="none"
         "stipple": dots on layer SHADING, denser where the surface is darker
         under a light from the upper left at 45 degrees (``normals`` needed);
+        "hatch": strokes at 45 degrees there instead, doubled where darkest;
         "render": a grey raster of that light under the lines of each view
         (``sheet.images``).
     normals : (n, 3) float ndarray, optional
@@ -395,6 +397,8 @@ def _place_view(sheet: Sheet, g: ViewGeometry, cell_x: float, cell_y: float, cel
         sheet.strokes.append(Stroke(to_sheet(c_), "CONTOUR"))
     if g.shade is not None and shading == "stipple":
         sheet.strokes.extend(_stipple(g, to_sheet, (left, top, left + gw, top + gh), n))
+    if g.shade is not None and shading == "hatch":
+        sheet.strokes.extend(_hatch_shade(g, to_sheet, (left, top, left + gw, top + gh), n))
     if g.shade is not None and shading == "render":
         sheet.images.append(_render(g, to_sheet, (left, top, left + gw, top + gh), n))
     for poly in g.hatched:  # the cut's conventional 45 degree hatching, 1.2 mm apart on paper
@@ -463,6 +467,37 @@ def _stipple(g: ViewGeometry, to_sheet, box: tuple, n: float) -> list:
     keep = np.isfinite(lit) & (rng.uniform(0, 1, len(px)) < dark)
     ring = DOT_RADIUS * np.c_[np.cos(np.arange(6) * np.pi / 3), np.sin(np.arange(6) * np.pi / 3)]
     return [Stroke(ring + [x, y], "SHADING", closed=True) for x, y in zip(px[keep], py[keep])]
+
+
+def _hatch_shade(g: ViewGeometry, to_sheet, box: tuple, n: float) -> list:
+    """Strokes on layer SHADING along the light's direction (upper left to lower right is across it).
+
+    Lines at 45 degrees, down from the upper left as the light falls, every
+    2 HATCH_SHADE_STEP where the darkness (as for the stipple) exceeds 0.25,
+    and the lines between them (every HATCH_SHADE_STEP) where it exceeds
+    0.6: the shade doubles its strokes.  Each line is sampled every 0.2 mm
+    and drawn in its runs of 1 mm or more.
+    """
+    x0, y0, x1, y1 = box
+    d = np.array([np.sqrt(0.5), np.sqrt(0.5)])  # on the sheet (y down): toward the lower right
+    m = np.array([-d[1], d[0]])
+    corners = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+    across, along = corners @ m, corners @ d
+    out = []
+    for k, c in enumerate(np.arange(np.floor(across.min() / HATCH_SHADE_STEP) * HATCH_SHADE_STEP, across.max(),
+                                    HATCH_SHADE_STEP)):
+        level = 0.25 if k % 2 == 0 else 0.6
+        u = np.arange(along.min(), along.max(), 0.2)
+        pts = u[:, None] * d + c * m
+        inside = (pts[:, 0] >= x0) & (pts[:, 0] <= x1) & (pts[:, 1] >= y0) & (pts[:, 1] <= y1)
+        lit = _light_at(g, to_sheet, pts[:, 0], pts[:, 1], n)
+        dark = np.clip((STIPPLE_WHITE - lit) / STIPPLE_WHITE, 0.0, 1.0)
+        on = inside & np.isfinite(lit) & (dark > level)
+        edges = np.flatnonzero(np.diff(np.r_[0, on.astype(np.int8), 0]))
+        for a, b in zip(edges[0::2], edges[1::2]):
+            if b - a >= 5:  # 1 mm
+                out.append(Stroke(pts[a:b][[0, -1]], "SHADING"))
+    return out
 
 
 #: The title block's fields, as the CLI names them (--title, --object-id, --site, --author, --date).

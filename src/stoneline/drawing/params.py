@@ -173,9 +173,11 @@ class DrawingParams:
     weights : tuple of (layer, mm) pairs, default=()
         Printed line widths overriding the defaults (outline 0.35, ridge
         0.25, valley 0.18, boundary 0.25, hidden 0.18 mm).
-    shading : {"none", "stipple"}, default="none"
+    shading : {"none", "stipple", "hatch", "render"}, default="none"
         "stipple": vector dots on layer SHADING, denser where the surface is
-        darker under a light from the upper left at 45 degrees.
+        darker under a light from the upper left at 45 degrees; "hatch":
+        strokes at 45 degrees there, doubled where darkest; "render": a grey
+        raster of that light under the lines (and render_<view>.png).
     section : str, default="auto"
         Sections drawn beside the views (:mod:`stoneline.drawing.section`):
         "auto" one vertical cut through the object's centre, parallel to the
@@ -219,8 +221,8 @@ class DrawingParams:
         "section": Param((Satisfies(_a_section, "auto, off or AXIS=VALUE,... (x=0.5)"),),
                          "sections beside the views: auto = a vertical cut through the centre, parallel to the "
                          "side view; off; or planes across file axes, e.g. x=0.5,y=1.2"),
-        "shading": Param((OneOf(_shadings),), "shading of the views: stipple = dots, denser where darker under a "
-                         "light from the upper left"),
+        "shading": Param((OneOf(_shadings),), "shading of the views under a light from the upper left: stipple = "
+                         "dots, hatch = strokes, render = a grey raster under the lines"),
         "title": Param((_TEXT,), "the drawing's title (title block and metadata)", none="the input's file name"),
         "object_id": Param((_TEXT,), "the object's catalogue or inventory number", none="none"),
         "site": Param((_TEXT,), "the site or collection", none="none"),
