@@ -18,7 +18,7 @@ from stoneline.labels import LABEL_NAMES, REMOVED
 from stoneline.method import neighbors
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.results import Detection, DetectionInfo, DrawPoints, Lines, LinesInfo, Result
-from stoneline.method.stages import DETECT_STAGES, LINE_STAGES, Context, automatic_radius, first_copies, passes
+from stoneline.method.stages import DETECT_STAGES, LINE_STAGES, Context, cloud_radius, passes
 
 #: What detection hands on, per point, in the piece's order (and the input rows removed as not the object).
 DETECT_OUTPUTS = ("ids", "labels", "band", "score", "normals", "local", "removed")
@@ -156,12 +156,7 @@ def detect_points(points: np.ndarray, params: DetectParams = DetectParams(), *, 
         raise InvalidInputError(f"cloud has {n} points; at least 4 are needed")
     check_extent(*neighbors.bounds(points))
     points = np.asarray(points, dtype=np.float64)
-    radius, scale = params.radius, None
-    if radius is None:  # on the first copies of the whole cloud, as the tiled runner does
-        first = first_copies(points)
-        if len(first) == 1:
-            raise InvalidInputError("all points are identical: no extent to measure")
-        radius, scale = automatic_radius(points if len(first) == n else points[first], params)
+    radius, scale = (params.radius, None) if params.radius is not None else cloud_radius(points, params)
     ctx = Context(detect=params, lines=LineParams(), radius=radius, scale=scale, viewpoint=viewpoint,
                   offset=None if offset is None else np.asarray(offset, dtype=np.float64), summaries={})
     state = _whole(points, input_normals=input_normals)

@@ -257,6 +257,18 @@ def automatic_radius(points: np.ndarray, params: DetectParams, *, tree=None,
     return r * factor, RadiusScale(nu, factor)
 
 
+def cloud_radius(points: np.ndarray, params: DetectParams) -> tuple[float, RadiusScale]:
+    """:func:`automatic_radius` of a whole cloud, measured on the first copy of each point (copies are merged).
+
+    The one radius both runners fix before the stages run; it depends on the
+    set of points only (its sample is chosen by position), not on their order.
+    """
+    first = first_copies(points)
+    if len(first) == 1:
+        raise InvalidInputError("all points are identical: no extent to measure")
+    return automatic_radius(points if len(first) == len(points) else points[first], params)
+
+
 def neighbour_pass(points: np.ndarray, radius: float, params: DetectParams, *, tree=None, width: int | None = None):
     """The one neighbour search: Omega(p) within r, and out to BOUNDARY_REACH r.
 
@@ -288,14 +300,11 @@ def kept_copies(points: np.ndarray, rows: np.ndarray, dup: np.ndarray) -> np.nda
 
 
 def _search(xyz, ctx: Context):
-    tree = None
     radius, scale = ctx.radius, ctx.scale or RadiusScale(float("nan"), 1.0)
-    if radius is None:
-        # the radius depends on the set of points only (its sample is chosen by position), not on their order
-        tree = neighbors.build_tree(xyz)
-        radius, scale = automatic_radius(xyz, ctx.detect, tree=tree)
+    if radius is None:  # a context built without one (both runners fix it before the stages)
+        radius, scale = cloud_radius(xyz, ctx.detect)
     width = ctx.detect.width_at(scale.factor)
-    return (radius, scale, width) + neighbour_pass(xyz, radius, ctx.detect, tree=tree, width=width)
+    return (radius, scale, width) + neighbour_pass(xyz, radius, ctx.detect, width=width)
 
 
 def _neighbors(state: dict, ctx: Context) -> dict:

@@ -31,7 +31,7 @@ from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.results import Detection, DrawPoints, Lines, Result, TilingInfo
 from stoneline.method.run import detection_info, lines_info, merge_summaries, run_cloud
 from stoneline.labels import REMOVED
-from stoneline.method.stages import STAGES, Context, first_copies, halo_width, passes
+from stoneline.method.stages import STAGES, Context, halo_width, passes
 from stoneline.tiling import memory
 from stoneline.tiling import plan as tplan
 from stoneline.tiling.executors import DaskExecutor, InlineExecutor, collect
@@ -54,13 +54,10 @@ def density(sample: np.ndarray, keep: float, origin, cell, dims) -> np.ndarray:
 
 def sample_radius(sample: np.ndarray, n_finite: int, params: DetectParams):
     """The automatic radius and its noise scale: exactly as untiled when the sample is the whole cloud, else scaled to the sample."""
-    from stoneline.method.stages import automatic_radius
+    from stoneline.method.stages import automatic_radius, cloud_radius
 
-    if len(sample) == n_finite:
-        first = first_copies(sample)
-        if len(first) < len(sample):  # untiled, duplicates are merged before the radius
-            sample = sample[first]
-        return (*automatic_radius(sample, params), True)
+    if len(sample) == n_finite:  # the whole cloud: its radius, as untiled
+        return (*cloud_radius(sample, params), True)
     # each other point is in the sample with probability m/n: (k - 1) others shrink to (k - 1) m / n
     expected = 1.0 + (params.neighbors - 1) * (len(sample) - 1) / max(n_finite - 1, 1)
     return (*automatic_radius(sample, params, expected=expected), False)
