@@ -150,6 +150,19 @@ def _project(points, idx, i, c, nx, ny, nz, pu, pv):  # pragma: no cover - numba
     return ux, uy, uz, vx, vy, vz, far
 
 
+@nb.njit(cache=True, error_model="numpy")
+def _gap_at(points, idx, i, c, nx, ny, nz, pu, pv, ang, lo, hi):  # pragma: no cover - numba
+    """The largest angular gap of point i's first ``c`` neighbours in its tangent plane (they are left in pu, pv).
+
+    Returns the gap, the tangent basis (ux, uy, uz, vx, vy, vz) and the squared
+    distance of the farthest neighbour; ``ang``, ``lo``, ``hi`` are scratch.
+    """
+    ux, uy, uz, vx, vy, vz, far = _project(points, idx, i, c, nx, ny, nz, pu, pv)
+    for a in range(c):  # separate loops: this one vectorises
+        ang[a] = _atan2(pv[a], pu[a])
+    return _largest_gap(pu, pv, ang, c, lo, hi), (ux, uy, uz, vx, vy, vz), far
+
+
 @nb.njit(cache=True, parallel=True, error_model="numpy")
 def _max_gap(points, normals, idx, counts, n_chunks, gap):  # pragma: no cover - numba
     n, k = idx.shape
@@ -164,11 +177,7 @@ def _max_gap(points, normals, idx, counts, n_chunks, gap):  # pragma: no cover -
             gap[i] = np.nan
             if not nx == nx:
                 continue
-            c = counts[i]
-            _project(points, idx, i, c, nx, ny, nz, pu, pv)
-            for a in range(c):  # separate loops: this one vectorises
-                ang[a] = _atan2(pv[a], pu[a])
-            gap[i] = _largest_gap(pu, pv, ang, c, lo, hi)
+            gap[i], _, _ = _gap_at(points, idx, i, counts[i], nx, ny, nz, pu, pv, ang, lo, hi)
 
 
 @nb.njit(cache=True, parallel=True, error_model="numpy")
@@ -191,7 +200,8 @@ def _evidence(points, normals, idx, counts, n_chunks, gap, shift, inward, flat):
             if not nx == nx:
                 continue
             c = counts[i]
-            ux, uy, uz, vx, vy, vz, far = _project(points, idx, i, c, nx, ny, nz, pu, pv)
+            gap[i], basis, far = _gap_at(points, idx, i, c, nx, ny, nz, pu, pv, ang, lo, hi)
+            ux, uy, uz, vx, vy, vz = basis
             su = 0.0
             sv = 0.0
             suu = 0.0
@@ -205,9 +215,6 @@ def _evidence(points, normals, idx, counts, n_chunks, gap, shift, inward, flat):
                 suu += du * du
                 svv += dv * dv
                 suv += du * dv
-            for a in range(c):  # separate loops: this one vectorises
-                ang[a] = _atan2(pv[a], pu[a])
-            gap[i] = _largest_gap(pu, pv, ang, c, lo, hi)
             # no area spanned (no neighbour, or all on one line through p): no surface to lie inside of
             flat[i] = not (suu * svv - suv * suv > 1e-12 * (suu + svv) * (suu + svv))
             # the centroid (the point itself counted) in the tangent plane, a fraction of the farthest neighbour
