@@ -442,10 +442,15 @@ def _render(g: ViewGeometry, to_sheet, box: tuple, n: float) -> SheetImage:
                                float(y0 + h / RENDER_PX_PER_MM)), rgba)
 
 
+def _darkness(lit: np.ndarray) -> np.ndarray:
+    """(STIPPLE_WHITE - light) / STIPPLE_WHITE in [0, 1]: 0 on a surface facing the viewer or brighter (NaN stays NaN)."""
+    return np.clip((STIPPLE_WHITE - lit) / STIPPLE_WHITE, 0.0, 1.0)
+
+
 def _stipple(g: ViewGeometry, to_sheet, box: tuple, n: float) -> list:
     """Dots on a paper grid of STIPPLE_PITCH over the view: a cell gets one with probability darkness^1.5.
 
-    Darkness is (STIPPLE_WHITE - light) / STIPPLE_WHITE, the light that of
+    Darkness is :func:`_darkness` of the light of
     :func:`~stoneline.drawing.visibility.shade_map`: a surface facing the
     viewer (light 0.71) and anything brighter stays white, one turned away
     from the light is densest.  Seeded by the view's name: the same drawing
@@ -463,7 +468,7 @@ def _stipple(g: ViewGeometry, to_sheet, box: tuple, n: float) -> list:
     px = gx.ravel() + rng.uniform(0, STIPPLE_PITCH, gx.size)
     py = gy.ravel() + rng.uniform(0, STIPPLE_PITCH, gx.size)
     lit = _light_at(g, to_sheet, px, py, n)
-    dark = np.clip((STIPPLE_WHITE - lit) / STIPPLE_WHITE, 0.0, 1.0) ** 1.5
+    dark = _darkness(lit) ** 1.5
     keep = np.isfinite(lit) & (rng.uniform(0, 1, len(px)) < dark)
     ring = DOT_RADIUS * np.c_[np.cos(np.arange(6) * np.pi / 3), np.sin(np.arange(6) * np.pi / 3)]
     return [Stroke(ring + [x, y], "SHADING", closed=True) for x, y in zip(px[keep], py[keep])]
@@ -491,7 +496,7 @@ def _hatch_shade(g: ViewGeometry, to_sheet, box: tuple, n: float) -> list:
         pts = u[:, None] * d + c * m
         inside = (pts[:, 0] >= x0) & (pts[:, 0] <= x1) & (pts[:, 1] >= y0) & (pts[:, 1] <= y1)
         lit = _light_at(g, to_sheet, pts[:, 0], pts[:, 1], n)
-        dark = np.clip((STIPPLE_WHITE - lit) / STIPPLE_WHITE, 0.0, 1.0)
+        dark = _darkness(lit)
         on = inside & np.isfinite(lit) & (dark > level)
         edges = np.flatnonzero(np.diff(np.r_[0, on.astype(np.int8), 0]))
         for a, b in zip(edges[0::2], edges[1::2]):

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from stoneline.errors import InvalidParameterError
-from stoneline.method.curves import Polyline, smooth_polyline, voxel_downsample
+from stoneline.method.curves import Polyline, voxel_downsample
 
 __all__ = ["Cut", "cut_profiles", "hatch", "parse_sections"]
 
@@ -33,8 +33,6 @@ GROW = 8.0
 CLOSE = 12.0
 #: A profile shorter than this many spacings is a scrap of noise, not a wall.
 MIN_LENGTH = 8.0
-#: Smoothing passes over a profile (0: the thinned points as they are, corners kept).
-SMOOTH = 0
 
 
 @dataclass(frozen=True)
@@ -102,7 +100,6 @@ def cut_profiles(points: np.ndarray, origin: np.ndarray, normal: np.ndarray, spa
     for path in _longest_paths(thin, GROW * spacing):
         pts = thin[path]
         closed = bool(len(pts) >= 3 and np.linalg.norm(pts[0] - pts[-1]) <= CLOSE * spacing)
-        pts = smooth_polyline(pts, SMOOTH, closed=closed) if SMOOTH else pts
         if Polyline(pts, 0, closed).length() >= MIN_LENGTH * spacing:
             out.append(Polyline(pts, 0, closed))
     return out
