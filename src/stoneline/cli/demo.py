@@ -30,7 +30,7 @@ def command(args) -> int:
     from importlib.resources import as_file, files
 
     from stoneline.cli.common import check_outdir
-    from stoneline.cli.draw import draw_files, run_draw
+    from stoneline.cli.draw import draw_files, rendered_views, run_draw
     from stoneline.cli.options import detect_params, drawing_params, line_params
 
     if args.units is None:
@@ -40,7 +40,7 @@ def command(args) -> int:
     if getattr(args, "title", None) is None:
         args.title = "Stone guardian lion (stoneline demo scan)"
     dparams, lparams, gparams = detect_params(args), line_params(args), drawing_params(args)
-    check_outdir(args.output, [], draw_files(gparams))
+    check_outdir(args.output, [], draw_files(rendered_views(gparams)))
     with as_file(files("stoneline") / "data" / SCAN) as scan:
         run_draw(Path(scan), args.output, dparams, lparams, None, quiet=args.quiet, gparams=gparams)
     return EXIT_OK

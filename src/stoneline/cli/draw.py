@@ -26,11 +26,14 @@ DRAW_FILES = ("features.ply", "lines.ply", "lines.obj", "lines_3d.dxf", "section
               "drawing.svg", "drawing.pdf", "drawing.dxf", "drawing.png", "viewer.html", "report.json")
 
 
-def draw_files(gparams) -> tuple:
-    """The files ``draw`` writes: :data:`DRAW_FILES`, and ``render_<view>.png`` per view with ``--shading render``."""
-    if gparams is None or gparams.shading != "render":
-        return DRAW_FILES
-    return DRAW_FILES[:-1] + tuple(f"render_{v}.png" for v in gparams.views) + DRAW_FILES[-1:]
+def draw_files(rendered=()) -> tuple:
+    """The files ``draw`` writes: :data:`DRAW_FILES`, and ``render_<view>.png`` for each view ``rendered``."""
+    return DRAW_FILES[:-1] + tuple(f"render_{v}.png" for v in rendered) + DRAW_FILES[-1:]
+
+
+def rendered_views(gparams) -> tuple:
+    """The views ``--shading render`` renders (none without it)."""
+    return tuple(gparams.views) if gparams is not None and gparams.shading == "render" else ()
 
 
 def add_arguments(w) -> None:
@@ -51,7 +54,7 @@ def command(args) -> int:
     from stoneline.cli.options import detect_params, drawing_params, line_params, tile_params
 
     dparams, lparams, gparams, tparams = detect_params(args), line_params(args), drawing_params(args), tile_params(args)
-    check_outdir(args.output, [args.input], draw_files(gparams))
+    check_outdir(args.output, [args.input], draw_files(rendered_views(gparams)))
     run_draw(args.input, args.output, dparams, lparams, args.sample, quiet=args.quiet, gparams=gparams,
              tparams=tparams)
     return EXIT_OK
@@ -159,7 +162,7 @@ def _write(outdir: Path, input_path: Path, run: _Run, t0: float) -> dict:
     points, lines = result.points, result.lines.polylines
     offset = np.asarray(result.offset, dtype=np.float64)
     head = line_comments(input_path)
-    files = DRAW_FILES[:-1] + tuple(f"render_{im.name}.png" for im in run.sheet.images) + DRAW_FILES[-1:]
+    files = draw_files(im.name for im in run.sheet.images)
     with staged_outputs(outdir, files) as stage, no_glyph_warnings():
         run.write_features(stage / "features.ply")
         write_lines_ply(stage / "lines.ply", lines, offset=offset, comments=head)
