@@ -18,11 +18,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from stoneline.drawing.sheet import DEFAULT_WEIGHTS, Label, Sheet, SheetImage, Stroke, ViewBox, scale_text
+from stoneline.drawing.relief import demarcating_curves
 from stoneline.drawing.section import hatch
 from stoneline.drawing.views import Frame
 from stoneline.drawing.visibility import depth_buffer, outline_contours, shade_map, split_visible_lines
 from stoneline.errors import InvalidParameterError
-from stoneline.labels import KIND_LAYERS
+from stoneline.labels import KIND_LAYERS, RIDGE, VALLEY
 from stoneline.method.curves import Polyline, simplify_polyline, smooth_polyline
 
 #: Millimetres per input unit.
@@ -82,7 +83,7 @@ class ViewGeometry:
 def view_geometry(points_mm: np.ndarray, polylines_mm: list, frame: Frame, view: str, spacing_mm: float,
                   radius_mm, *, coords: np.ndarray | None = None, line_coords: list | None = None,
                   splat: float | None = None, normals: np.ndarray | None = None,
-                  shading: bool = False) -> ViewGeometry:
+                  shading: bool = False, relief: bool = False) -> ViewGeometry:
     """Project, splat, outline and split the lines of one view (object mm).
 
     ``coords`` (``frame.coordinates(points_mm)``), ``line_coords`` (the same
@@ -90,7 +91,10 @@ def view_geometry(points_mm: np.ndarray, polylines_mm: list, frame: Frame, view:
     end) and ``splat`` (the median of ``radius_mm``) may be given when
     several views are drawn: they are the same for all.  ``normals`` with
     ``shading``: the points' normals, for the light on the view
-    (:func:`~stoneline.drawing.visibility.shade_map`).
+    (:func:`~stoneline.drawing.visibility.shade_map`); with ``relief``, for
+    the demarcating curves of its soft relief
+    (:func:`~stoneline.drawing.relief.demarcating_curves`, on the CONTOUR
+    pen beside the occluding contours), at a width of two splat radii.
     """
     hvd = frame.project(points_mm, view) if coords is None else frame.in_view(coords, view)
     cell = 0.75 * spacing_mm
@@ -117,6 +121,11 @@ def view_geometry(points_mm: np.ndarray, polylines_mm: list, frame: Frame, view:
     allpts = np.vstack(drawn) if drawn else hvd[:, :2]
     lo, hi = allpts.min(axis=0), allpts.max(axis=0)
     shade = shade_map(hvd, frame.project(normals, view), buf, tol) if shading and normals is not None else None
+    if relief and normals is not None:  # the soft relief: demarcating curves on the CONTOUR pen
+        creases = [ln for ln, layer in lines if layer in (KIND_LAYERS[RIDGE], KIND_LAYERS[VALLEY])]
+        inner += [simplify_polyline(smooth_polyline(c_, 2), 0.25 * buf.cell)
+                  for c_ in demarcating_curves(hvd, frame.project(normals, view), buf, tol, 2.0 * splat,
+                                               creases=creases)]
     return ViewGeometry(name=view, outline=smooth, inner=inner, lines=lines, shade=shade,
                         bounds=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
 
@@ -251,7 +260,8 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
                   units: str = "mm", scale: float | None = None, paper: str = "A4", spacing: float,
                   local_spacing=None, weights: dict | None = None, title: str = "",
                   metadata: dict | None = None, title_block: dict | None = None,
-                  sections: list | None = None, shading: str = "none", normals=None) -> Sheet:
+                  sections: list | None = None, shading: str = "none", relief: bool = False,
+                  normals=None) -> Sheet:
     """Lay the requested views out on one sheet at a standard scale.
 
     Parameters
@@ -290,8 +300,11 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
         "hatch": strokes at 45 degrees there instead, doubled where darkest;
         "render": a grey raster of that light under the lines of each view
         (``sheet.images``).
+    relief : bool, default=False
+        Draw the demarcating curves of the soft relief (``normals`` needed)
+        on the CONTOUR pen (:mod:`stoneline.drawing.relief`).
     normals : (n, 3) float ndarray, optional
-        The points' normals, for the shading.
+        The points' normals, for the shading and the relief.
 
     Returns
     -------
@@ -304,7 +317,7 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
     if shading not in SHADINGS:
         raise InvalidParameterError(f"--shading must be one of {', '.join(SHADINGS)}, got {shading!r}")
     geoms = _view_geometries(points, polylines, frame, views, UNITS_MM[units], spacing, local_spacing,
-                             normals=normals if shading != "none" else None, shading=shading != "none")
+                             normals=normals, shading=shading != "none", relief=relief)
     for cut in sections or ():
         geoms.append(section_geometry(frame, *cut, to_mm=UNITS_MM[units]))
         _mark_cut(geoms, frame, cut, UNITS_MM[units])
@@ -325,7 +338,8 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
 
 
 def _view_geometries(points, polylines, frame: Frame, views, to_mm: float, spacing: float,
-                     local_spacing, normals=None, shading: bool = False) -> list[ViewGeometry]:
+                     local_spacing, normals=None, shading: bool = False,
+                     relief: bool = False) -> list[ViewGeometry]:
     """Each view's geometry in object millimetres."""
     pts = np.asarray(points, dtype=np.float64) * to_mm
     lines_mm = [Polyline(pl.points * to_mm, pl.kind, pl.closed) for pl in polylines]
@@ -336,7 +350,7 @@ def _view_geometries(points, polylines, frame: Frame, views, to_mm: float, spaci
                    for pl in lines_mm]
     splat = float(np.median(radius))
     return [view_geometry(pts, lines_mm, frame, v, spacing * to_mm, radius, coords=coords, line_coords=line_coords,
-                          splat=splat, normals=normals, shading=shading) for v in views]
+                          splat=splat, normals=normals, shading=shading, relief=relief) for v in views]
 
 
 def _sheet_size(width: dict, height: dict, scale: float | None, paper: str) -> tuple[float, float, float]:

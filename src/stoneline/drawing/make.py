@@ -65,7 +65,7 @@ def make_sheet(points: DrawPoints, polylines: list, params: DrawingParams = Draw
     sheet = compose_sheet(pts, polylines, frame, views=params.views, units=units, scale=params.scale,
                           paper=params.paper, spacing=spacing, local_spacing=local, weights=weights, title=title,
                           metadata=metadata, title_block=block, sections=cuts, shading=params.shading,
-                          normals=points.normals)
+                          relief=params.relief == "on", normals=points.normals)
     sheet.sections = [pl for cut in cuts for pl in cut[4]]
     info = {"frame": frame.rule, "units": units, "units_guessed": params.units is None, "extent": extent,
             "scale": sheet.scale, "paper": [sheet.width, sheet.height],

@@ -178,6 +178,11 @@ class DrawingParams:
         darker under a light from the upper left at 45 degrees; "hatch":
         strokes at 45 degrees there, doubled where darkest; "render": a grey
         raster of that light under the lines (and render_<view>.png).
+    relief : {"on", "off"}, default="on"
+        "on": the demarcating curves of the soft relief inside the outline
+        (where the surface turns from convex to concave without a crease;
+        :mod:`stoneline.drawing.relief`), on the CONTOUR pen with the
+        occluding contours.
     section : str, default="auto"
         Sections drawn beside the views (:mod:`stoneline.drawing.section`):
         "auto" one vertical cut through the object's centre, parallel to the
@@ -197,6 +202,7 @@ class DrawingParams:
     paper: str = "A4"
     weights: tuple = ()
     section: str = "auto"
+    relief: str = "on"
     shading: str = "none"
     title: str | None = None
     object_id: str | None = None
@@ -221,6 +227,8 @@ class DrawingParams:
         "section": Param((Satisfies(_a_section, "auto, off or AXIS=VALUE,... (x=0.5)"),),
                          "sections beside the views: auto = a vertical cut through the centre, parallel to the "
                          "side view; off; or planes across file axes, e.g. x=0.5,y=1.2"),
+        "relief": Param((OneOf(("on", "off")),), "demarcating curves of the soft relief (convex turning "
+                        "concave without a crease) on the CONTOUR pen"),
         "shading": Param((OneOf(_shadings),), "shading of the views under a light from the upper left: stipple = "
                          "dots, hatch = strokes, render = a grey raster under the lines"),
         "title": Param((_TEXT,), "the drawing's title (title block and metadata)", none="the input's file name"),
