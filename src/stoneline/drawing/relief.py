@@ -36,8 +36,13 @@ than on a mesh.  What was filled in:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numba as nb
 import numpy as np
+
+#: The steepest surface (|grad z|, 56 degrees) the curves are looked for on.
+MAX_SLOPE = 1.5
 
 #: Directions sampled for g over half a turn (C is odd: |C| has period pi), then refined.
 N_ANGLES = 24
@@ -80,8 +85,59 @@ def _demarcating(hh, hv, vv, a, b, c, d, valid):  # pragma: no cover - numba
     return kap, strength
 
 
+@dataclass(frozen=True)
+class _Grid:
+    """A view's visible surface binned on a grid: per cell the points in front, their summed slopes
+    (dz/dh, dz/dv) and the share of the cell the depth buffer covers.  Cell (i, j) is centred at
+    (h0 + (j + 0.5) cell, v0 + (i + 0.5) cell)."""
+
+    count: np.ndarray
+    p: np.ndarray
+    q: np.ndarray
+    share: np.ndarray
+    h0: float
+    v0: float
+    cell: float
+
+    def coarser(self) -> _Grid:
+        """The grid of cells twice as wide: sums of 2 x 2 cells (the share their mean)."""
+        def summed(a):
+            ny, nx = a.shape
+            a = np.pad(a, ((0, ny % 2), (0, nx % 2)))
+            return a.reshape(a.shape[0] // 2, 2, a.shape[1] // 2, 2).sum(axis=(1, 3))
+
+        return _Grid(summed(self.count), summed(self.p), summed(self.q), summed(self.share) / 4.0,
+                     self.h0, self.v0, 2.0 * self.cell)
+
+
+def _grid(hvd: np.ndarray, normals_hvd: np.ndarray, buf, tol: float, cell: float, max_slope: float) -> _Grid:
+    """The points in front (the buffer's hidden-line rule), their normals turned toward the viewer, binned."""
+    i, j = buf.cells(hvd[:, :2])
+    n = np.asarray(normals_hvd, dtype=np.float64)
+    ok = (hvd[:, 2] >= buf.depth[i, j] - tol) & np.isfinite(n).all(axis=1)
+    n = n[ok] * np.where(n[ok, 2] < 0, -1.0, 1.0)[:, None]  # what the viewer sees faces the viewer
+    # a point seen nearly edge-on carries no slope worth averaging
+    keep = n[:, 2] > 1.0 / np.sqrt(1.0 + (4.0 * max_slope) ** 2)
+    n, hv = n[keep], hvd[ok, :2][keep]
+    ny = int(np.ceil(buf.depth.shape[0] * buf.cell / cell))
+    nx = int(np.ceil(buf.depth.shape[1] * buf.cell / cell))
+    flat = (np.minimum(((hv[:, 1] - buf.v0) / cell).astype(np.int64), ny - 1) * nx
+            + np.minimum(((hv[:, 0] - buf.h0) / cell).astype(np.int64), nx - 1))
+    bi, bj = np.nonzero(buf.covered)
+    ratio = buf.cell / cell
+    covered = (np.minimum(((bi + 0.5) * ratio).astype(np.int64), ny - 1) * nx
+               + np.minimum(((bj + 0.5) * ratio).astype(np.int64), nx - 1))
+
+    def binned(at, weights=None):
+        return np.bincount(at, weights=weights, minlength=ny * nx).reshape(ny, nx).astype(np.float64)
+
+    share = np.minimum(binned(covered) * ratio ** 2, 1.0)
+    return _Grid(binned(flat), binned(flat, -n[:, 0] / n[:, 2]), binned(flat, -n[:, 1] / n[:, 2]), share,
+                 buf.h0, buf.v0, cell)
+
+
 def demarcating_fields(hvd: np.ndarray, normals_hvd: np.ndarray, buf, tol: float, sigma: float, *,
-                       max_slope: float = 1.5) -> tuple:
+                       max_slope: float = MAX_SLOPE) -> tuple:
     """kappa(g) and the strength |C(g)| sigma^2 on a grid over a view's visible surface.
 
     Parameters
@@ -94,47 +150,35 @@ def demarcating_fields(hvd: np.ndarray, normals_hvd: np.ndarray, buf, tol: float
     tol : float
     sigma : float
         The Gaussian's width (view units).
-    max_slope : float, default=1.5
-        Cells whose surface is steeper than this (|grad z|; 1.5 is 56 degrees) are masked.
+    max_slope : float, default=MAX_SLOPE
+        Cells whose surface is steeper than this (|grad z|) are masked.
 
     Returns
     -------
     (kappa, strength, h0, v0, cell)
-        (ny, nx) fields, kappa NaN where masked; cell (i, j) is centred at
-        (h0 + (j + 0.5) cell, v0 + (i + 0.5) cell).
+        (ny, nx) fields on a grid of cells of at least ``sigma`` / 2, kappa
+        NaN where masked; cell (i, j) is centred at (h0 + (j + 0.5) cell,
+        v0 + (i + 0.5) cell).
     """
+    grid = _grid(hvd, normals_hvd, buf, tol, max(buf.cell, sigma / 2.0), max_slope)
+    return _fields(grid, sigma, max_slope) + (grid.h0, grid.v0, grid.cell)
+
+
+def _fields(grid: _Grid, sigma: float, max_slope: float) -> tuple:
+    """(kappa, strength) of a binned surface at width sigma."""
     from scipy import ndimage
 
-    cell = max(buf.cell, sigma / 3.0)
-    i, j = buf.cells(hvd[:, :2])
-    n = np.asarray(normals_hvd, dtype=np.float64)
-    ok = (hvd[:, 2] >= buf.depth[i, j] - tol) & np.isfinite(n).all(axis=1)
-    n = n[ok] * np.where(n[ok, 2] < 0, -1.0, 1.0)[:, None]  # what the viewer sees faces the viewer
-    hv = hvd[ok, :2]
-    # a point seen nearly edge-on carries no slope worth averaging
-    keep = n[:, 2] > 1.0 / np.sqrt(1.0 + (4.0 * max_slope) ** 2)
-    n, hv = n[keep], hv[keep]
-    ny = int(np.ceil(buf.depth.shape[0] * buf.cell / cell))
-    nx = int(np.ceil(buf.depth.shape[1] * buf.cell / cell))
-    ci = np.clip(((hv[:, 1] - buf.v0) / cell).astype(np.int64), 0, ny - 1)
-    cj = np.clip(((hv[:, 0] - buf.h0) / cell).astype(np.int64), 0, nx - 1)
-    flat = ci * nx + cj
-    s = sigma / cell
+    cell, s = grid.cell, sigma / grid.cell
 
-    def smoothed(weights=None):
-        return ndimage.gaussian_filter(np.bincount(flat, weights=weights, minlength=ny * nx)
-                                       .reshape(ny, nx).astype(np.float64), s, mode="constant")
+    def smoothed(a):
+        return ndimage.gaussian_filter(a, s, mode="constant")
 
-    w = smoothed()
+    w = smoothed(grid.count)
     with np.errstate(invalid="ignore", divide="ignore"):
-        gp, gq = smoothed(-n[:, 0] / n[:, 2]) / w, smoothed(-n[:, 1] / n[:, 2]) / w
-    # the surface a sigma inside its border: where three quarters of the Gaussian's window is surface
-    # (a sampling's pinholes leave more; the share of each grid cell the buffer covers, smoothed)
-    bi, bj = np.nonzero(buf.covered)
-    gi = np.minimum(((bi + 0.5) * buf.cell / cell).astype(np.int64), ny - 1)
-    gj = np.minimum(((bj + 0.5) * buf.cell / cell).astype(np.int64), nx - 1)
-    share = np.bincount(gi * nx + gj, minlength=ny * nx).reshape(ny, nx) * (buf.cell / cell) ** 2
-    inside = (ndimage.gaussian_filter(np.minimum(share, 1.0), s, mode="constant") >= 0.75) & (w > 0)
+        gp, gq = smoothed(grid.p) / w, smoothed(grid.q) / w
+    # the surface a sigma inside its border: where three quarters of the Gaussian's window is
+    # surface (a sampling's pinholes leave more)
+    inside = (smoothed(grid.share) >= 0.75) & (w > 0)
     gp, gq = np.where(inside, gp, 0.0), np.where(inside, gq, 0.0)
     # derivatives reach two cells further: those beside the border are not to be trusted
     valid = ndimage.binary_erosion(inside, iterations=2) & (np.hypot(gp, gq) <= max_slope)
@@ -147,7 +191,7 @@ def demarcating_fields(hvd: np.ndarray, normals_hvd: np.ndarray, buf, tol: float
     q_hh = np.gradient(q_h, cell, axis=1)
     # z_hhh, z_hhv, z_hvv, z_vvv: each mixed one the mean of its two estimates
     kap, strength = _demarcating(hh, hvm, vv, p_hh, 0.5 * (p_hv + q_hh), 0.5 * (p_vv + q_vh), q_vv, valid)
-    return kap, strength * sigma ** 2, buf.h0, buf.v0, cell
+    return kap, strength * sigma ** 2
 
 
 def demarcating_curves(hvd: np.ndarray, normals_hvd: np.ndarray, buf, tol: float, sigma: float, *,
@@ -156,10 +200,11 @@ def demarcating_curves(hvd: np.ndarray, normals_hvd: np.ndarray, buf, tol: float
     """The demarcating curves (k, 2) of a view: zero crossings of kappa(g) where the strength is high.
 
     The relief is looked for at widths ``sigma`` x 1, 2, 4, ... (``octaves``
-    of them, up to a sixteenth of the surface's extent): a broad form
-    reaches the floor only at its own width, a fine one at the finest.  A
-    curve is kept at the finest width it is found at: a coarser one within
-    ``near`` of it is the same relief.
+    of them, up to a sixteenth of the surface's extent), each on a grid
+    half as fine as the one before: a broad form reaches the floor only at
+    its own width, a fine one at the finest.  A curve is kept at the finest
+    width it is found at: a coarser one within ``near`` of it is the same
+    relief.
 
     Parameters
     ----------
@@ -177,41 +222,60 @@ def demarcating_curves(hvd: np.ndarray, normals_hvd: np.ndarray, buf, tol: float
     """
     from contourpy import contour_generator
 
-    cov = buf.covered
-    rows, cols = np.flatnonzero(cov.any(axis=1)), np.flatnonzero(cov.any(axis=0))
+    rows, cols = np.flatnonzero(buf.covered.any(axis=1)), np.flatnonzero(buf.covered.any(axis=0))
     extent = (max(np.ptp(rows), np.ptp(cols)) + 1) * buf.cell if len(rows) else 0.0
+    grid = _grid(hvd, normals_hvd, buf, tol, max(buf.cell, sigma / 2.0), MAX_SLOPE)
+    drawn = _Samples(creases, 0.5 * grid.cell)
     out: list = []
     for k in range(octaves):
         width = sigma * 2.0 ** k
         if k and width > extent / 16.0:
             break
-        kap, strength, h0, v0, cell = demarcating_fields(hvd, normals_hvd, buf, tol, width)
+        if k:
+            grid = grid.coarser()
+        kap, strength = _fields(grid, width, MAX_SLOPE)
         keep = np.isfinite(kap) & (strength >= floor)
-        drawn = list(creases) + out
-        if drawn and keep.any():
-            keep &= ~_near_lines(drawn, h0, v0, cell, kap.shape, near * width)
+        if keep.any():
+            at = np.nonzero(keep)
+            keep[at] = ~drawn.near(np.c_[grid.h0 + (at[1] + 0.5) * grid.cell, grid.v0 + (at[0] + 0.5) * grid.cell],
+                                   near * width)
         if not keep.any():
             continue
         ny, nx = kap.shape
-        gen = contour_generator(x=h0 + (np.arange(nx) + 0.5) * cell, y=v0 + (np.arange(ny) + 0.5) * cell,
+        gen = contour_generator(x=grid.h0 + (np.arange(nx) + 0.5) * grid.cell,
+                                y=grid.v0 + (np.arange(ny) + 0.5) * grid.cell,
                                 z=np.ma.masked_array(np.where(keep, kap, 0.0), mask=~keep), line_type="Separate")
-        out += [c_ for c_ in map(np.asarray, gen.lines(0.0))
-                if len(c_) >= 2 and np.linalg.norm(np.diff(c_, axis=0), axis=1).sum() >= min_length * width]
+        found = [c_ for c_ in map(np.asarray, gen.lines(0.0))
+                 if len(c_) >= 2 and np.linalg.norm(np.diff(c_, axis=0), axis=1).sum() >= min_length * width]
+        drawn.add(found)
+        out += found
     return out
 
 
-def _near_lines(lines: list, h0: float, v0: float, cell: float, shape: tuple, dist: float) -> np.ndarray:
-    """The grid cells within ``dist`` of (k, 2) polylines (their segments sampled every half cell)."""
-    from scipy import ndimage
+class _Samples:
+    """Points every ``step`` along polylines, to ask which positions lie near them."""
 
-    a = np.vstack([np.asarray(ln, dtype=np.float64)[:-1] for ln in lines])
-    b = np.vstack([np.asarray(ln, dtype=np.float64)[1:] for ln in lines])
-    steps = np.ceil(np.linalg.norm(b - a, axis=1) / (0.5 * cell)).astype(np.int64) + 1
-    seg = np.repeat(np.arange(len(a)), steps)
-    t = (np.arange(len(seg)) - np.repeat(np.cumsum(steps) - steps, steps)) / np.repeat(steps, steps)
-    p = a[seg] + t[:, None] * (b[seg] - a[seg])
-    ny, nx = shape
-    hit = np.zeros(shape, dtype=bool)
-    hit[np.clip(((p[:, 1] - v0) / cell).astype(np.int64), 0, ny - 1),
-        np.clip(((p[:, 0] - h0) / cell).astype(np.int64), 0, nx - 1)] = True
-    return ndimage.distance_transform_edt(~hit) * cell <= dist
+    def __init__(self, lines, step: float):
+        self.step = step
+        self.trees: list = []
+        self.add(lines)
+
+    def add(self, lines) -> None:
+        from scipy.spatial import cKDTree
+
+        lines = [np.asarray(ln, dtype=np.float64) for ln in lines if len(ln) >= 2]
+        if not lines:
+            return
+        a = np.vstack([ln[:-1] for ln in lines])
+        b = np.vstack([ln[1:] for ln in lines])
+        steps = np.ceil(np.linalg.norm(b - a, axis=1) / self.step).astype(np.int64) + 1
+        seg = np.repeat(np.arange(len(a)), steps)
+        t = (np.arange(len(seg)) - np.repeat(np.cumsum(steps) - steps, steps)) / np.repeat(steps, steps)
+        self.trees.append(cKDTree(a[seg] + t[:, None] * (b[seg] - a[seg])))
+
+    def near(self, hv: np.ndarray, dist: float) -> np.ndarray:
+        """Whether each (h, v) lies within ``dist`` of a sample."""
+        out = np.zeros(len(hv), dtype=bool)
+        for tree in self.trees:
+            out |= tree.query(hv, distance_upper_bound=dist, workers=-1)[0] <= dist
+        return out
