@@ -26,9 +26,11 @@ DRAW_FILES = ("features.ply", "lines.ply", "lines.obj", "lines_3d.dxf", "section
               "drawing.svg", "drawing.pdf", "drawing.dxf", "drawing.png", "viewer.html", "report.json")
 
 
-def draw_files(rendered=()) -> tuple:
-    """The files ``draw`` writes: :data:`DRAW_FILES`, and ``render_<view>.png`` for each view ``rendered``."""
-    return DRAW_FILES[:-1] + tuple(f"render_{v}.png" for v in rendered) + DRAW_FILES[-1:]
+def draw_files(rendered=(), edited: bool = False) -> tuple:
+    """The files ``draw`` writes: :data:`DRAW_FILES`, ``render_<view>.png`` for each view ``rendered``, and
+    ``edits.json`` when ``edited``."""
+    return (DRAW_FILES[:-1] + tuple(f"render_{v}.png" for v in rendered) + (("edits.json",) if edited else ())
+            + DRAW_FILES[-1:])
 
 
 def rendered_views(gparams) -> tuple:
@@ -44,6 +46,9 @@ def add_arguments(w) -> None:
     w.add_argument("input", type=Path, help=INPUTS)
     w.add_argument("-o", "--output", type=Path, required=True, metavar="OUTDIR", help="output directory")
     w.add_argument("-q", "--quiet", action="store_true")
+    w.add_argument("--edits", type=Path, metavar="EDITS_JSON",
+                   help="apply an illustrator's corrections (removed lines, changed kinds; stoneline studio writes "
+                        "them) to the lines and the drawing; a copy is written as edits.json")
     add_detect_options(w)
     add_line_options(w)
     add_drawing_options(w)
@@ -53,10 +58,14 @@ def add_arguments(w) -> None:
 def command(args) -> int:
     from stoneline.cli.options import detect_params, drawing_params, line_params, tile_params
 
+    from stoneline.io.edits import read_edits
+
     dparams, lparams, gparams, tparams = detect_params(args), line_params(args), drawing_params(args), tile_params(args)
-    check_outdir(args.output, [args.input], draw_files(rendered_views(gparams)))
+    edits = read_edits(args.edits) if args.edits is not None else None
+    check_outdir(args.output, [args.input] + ([args.edits] if args.edits is not None else []),
+                 draw_files(rendered_views(gparams), edits is not None))
     run_draw(args.input, args.output, dparams, lparams, args.sample, quiet=args.quiet, gparams=gparams,
-             tparams=tparams)
+             tparams=tparams, edits=edits)
     return EXIT_OK
 
 
@@ -70,10 +79,11 @@ class _Run:
     drawing_info: dict
     provenance: dict
     write_features: Callable  # path -> None: the labelled-points PLY
+    edits: object = None  # the Edits applied to the lines, or None
 
 
 def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | None, quiet: bool = False,
-             gparams=None, tparams=None) -> dict:
+             gparams=None, tparams=None, edits=None) -> dict:
     """Read, run the whole method, write the 3D line files, the drawing and the report; return the report.
 
     The files of :data:`DRAW_FILES` are written together (staged, then
@@ -81,7 +91,8 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
     ``tparams`` (:class:`~stoneline.tiling.params.TileParams`) with ``tiles`` set
     runs the method over tiles (:func:`stoneline.tiling.driver.draw_tiled`);
     untiled, a cloud larger than its ``max_memory`` is refused before it
-    is read.
+    is read.  ``edits`` (:class:`~stoneline.edits.Edits`) are applied to the
+    lines before they are drawn and written, and written as edits.json.
     """
     from stoneline.drawing.params import DrawingParams
     from stoneline.tiling.params import TileParams
@@ -89,8 +100,12 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
     gparams = gparams or DrawingParams()
     tparams = tparams or TileParams()
     t0 = time.perf_counter()
-    run = _method(input_path, dparams, lparams, gparams, tparams, sample, quiet, t0)
+    run = _method(input_path, dparams, lparams, gparams, tparams, sample, quiet, t0, edits)
     report = _write(outdir, input_path, run, t0)
+    unknown = run.drawing_info.get("edits", {}).get("unknown", 0)
+    if unknown and not quiet:
+        print(f"stoneline: warning: {unknown} line id(s) in the edits are not lines of this run (made from "
+              "another input or with other settings?); they were ignored", file=sys.stderr)
     if run.drawing_info["units_guessed"] and not quiet:
         print(f"stoneline: warning: units guessed as {run.drawing_info['units']} from the extent "
               f"{run.drawing_info['extent']:.4g}; give --units mm|cm|m to confirm", file=sys.stderr)
@@ -99,7 +114,7 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
     return report
 
 
-def _method(input_path, dparams, lparams, gparams, tparams, sample, quiet, t0) -> _Run:
+def _method(input_path, dparams, lparams, gparams, tparams, sample, quiet, t0, edits=None) -> _Run:
     """The method, in memory (:func:`stoneline.method.run.draw_cloud`) or over tiles
     (:func:`stoneline.tiling.driver.draw_tiled`), and the sheet."""
     from stoneline.io.features import write_features, write_features_streamed
@@ -117,7 +132,7 @@ def _method(input_path, dparams, lparams, gparams, tparams, sample, quiet, t0) -
             with naming(input_path):
                 result = draw_tiled(input_path, dparams, lparams, tparams, on_progress=progress)
             progress("drawing", 0, 1)
-            sheet = _sheet(input_path, result, gparams, seconds)
+            result, sheet = edited_sheet(input_path, result, gparams, seconds, edits)
 
         def features(path):
             write_features_streamed(path, input_path, result.detection, result.input_xyz)
@@ -129,23 +144,37 @@ def _method(input_path, dparams, lparams, gparams, tparams, sample, quiet, t0) -
             with naming(input_path):
                 result = draw_cloud(cloud, dparams, lparams, on_stage=on_stage)
             on_stage("drawing")
-            sheet = _sheet(input_path, result, gparams, seconds)
+            result, sheet = edited_sheet(input_path, result, gparams, seconds, edits)
 
         def features(path):
             write_features(path, cloud, result.detection, input_path)
-    return _Run(result, seconds, *sheet, features)
+    return _Run(result, seconds, *sheet, features, edits)
 
 
-def _sheet(input_path: Path, result, gparams, seconds: dict):
-    """The drawing sheet, its info, and the provenance written into every drawing file."""
+def edited_sheet(input_path: Path, result, gparams, seconds: dict, edits=None):
+    """The result with ``edits`` applied to its lines (when given), and its sheet: (result, (sheet, info,
+    provenance)), the provenance being the metadata written into every drawing file."""
+    from dataclasses import replace
+
     from stoneline.drawing.make import make_sheet
+    from stoneline.edits import apply_edits, line_ids
     from stoneline.report import provenance
 
     t = time.perf_counter()
+    stats = None
+    if edits is not None:
+        before = result.lines.polylines
+        lines, kept, unknown = apply_edits(before, edits)
+        result = replace(result, lines=replace(result.lines, polylines=lines))
+        kinds = {i: pl.kind for i, pl in zip(line_ids(before), before)}
+        retyped = sum(kinds[i] != pl.kind for i, pl in zip(kept, lines))
+        stats = {"removed": len(before) - len(lines), "retyped": retyped, "unknown": len(unknown)}
     meta = provenance(input_path, result, gparams)
     sheet, info = make_sheet(result.points, result.lines.polylines, gparams, title=input_path.name, metadata=meta)
+    if stats is not None:
+        info["edits"] = stats
     seconds["drawing"] = time.perf_counter() - t
-    return sheet, info, meta
+    return result, (sheet, info, meta)
 
 
 def _write(outdir: Path, input_path: Path, run: _Run, t0: float) -> dict:
@@ -155,6 +184,7 @@ def _write(outdir: Path, input_path: Path, run: _Run, t0: float) -> dict:
     from stoneline.drawing.preview import plot_lines
     from stoneline.drawing.render import png_bytes, write_dxf, write_pdf, write_png, write_svg
     from stoneline.io import staged_outputs, write_lines_dxf3d, write_lines_obj, write_lines_ply
+    from stoneline.io.edits import write_edits
     from stoneline.report import draw_report, line_comments
 
     t = time.perf_counter()
@@ -162,7 +192,7 @@ def _write(outdir: Path, input_path: Path, run: _Run, t0: float) -> dict:
     points, lines = result.points, result.lines.polylines
     offset = np.asarray(result.offset, dtype=np.float64)
     head = line_comments(input_path)
-    files = draw_files(im.name for im in run.sheet.images)
+    files = draw_files([im.name for im in run.sheet.images], run.edits is not None)
     with staged_outputs(outdir, files) as stage, no_glyph_warnings():
         run.write_features(stage / "features.ply")
         write_lines_ply(stage / "lines.ply", lines, offset=offset, comments=head)
@@ -184,6 +214,8 @@ def _write(outdir: Path, input_path: Path, run: _Run, t0: float) -> dict:
             (stage / f"render_{im.name}.png").write_bytes(png_bytes(im.rgba))
         run.seconds = {**run.seconds, "write": time.perf_counter() - t, **result.detection.info.seconds,
                        **result.lines.info.seconds, "total": time.perf_counter() - t0}
+        if run.edits is not None:
+            write_edits(stage / "edits.json", run.edits)
         report = draw_report(input_path, result, run.seconds, files, drawing=run.drawing_info)
         (stage / "report.json").write_text(json.dumps(report, indent=2) + "\n")
     return report

@@ -73,6 +73,7 @@ class ViewGeometry:
     outline: list = field(default_factory=list)  # (k, 2) closed contours
     inner: list = field(default_factory=list)  # (k, 2) open chains
     lines: list = field(default_factory=list)  # ((k, 2), layer)
+    sources: dict = field(default_factory=dict)  # index in lines -> the id of the 3D line it is a run of
     bounds: tuple = (0.0, 0.0, 0.0, 0.0)  # h0, v0, h1, v1
     hatched: list = field(default_factory=list)  # (k, 2) closed profiles hatched on the sheet (a section's)
     marks: list = field(default_factory=list)  # ((2,) position, text): a cut line's letters
@@ -83,7 +84,7 @@ class ViewGeometry:
 def view_geometry(points_mm: np.ndarray, polylines_mm: list, frame: Frame, view: str, spacing_mm: float,
                   radius_mm, *, coords: np.ndarray | None = None, line_coords: list | None = None,
                   splat: float | None = None, normals: np.ndarray | None = None,
-                  shading: bool = False, relief: bool = False) -> ViewGeometry:
+                  shading: bool = False, relief: bool = False, ids=None) -> ViewGeometry:
     """Project, splat, outline and split the lines of one view (object mm).
 
     ``coords`` (``frame.coordinates(points_mm)``), ``line_coords`` (the same
@@ -95,6 +96,7 @@ def view_geometry(points_mm: np.ndarray, polylines_mm: list, frame: Frame, view:
     the demarcating curves of its soft relief
     (:func:`~stoneline.drawing.relief.demarcating_curves`, on the CONTOUR
     pen beside the occluding contours), at a width of two splat radii.
+    ``ids``: the polylines' ids, which the runs of each keep (``sources``).
     """
     hvd = frame.project(points_mm, view) if coords is None else frame.in_view(coords, view)
     cell = 0.75 * spacing_mm
@@ -111,10 +113,13 @@ def view_geometry(points_mm: np.ndarray, polylines_mm: list, frame: Frame, view:
                     for pl in polylines_mm]
     else:
         line_hvd = [frame.in_view(c, view) for c in line_coords]
-    lines = []
+    lines, sources = [], {}
     # the runs keep the line's vertices and their ends: the samples between lie on its segments
-    for pl, runs in zip(polylines_mm, split_visible_lines(line_hvd, buf, tol, splat=splat, compact=True)):
+    for k, (pl, runs) in enumerate(zip(polylines_mm, split_visible_lines(line_hvd, buf, tol, splat=splat,
+                                                                          compact=True))):
         for run, visible in runs:
+            if ids is not None:
+                sources[len(lines)] = ids[k]
             lines.append((run, KIND_LAYERS[pl.kind] if visible else "HIDDEN"))
     # the drawn geometry sets the view's extent (stray points dropped from the outline do not)
     drawn = smooth + inner + [ln for ln, _ in lines]
@@ -126,7 +131,7 @@ def view_geometry(points_mm: np.ndarray, polylines_mm: list, frame: Frame, view:
         inner += [simplify_polyline(smooth_polyline(c_, 2), 0.25 * buf.cell)
                   for c_ in demarcating_curves(hvd, frame.project(normals, view), buf, tol, 2.0 * splat,
                                                creases=creases)]
-    return ViewGeometry(name=view, outline=smooth, inner=inner, lines=lines, shade=shade,
+    return ViewGeometry(name=view, outline=smooth, inner=inner, lines=lines, sources=sources, shade=shade,
                         bounds=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
 
 
@@ -340,7 +345,10 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
 def _view_geometries(points, polylines, frame: Frame, views, to_mm: float, spacing: float,
                      local_spacing, normals=None, shading: bool = False,
                      relief: bool = False) -> list[ViewGeometry]:
-    """Each view's geometry in object millimetres."""
+    """Each view's geometry in object millimetres; every run of a line keeps the line's id."""
+    from stoneline.edits import line_ids
+
+    ids = line_ids(polylines)
     pts = np.asarray(points, dtype=np.float64) * to_mm
     lines_mm = [Polyline(pl.points * to_mm, pl.kind, pl.closed) for pl in polylines]
     radius = (2.0 * spacing if local_spacing is None else np.asarray(local_spacing)) * to_mm
@@ -350,7 +358,7 @@ def _view_geometries(points, polylines, frame: Frame, views, to_mm: float, spaci
                    for pl in lines_mm]
     splat = float(np.median(radius))
     return [view_geometry(pts, lines_mm, frame, v, spacing * to_mm, radius, coords=coords, line_coords=line_coords,
-                          splat=splat, normals=normals, shading=shading, relief=relief) for v in views]
+                          splat=splat, normals=normals, shading=shading, relief=relief, ids=ids) for v in views]
 
 
 def _sheet_size(width: dict, height: dict, scale: float | None, paper: str) -> tuple[float, float, float]:
@@ -399,12 +407,12 @@ def _place_view(sheet: Sheet, g: ViewGeometry, cell_x: float, cell_y: float, cel
         np.subtract(oy, hv[:, 1] / n, out=out[:, 1])
         return out
 
-    for ln, layer in g.lines:
+    for k, (ln, layer) in enumerate(g.lines):
         if layer == "HIDDEN":
-            sheet.strokes.append(Stroke(to_sheet(ln), layer))
-    for ln, layer in g.lines:
+            sheet.strokes.append(Stroke(to_sheet(ln), layer, line=g.sources.get(k, "")))
+    for k, (ln, layer) in enumerate(g.lines):
         if layer != "HIDDEN":
-            sheet.strokes.append(Stroke(to_sheet(ln), layer))
+            sheet.strokes.append(Stroke(to_sheet(ln), layer, line=g.sources.get(k, "")))
     for c_ in g.outline:
         sheet.strokes.append(Stroke(to_sheet(c_), "OUTLINE", closed=True))
     for c_ in g.inner:  # occluding contours inside the outline (depth jumps): the CONTOUR pen

@@ -272,8 +272,8 @@ def write_svg(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
     ]
     out.extend(_svg_images(sheet))
     by_layer = {layer: [] for layer in LAYERS}
-    for p, layer, closed in strokes:
-        by_layer[layer].append((p, closed))
+    for (p, layer, closed), s in zip(strokes, sheet.strokes):
+        by_layer[layer].append((p, closed, s.line))
     for layer in LAYERS:
         out.extend(_svg_layer(sheet, layer, by_layer[layer], show_hidden))
     out.append("</svg>\n")
@@ -313,7 +313,8 @@ def _svg_images(sheet: Sheet) -> list[str]:
 
 
 def _svg_layer(sheet: Sheet, layer: str, items: list, show_hidden: bool) -> list[str]:
-    """The ``<g>`` of one layer: its pen, then its strokes ``items`` ((p, closed) in sheet order), then its labels."""
+    """The ``<g>`` of one layer: its pen, then its strokes ``items`` ((p, closed, line id) in sheet order), then
+    its labels.  A stroke of a 3D feature line names it: ``stoneline:line="L..."``."""
     attrs = (f'id="layer-{layer}" inkscape:groupmode="layer" inkscape:label="{layer}" '
              f'fill="none" stroke="{LAYER_COLORS[layer]}" '
              f'stroke-width="{_num(sheet.weights[layer], 6)}" '
@@ -324,8 +325,9 @@ def _svg_layer(sheet: Sheet, layer: str, items: list, show_hidden: bool) -> list
         attrs += ' style="display:none"'
     out = [f"<g {attrs}>\n"]
     if items:
-        ds = _trim("\n".join(_path_d(p, closed) for p, closed in items)).split("\n")
-        out.extend(f'<path d="{d}"/>\n' for d in ds)
+        ds = _trim("\n".join(_path_d(p, closed) for p, closed, _ in items)).split("\n")
+        out.extend(f'<path d="{d}" stoneline:line="{line}"/>\n' if line else f'<path d="{d}"/>\n'
+                   for d, (_, _, line) in zip(ds, items))
     for lab in sheet.labels:
         if lab.layer != layer:
             continue

@@ -92,11 +92,14 @@ class Stroke:
     layer : str
         One of :data:`LAYERS`.
     closed : bool, default=False
+    line : str, default=""
+        The id of the 3D feature line it draws (:func:`stoneline.edits.line_id`), if any.
     """
 
     points: np.ndarray
     layer: str
     closed: bool = False
+    line: str = ""
 
 
 @dataclass(frozen=True)
