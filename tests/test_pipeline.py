@@ -10,7 +10,7 @@ from stoneline.errors import InvalidParameterError
 from stoneline.evaluate import curve_scores
 from stoneline.labels import BOUNDARY, RIDGE, VALLEY
 from stoneline.method.curves import Polyline
-from stoneline.method.params import LINE_PRESETS, LineParams
+from stoneline.method.params import LINE_PRESETS, DetectParams, LineParams
 from stoneline.method.run import detect_points, lines_from_detection
 
 
@@ -121,3 +121,53 @@ def test_a_single_repeated_point_is_a_clear_input_error():
 
     with pytest.raises(InvalidInputError, match="identical"):
         detect_points(np.ones((50, 3)))
+
+
+def _same_result(a, b) -> bool:
+    return (np.array_equal(a.detection.labels, b.detection.labels)
+            and np.array_equal(a.detection.score, b.detection.score, equal_nan=True)
+            and len(a.lines.polylines) == len(b.lines.polylines)
+            and all(p.kind == q.kind and p.closed == q.closed and np.array_equal(p.points, q.points)
+                    for p, q in zip(a.lines.polylines, b.lines.polylines)))
+
+
+def test_a_cached_run_reruns_only_what_a_change_touches_and_gives_the_fresh_result(rng):
+    """DrawCache: the passes before the first changed parameter come from the last run, bit for bit."""
+    from stoneline.cloud import PointCloud
+    from stoneline.method.run import DrawCache, draw_cloud
+
+    cloud = PointCloud(xyz=cube(rng, 20000))
+    cache = DrawCache()
+    draw_cloud(cloud, cache=cache)
+    assert cache.ran[0] == "voxels" and cache.ran[-1] == "join"
+    again = draw_cloud(cloud, cache=cache)
+    assert cache.ran == []
+    assert _same_result(again, draw_cloud(cloud))
+    for dp, lp, first in ((DetectParams(sigma=1.0), LineParams(), "score"),
+                          (DetectParams(sigma=1.0), LineParams(min_length=7.0), "grow"),
+                          (DetectParams(neighbors=20, sigma=1.0), LineParams(min_length=7.0), "voxels")):
+        got = draw_cloud(cloud, dp, lp, cache=cache)
+        assert cache.ran[0] == first
+        assert _same_result(got, draw_cloud(cloud, dp, lp))
+    # another cloud with the same cache starts over
+    other = PointCloud(xyz=cube(rng, 15000))
+    got = draw_cloud(other, cache=cache)
+    assert cache.ran[0] == "voxels" and _same_result(got, draw_cloud(other))
+
+
+def test_a_run_stopped_midway_leaves_a_cache_that_resumes(rng):
+    from stoneline.cloud import PointCloud
+    from stoneline.method.run import DrawCache, draw_cloud
+
+    cloud = PointCloud(xyz=cube(rng, 20000))
+    cache = DrawCache()
+
+    def stop(name):
+        if name == "labels":
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        draw_cloud(cloud, on_stage=stop, cache=cache)
+    got = draw_cloud(cloud, cache=cache)
+    assert cache.ran[0] == "labels"
+    assert _same_result(got, draw_cloud(cloud))

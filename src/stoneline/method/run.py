@@ -7,8 +7,9 @@ tile and pass, this one once per pass on a single piece, the whole cloud.
 
 from __future__ import annotations
 
+import hashlib
 import time
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -83,17 +84,90 @@ def run_cloud(stages, state: dict, ctx: Context, *, on_stage=None, seconds=None)
     return state
 
 
-def run_stages(stages, state: dict, ctx: Context, *, keep=(), on_stage=None) -> tuple[dict, dict]:
-    """Every pass of ``stages`` on one piece (the whole cloud), merging the summaries between passes."""
+@dataclass
+class StageCache:
+    """What an in-memory run of a list of stages left at the start of each pass, to run only what a change touches.
+
+    Given to :func:`run_stages` again with the same starting state, the
+    passes before the first one with a changed parameter (``Stage.params``,
+    read from the context's DetectParams and LineParams, and the context's
+    radius) are not run: the state and summaries they left are taken
+    instead.  It holds on to those arrays; a run stopped by an exception
+    keeps what it had reached.  ``ran``: the stages the last run ran.
+    """
+
+    start: dict | None = None
+    marks: list = field(default_factory=list)  # per pass: (fingerprint, state, summaries) at its start; then the end
+    ran: list = field(default_factory=list)
+    memo: dict = field(default_factory=dict)  # values the caller keeps with the run (e.g. the radius), by key
+
+    def remembered(self, key, make):
+        """``make()`` the first time for ``key``, then what it gave."""
+        if key not in self.memo:
+            self.memo[key] = make()
+        return self.memo[key]
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.shape == b.shape and \
+            a.dtype == b.dtype and bool(np.array_equal(a, b, equal_nan=a.dtype.kind == "f"))
+    return a is b or a == b
+
+
+def _fingerprints(groups, ctx: Context) -> list:
+    """Per pass, the parameters of its stages and of every stage before it."""
+    out, acc = [], [("radius", ctx.radius)]
+    for group in groups:
+        for s in group:
+            acc.append((s.name, tuple((p, repr(getattr(ctx.detect, p, getattr(ctx.lines, p, None))))
+                                      for p in s.params)))
+        out.append(tuple(acc))
+    return out
+
+
+def run_stages(stages, state: dict, ctx: Context, *, keep=(), on_stage=None,
+               cache: StageCache | None = None) -> tuple[dict, dict]:
+    """Every pass of ``stages`` on one piece (the whole cloud), merging the summaries between passes.
+
+    With ``cache`` (:class:`StageCache`), the passes a change of parameters
+    does not touch are taken from the last run instead of run again.
+    """
     seconds: dict = {}
     groups = passes(stages)
-    for g, group in enumerate(groups):
+    first = 0
+    if cache is not None:
+        prints = _fingerprints(groups, ctx)
+        begun = {**state, **{("summary", k): v for k, v in ctx.summaries.items()}}
+        if cache.start is None or cache.start.keys() != begun.keys() or \
+                not all(_same(cache.start[k], begun[k]) for k in begun):
+            cache.start, cache.marks = begun, []
+        first = next((g for g, fp in enumerate(prints) if g >= len(cache.marks) or cache.marks[g][0] != fp),
+                     len(groups))
+        if first == len(groups) and len(cache.marks) > len(groups):
+            cache.ran = []
+            ctx.summaries.clear()
+            ctx.summaries.update(cache.marks[-1][2])
+            return dict(cache.marks[-1][1]), seconds
+        first = min(first, len(cache.marks) - 1) if cache.marks else 0  # the last start the cache reached
+        if first:
+            state = dict(cache.marks[first][1])
+            ctx.summaries.clear()
+            ctx.summaries.update(cache.marks[first][2])
+        cache.ran = [s.name for grp in groups[first:] for s in grp]
+    for g in range(first, len(groups)):
+        group = groups[g]
+        if cache is not None:
+            del cache.marks[g:]
+            cache.marks.append((prints[g], dict(state), dict(ctx.summaries)))
         if group[0].cloud:
             run_cloud(group, state, ctx, on_stage=on_stage, seconds=seconds)
-            continue
-        later = live_keys([s for grp in groups[g + 1:] for s in grp], keep)
-        state, parts = run_pass(group, state, ctx, keep=later, on_stage=on_stage, seconds=seconds)
-        merge_summaries([parts], ctx)
+        else:
+            later = live_keys([s for grp in groups[g + 1:] for s in grp], keep)
+            state, parts = run_pass(group, state, ctx, keep=later, on_stage=on_stage, seconds=seconds)
+            merge_summaries([parts], ctx)
+    if cache is not None:
+        cache.marks.append((None, dict(state), dict(ctx.summaries)))
     return state, seconds
 
 
@@ -122,7 +196,7 @@ def detection_info(ctx: Context, params: DetectParams, seconds: dict, **extra) -
 
 def detect_points(points: np.ndarray, params: DetectParams = DetectParams(), *, input_normals: np.ndarray | None = None,
                   viewpoint: np.ndarray | None = None, offset: np.ndarray | None = None,
-                  on_stage=None) -> Detection:
+                  on_stage=None, cache: StageCache | None = None) -> Detection:
     """Label the feature points of a cloud (DESIGN §2 steps 1-7): the detection stages in memory.
 
     The stages run on the points in :func:`~stoneline.method.neighbors.spatial_order`; the results are
@@ -146,6 +220,9 @@ def detect_points(points: np.ndarray, params: DetectParams = DetectParams(), *, 
         Added to ``points`` gives the file's coordinates (``params.crop`` is in them).
     on_stage : callable, optional
         Called with each stage's name when it starts.
+    cache : StageCache, optional
+        Kept between calls on the same points: the stages a change of
+        ``params`` does not touch are not run again (:func:`run_stages`).
 
     Returns
     -------
@@ -156,11 +233,18 @@ def detect_points(points: np.ndarray, params: DetectParams = DetectParams(), *, 
         raise InvalidInputError(f"cloud has {n} points; at least 4 are needed")
     check_extent(*neighbors.bounds(points))
     points = np.asarray(points, dtype=np.float64)
-    radius, scale = (params.radius, None) if params.radius is not None else cloud_radius(points, params)
+    if params.radius is not None:
+        radius, scale = params.radius, None
+    elif cache is not None:  # what the radius depends on: the points, neighbors and the noise rule
+        key = ("radius", hashlib.sha1(np.ascontiguousarray(points).tobytes()).hexdigest(), params.neighbors,
+               params.noise_tolerance)
+        radius, scale = cache.remembered(key, lambda: cloud_radius(points, params))
+    else:
+        radius, scale = cloud_radius(points, params)
     ctx = Context(detect=params, lines=LineParams(), radius=radius, scale=scale, viewpoint=viewpoint,
                   offset=None if offset is None else np.asarray(offset, dtype=np.float64), summaries={})
     state = _whole(points, input_normals=input_normals)
-    state, seconds = run_stages(DETECT_STAGES, state, ctx, keep=DETECT_OUTPUTS, on_stage=on_stage)
+    state, seconds = run_stages(DETECT_STAGES, state, ctx, keep=DETECT_OUTPUTS, on_stage=on_stage, cache=cache)
     # back to the input's order; a merged copy gets the result of the copy kept
     ids = state["ids"]
     nc = ctx.summaries["neighbor_counts"]
@@ -187,7 +271,8 @@ def detect_points(points: np.ndarray, params: DetectParams = DetectParams(), *, 
                      used=used, local_spacing=local, band=band)
 
 
-def detect_cloud(cloud: PointCloud, params: DetectParams = DetectParams(), *, on_stage=None) -> Detection:
+def detect_cloud(cloud: PointCloud, params: DetectParams = DetectParams(), *, on_stage=None,
+                 cache: StageCache | None = None) -> Detection:
     """:func:`detect_points` on a cloud, dropping non-finite points and merging exact duplicates.
 
     The result stays aligned with the cloud: dropped points get label 0,
@@ -204,7 +289,7 @@ def detect_cloud(cloud: PointCloud, params: DetectParams = DetectParams(), *, on
     normals = cloud.normals
     sel = finite if n_bad else slice(None)
     det = detect_points(xyz[sel], params, input_normals=None if normals is None else normals[sel],
-                        viewpoint=cloud.viewpoint, offset=cloud.offset, on_stage=on_stage)
+                        viewpoint=cloud.viewpoint, offset=cloud.offset, on_stage=on_stage, cache=cache)
     det.info.dropped_nonfinite = int(n_bad)
     if not n_bad:
         return det
@@ -236,7 +321,8 @@ def lines_info(ctx: Context, params: LineParams, junctions: int, seconds: dict, 
 
 
 def lines_from_detection(points: np.ndarray, labels: np.ndarray, radius: float, spacing: float,
-                         params: LineParams = LineParams(), *, on_stage=None) -> Lines:
+                         params: LineParams = LineParams(), *, on_stage=None,
+                         cache: StageCache | None = None) -> Lines:
     """Feature lines from labelled points (DESIGN §2 steps 8-11): the line stages in memory.
 
     Parameters
@@ -252,6 +338,8 @@ def lines_from_detection(points: np.ndarray, labels: np.ndarray, radius: float, 
     params : LineParams
     on_stage : callable, optional
         Called with each stage's name when it starts.
+    cache : StageCache, optional
+        As for :func:`detect_points`.
 
     Returns
     -------
@@ -270,7 +358,7 @@ def lines_from_detection(points: np.ndarray, labels: np.ndarray, radius: float, 
     ctx = Context(detect=DetectParams(), lines=params, radius=radius,
                   summaries={"radius": float(radius), "spacing": float(spacing)})
     state, seconds = run_stages(LINE_STAGES, _whole(points, band=labels, radius=float(radius)), ctx,
-                                keep=("polylines", "junctions"), on_stage=on_stage)
+                                keep=("polylines", "junctions"), on_stage=on_stage, cache=cache)
     return Lines(polylines=state["polylines"], info=lines_info(ctx, params, state["junctions"], seconds))
 
 
@@ -279,14 +367,32 @@ def from_mesh(cloud: PointCloud) -> bool:
     return (cloud.faces is not None and len(cloud.faces) > 0) or "face_index" in cloud.fields
 
 
+@dataclass
+class DrawCache:
+    """The stage caches of :func:`draw_cloud` on one cloud: its detection's and its lines'."""
+
+    detect: StageCache = field(default_factory=StageCache)
+    lines: StageCache = field(default_factory=StageCache)
+
+    @property
+    def ran(self) -> list:
+        """The stages the last run ran (the rest came from the cache)."""
+        return self.detect.ran + self.lines.ran
+
+
 def draw_cloud(cloud: PointCloud, detect_params: DetectParams = DetectParams(),
-               line_params: LineParams = LineParams(), *, on_stage=None) -> Result:
-    """The whole method on a cloud in memory: :func:`detect_cloud`, then :func:`lines_from_detection`."""
-    det = detect_cloud(cloud, detect_params, on_stage=on_stage)
+               line_params: LineParams = LineParams(), *, on_stage=None, cache: DrawCache | None = None) -> Result:
+    """The whole method on a cloud in memory: :func:`detect_cloud`, then :func:`lines_from_detection`.
+
+    ``cache`` (:class:`DrawCache`), kept between calls on the same cloud,
+    runs again only the stages a change of parameters touches.
+    """
+    det = detect_cloud(cloud, detect_params, on_stage=on_stage, cache=None if cache is None else cache.detect)
     used = det.used if det.used is not None else slice(None)
     xyz, labels = cloud.xyz[used], det.labels[used]
     band = labels if det.band is None else det.band[used]
-    lines = lines_from_detection(xyz, band, det.radius, det.info.mean_spacing, line_params, on_stage=on_stage)
+    lines = lines_from_detection(xyz, band, det.radius, det.info.mean_spacing, line_params, on_stage=on_stage,
+                                 cache=None if cache is None else cache.lines)
     points = DrawPoints(xyz=xyz, normals=det.normals[used], labels=labels, local_spacing=det.local_spacing[used],
                         mean_spacing=det.info.mean_spacing, offset=np.asarray(cloud.offset, dtype=np.float64),
                         colors=None if cloud.colors is None else cloud.colors[used], from_mesh=from_mesh(cloud))
