@@ -17,7 +17,7 @@ from stoneline.cli.main import EXIT_OK
 from stoneline.cli.progress import stage_progress, tile_progress
 from stoneline.errors import InvalidParameterError
 
-__all__ = ["DRAW_FILES", "HELP", "add_arguments", "command", "run_draw"]
+__all__ = ["DRAW_FILES", "DrawRun", "HELP", "add_arguments", "command", "edited_sheet", "run_draw", "write_outputs"]
 
 HELP = "the whole method: feature points and 3D feature lines"
 
@@ -70,7 +70,7 @@ def command(args) -> int:
 
 
 @dataclass
-class _Run:
+class DrawRun:
     """What the method and the sheet gave, tiled or not: all that the files are written from."""
 
     result: object  # the method's Result: detection, lines, the drawing's points
@@ -101,7 +101,7 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
     tparams = tparams or TileParams()
     t0 = time.perf_counter()
     run = _method(input_path, dparams, lparams, gparams, tparams, sample, quiet, t0, edits)
-    report = _write(outdir, input_path, run, t0)
+    report = write_outputs(outdir, input_path, run, t0)
     unknown = run.drawing_info.get("edits", {}).get("unknown", 0)
     if unknown and not quiet:
         print(f"stoneline: warning: {unknown} line id(s) in the edits are not lines of this run (made from "
@@ -114,7 +114,7 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
     return report
 
 
-def _method(input_path, dparams, lparams, gparams, tparams, sample, quiet, t0, edits=None) -> _Run:
+def _method(input_path, dparams, lparams, gparams, tparams, sample, quiet, t0, edits=None) -> DrawRun:
     """The method, in memory (:func:`stoneline.method.run.draw_cloud`) or over tiles
     (:func:`stoneline.tiling.driver.draw_tiled`), and the sheet."""
     from stoneline.io.features import write_features, write_features_streamed
@@ -148,7 +148,7 @@ def _method(input_path, dparams, lparams, gparams, tparams, sample, quiet, t0, e
 
         def features(path):
             write_features(path, cloud, result.detection, input_path)
-    return _Run(result, seconds, *sheet, features, edits)
+    return DrawRun(result, seconds, *sheet, features, edits)
 
 
 def edited_sheet(input_path: Path, result, gparams, seconds: dict, edits=None):
@@ -177,7 +177,7 @@ def edited_sheet(input_path: Path, result, gparams, seconds: dict, edits=None):
     return result, (sheet, info, meta)
 
 
-def _write(outdir: Path, input_path: Path, run: _Run, t0: float) -> dict:
+def write_outputs(outdir: Path, input_path: Path, run: DrawRun, t0: float) -> dict:
     """Write the files of :data:`DRAW_FILES` into ``outdir``, together; return the report."""
     from stoneline.drawing.html import write_viewer
     from stoneline.drawing.png import png_dpi
@@ -221,7 +221,7 @@ def _write(outdir: Path, input_path: Path, run: _Run, t0: float) -> dict:
     return report
 
 
-def _print_summary(input_path: Path, outdir: Path, run: _Run, report: dict) -> None:
+def _print_summary(input_path: Path, outdir: Path, run: DrawRun, report: dict) -> None:
     from stoneline.drawing.sheet import scale_text
 
     c, n_lines, sheet = report["counts"]["points"], report["counts"]["lines"], run.sheet
