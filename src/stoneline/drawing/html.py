@@ -573,6 +573,8 @@ function resize() {
   if (canvas.width !== w || canvas.height !== h) { canvas.width = w; canvas.height = h; }
 }
 
+var overlay = null;  // {buf, count, color}: segments drawn over everything (a page embedding this one sets them)
+var last = {view: null, proj: null};
 function draw() {
   pending = false;
   resize();
@@ -581,6 +583,8 @@ function draw() {
   var de = Math.sqrt(dot3(e, e));           // eye to the cloud's centre (the origin)
   var near = Math.max(de - 1.5 * R, 1e-3 * R), far = de + 1.5 * R;
   var proj = perspective(FOV, aspect(), near, far);
+  last.view = view;
+  last.proj = proj;
 
   gl.viewport(0, 0, canvas.width, canvas.height);
   gl.clearColor(0.98, 0.98, 0.973, 1);
@@ -628,6 +632,39 @@ function draw() {
       gl.drawArrays(gl.LINES, lay.first, 2 * lay.segments);
     });
   }
+  if (overlay && overlay.count > 0) {
+    gl.disable(gl.DEPTH_TEST);
+    gl.bindBuffer(gl.ARRAY_BUFFER, overlay.buf);
+    gl.vertexAttribPointer(0, 3, gl.FLOAT, false, 0, 0);
+    gl.disableVertexAttribArray(1);
+    gl.uniform1f(U.u_pull, 0);
+    gl.uniform3f(U.u_shade, 0, 0, 0);
+    gl.vertexAttrib3f(1, overlay.color[0], overlay.color[1], overlay.color[2]);
+    gl.drawArrays(gl.LINES, 0, overlay.count);
+    gl.enable(gl.DEPTH_TEST);
+  }
+}
+// For a page that embeds this viewer (stoneline studio): replace the lines (segment vertex pairs relative
+// to header.center, grouped by kind as in the file), draw segments over everything, and project a point
+// to the canvas's CSS pixels.
+function setLines(data, layers) {
+  if (segBuf) { gl.deleteBuffer(segBuf); }
+  segBuf = data.length ? makeBuffer(data) : null;
+  KINDS.forEach(function (k) { header.lines[k] = layers[k] || {first: 0, segments: 0, polylines: 0}; });
+  requestDraw();
+}
+function setOverlay(data, color) {
+  if (overlay) { gl.deleteBuffer(overlay.buf); }
+  overlay = data && data.length ? {buf: makeBuffer(data), count: data.length / 3, color: color || [1, 0.6, 0]} : null;
+  requestDraw();
+}
+function project(p) {
+  if (!last.view) { return null; }
+  var v = last.view, q = last.proj, c = [0, 0, 0, 0], o = [0, 0, 0, 0];
+  for (var i = 0; i < 4; i++) { c[i] = v[i] * p[0] + v[4 + i] * p[1] + v[8 + i] * p[2] + v[12 + i]; }
+  for (i = 0; i < 4; i++) { o[i] = q[i] * c[0] + q[4 + i] * c[1] + q[8 + i] * c[2] + q[12 + i] * c[3]; }
+  if (o[3] <= 0) { return null; }
+  return [(o[0] / o[3] + 1) / 2 * canvas.clientWidth, (1 - o[1] / o[3]) / 2 * canvas.clientHeight];
 }
 var pending = false;
 function requestDraw() {
@@ -713,7 +750,8 @@ canvas.addEventListener("webglcontextlost", function (ev) {
   showMessage("The WebGL context was lost; reload the page to see the view again.");
 });
 
-window.stonelineViewer = {header: header, camera: cam, resetView: resetView, draw: draw, show: show};
+window.stonelineViewer = {header: header, camera: cam, resetView: resetView, draw: draw, show: show,
+                          setLines: setLines, setOverlay: setOverlay, project: project, canvas: canvas};
 resetView();
 draw();              // one frame right away, so that a screenshot catches it
 window.stonelineReady = true;
