@@ -229,8 +229,46 @@ function pick3d(v, x, y) {  // the nearest drawn line within 8 px of (x, y), can
   });
   return best;
 }
+function box3d(v, x0, y0, x1, y1, add) {  // the lines with a vertex inside the box (canvas pixels)
+  var c = v.header.center;
+  if (!add) { selected = {}; }
+  order.forEach(function (id) {
+    if (lines[id].removed) { return; }
+    var hit = lines[id].points.some(function (p) {
+      var q = v.project([p[0] - c[0], p[1] - c[1], p[2] - c[2]]);
+      return q && q[0] >= x0 && q[0] <= x1 && q[1] >= y0 && q[1] <= y1;
+    });
+    if (hit) { selected[id] = true; }
+  });
+  paint();
+}
 function hook3d(v) {
-  var down = null;
+  var down = null, boxing = null, b = $("box3d");
+  // Alt + drag: a box (in the capture phase, before the viewer turns the view)
+  v.canvas.addEventListener("pointerdown", function (ev) {
+    if (!ev.altKey) { return; }
+    ev.stopImmediatePropagation();
+    ev.preventDefault();
+    boxing = {x: ev.clientX, y: ev.clientY, add: ev.shiftKey};
+  }, true);
+  v.canvas.addEventListener("pointermove", function (ev) {
+    if (!boxing) { return; }
+    ev.stopImmediatePropagation();
+    b.hidden = false;
+    b.style.left = Math.min(boxing.x, ev.clientX) + "px";
+    b.style.top = Math.min(boxing.y, ev.clientY) + "px";
+    b.style.width = Math.abs(ev.clientX - boxing.x) + "px";
+    b.style.height = Math.abs(ev.clientY - boxing.y) + "px";
+  }, true);
+  v.canvas.addEventListener("pointerup", function (ev) {
+    if (!boxing) { return; }
+    ev.stopImmediatePropagation();
+    var r = v.canvas.getBoundingClientRect();
+    box3d(v, Math.min(boxing.x, ev.clientX) - r.left, Math.min(boxing.y, ev.clientY) - r.top,
+          Math.max(boxing.x, ev.clientX) - r.left, Math.max(boxing.y, ev.clientY) - r.top, boxing.add);
+    boxing = null;
+    b.hidden = true;
+  }, true);
   v.canvas.addEventListener("pointerdown", function (ev) { down = {x: ev.clientX, y: ev.clientY}; });
   v.canvas.addEventListener("pointerup", function (ev) {
     if (down && Math.abs(ev.clientX - down.x) + Math.abs(ev.clientY - down.y) < 4) {
