@@ -176,9 +176,18 @@ function loadViewer() {
     var v = viewer();
     if (!v) { return; }
     hook3d(v);
+    kindColours(v.header.colors);
     update3d();
   };
   frame.src = "/api/jobs/" + job + "/viewer.html";
+}
+function kindColours(colors) {  // "colour the sheet by kind": the 3D view's colours (stoneline.labels)
+  var css = KINDS.map(function (k) {
+    return "#sheet.by-kind #layer-" + k.toUpperCase() + " { stroke: rgb(" + colors[k].join(",") + "); }";
+  }).join("\n");
+  var el = $("kind-colours") || document.head.appendChild(document.createElement("style"));
+  el.id = "kind-colours";
+  el.textContent = css;
 }
 function segments(ids) {
   var c = viewer().header.center, out = [];
@@ -367,6 +376,7 @@ function applySettings() {
   });
 });
 $("apply").addEventListener("click", applySettings);
+$("by-kind").addEventListener("change", function () { $("sheet").classList.toggle("by-kind", $("by-kind").checked); });
 
 // ------------------------------------------------------------------ buttons
 $("open").addEventListener("click", function () {
