@@ -183,3 +183,24 @@ def test_export_outside_the_root_is_refused_and_an_input_is_never_overwritten(tm
 
     run(tmp_path, scenario)
     assert (tmp_path / "cube.ply").stat().st_size > 0
+
+
+def test_a_cancelled_run_stops_and_a_rerun_starts_it_again(tmp_path):
+    """Runs are bounded (one at a time here): the second job waits, is cancelled while it waits, runs on asking."""
+    xyz_ply(tmp_path / "a.ply", cube(np.random.default_rng(4), 20000))
+    xyz_ply(tmp_path / "b.ply", cube(np.random.default_rng(5), 20000))
+
+    async def scenario(client):
+        a = (await (await client.post("/api/jobs", json={"path": "a.ply"})).json())["id"]
+        b = (await (await client.post("/api/jobs", json={"path": "b.ply"})).json())["id"]
+        assert (await (await client.get(f"/api/jobs/{b}")).json())["stage"] == "queued"
+        await client.post(f"/api/jobs/{b}/cancel")
+        assert (await wait_done(client, a))["state"] == "done"
+        st = await wait_done(client, b)
+        assert st["state"] == "error" and st["error"] == "cancelled"
+        assert (await client.get(f"/api/jobs/{b}/lines")).status == 409
+        await client.post(f"/api/jobs/{b}/options", json={"options": {}})
+        assert (await wait_done(client, b))["state"] == "done"
+        assert len(await (await client.get("/api/jobs")).json()) == 2  # what a second tab lists
+
+    run(tmp_path, scenario, max_running=1)

@@ -222,7 +222,8 @@ class Studio:
         """Run ``job`` again with its options updated by ``options`` (the last run, if any, is cancelled)."""
         merged = {**job.options, **(options or {})}
         params = self._params(job, merged)
-        job.cancel.set()
+        job.cancel.set()  # the last run's: it stops at its next stage
+        job.cancel = threading.Event()
         job.options, job.params = merged, params
         job.state, job.stage, job.progress, job.error = "running", "queued", 0.0, None
         self._start(job)
@@ -242,10 +243,9 @@ class Studio:
             raise Refused(400, str(exc)) from None
 
     def _start(self, job: Job) -> None:
-        params = job.params
-        self.pool.submit(self._run, job, params)
+        self.pool.submit(self._run, job, job.params, job.cancel)
 
-    def _run(self, job: Job, params: tuple) -> None:
+    def _run(self, job: Job, params: tuple, cancel: threading.Event) -> None:
         from stoneline.cli.common import load, naming
         from stoneline.method.run import draw_cloud
         from stoneline.method.stages import STAGES
@@ -253,11 +253,13 @@ class Studio:
         with job.running:  # one run of a job at a time: a later one waits for the last to stop
             if params is not job.params:  # superseded while it waited
                 return
-            job.cancel.clear()
+            if cancel.is_set():  # cancelled while it waited
+                job.state, job.stage, job.error = "error", "cancelled", "cancelled"
+                return
             names = [s.name for s in STAGES] + ["drawing"]
 
             def on_stage(name):
-                if job.cancel.is_set():
+                if cancel.is_set():
                     raise Cancelled
                 job.stage = name
                 job.progress = names.index(name) / len(names) if name in names else job.progress
