@@ -77,12 +77,18 @@ def test_open_the_demo_click_a_line_delete_it_and_export(studio):
               const q = best.getPointAtLength(L / 2), m = best.getScreenCTM();
               return [best.getAttribute('data-line'), m.a * q.x + m.c * q.y + m.e, m.b * q.x + m.d * q.y + m.f];
             }""")
+            ridges = ("() => parseInt(document.getElementById('view').contentDocument"
+                      ".getElementById('count-ridge').textContent.replace(/,/g, ''), 10)")
+            page.wait_for_function("!!document.getElementById('view').contentWindow.stonelineViewer",
+                                   timeout=60_000)
+            before = page.evaluate(ridges)
             page.mouse.move(x, y)
             page.mouse.click(x, y)
             assert page.evaluate("window.stonelineStudio.state().selected") == [line]
             page.keyboard.press("Delete")
             page.wait_for_function(f"document.querySelectorAll('#sheet path[data-line=\"{line}\"]').length === 0",
                                    timeout=60_000)
+            page.wait_for_function(f"({ridges})() === {before - 1}", timeout=30_000)  # the 3D view too
             page.fill("#folder", "exported")
             page.click("#export")
             page.wait_for_function("document.getElementById('files').textContent.indexOf('Written') >= 0",

@@ -650,7 +650,14 @@ function draw() {
 function setLines(data, layers) {
   if (segBuf) { gl.deleteBuffer(segBuf); }
   segBuf = data.length ? makeBuffer(data) : null;
-  KINDS.forEach(function (k) { header.lines[k] = layers[k] || {first: 0, segments: 0, polylines: 0}; });
+  KINDS.forEach(function (k) {
+    var lay = header.lines[k] = layers[k] || {first: 0, segments: 0, polylines: 0, vertices: 0};
+    var el = document.getElementById("count-" + k);
+    if (el && lay.vertices !== undefined) {
+      el.textContent = lay.polylines.toLocaleString("en") + (lay.polylines === 1 ? " line, " : " lines, ") +
+        lay.vertices.toLocaleString("en") + " vertices";
+    }
+  });
   requestDraw();
 }
 function setOverlay(data, color) {

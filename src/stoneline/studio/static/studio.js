@@ -206,7 +206,8 @@ function update3d() {
   KINDS.forEach(function (k) {
     var ids = order.filter(function (id) { return !lines[id].removed && lines[id].kind === k; });
     var s = segments(ids);
-    layers[k] = {first: all.length / 3, segments: s.length / 6, polylines: ids.length};
+    var vertices = ids.reduce(function (n, id) { return n + lines[id].points.length - (lines[id].closed ? 1 : 0); }, 0);
+    layers[k] = {first: all.length / 3, segments: s.length / 6, polylines: ids.length, vertices: vertices};
     Array.prototype.push.apply(all, s);
   });
   v.setLines(new Float32Array(all), layers);
