@@ -182,15 +182,38 @@ def make_app(studio: Studio) -> web.Application:
 
 def serve(root, *, file: str | None = None, host: str = "127.0.0.1", port: int = 8765,
           open_browser: bool = True) -> None:
-    """Run the studio on ``host:port`` until interrupted; open ``file`` (under ``root``) at once if given."""
-    studio = Studio(root)
-    url = f"http://{host}:{port}/"
-    if file is not None:
-        job = studio.open(file)
-        url += f"#job={job.id}"
-    if open_browser:
-        import webbrowser
+    """Run the studio on ``host:port`` until interrupted; open ``file`` (under ``root``) at once if given.
 
-        webbrowser.open(url)
-    print(f"stoneline studio: {url} (serving {studio.root}; Ctrl+C stops it)", flush=True)
-    web.run_app(make_app(studio), host=host, port=port, print=None)
+    The address is bound before anything is said or opened: a port in use
+    is an :class:`~stoneline.errors.InvalidParameterError` naming it.
+    """
+    from stoneline.errors import InvalidParameterError
+
+    studio = Studio(root)
+
+    async def main():
+        runner = web.AppRunner(make_app(studio))
+        await runner.setup()
+        try:
+            await web.TCPSite(runner, host, port).start()
+        except OSError as exc:
+            await runner.cleanup()
+            raise InvalidParameterError(f"--port {port}: cannot listen on {host}:{port} "
+                                        f"({exc.strerror or exc}); choose another --port") from None
+        url = f"http://{host}:{port}/"
+        if file is not None:
+            url += f"#job={studio.open(file).id}"
+        print(f"stoneline studio: {url} (serving {studio.root}; Ctrl+C stops it)", flush=True)
+        if open_browser:
+            import webbrowser
+
+            webbrowser.open(url)
+        try:
+            await asyncio.Event().wait()
+        finally:
+            await runner.cleanup()
+
+    try:
+        asyncio.run(main())
+    finally:
+        studio.close()
