@@ -44,6 +44,9 @@ import numpy as np
 #: The steepest surface (|grad z|, 56 degrees) the curves are looked for on.
 MAX_SLOPE = 1.5
 
+#: Most cells along a side of the finest grid: about 20 float32 fields of it are alive at once.
+MAX_SIDE = 2048
+
 #: Directions sampled for g over half a turn (C is odd: |C| has period pi), then refined.
 N_ANGLES = 24
 
@@ -129,11 +132,16 @@ def _grid(hvd: np.ndarray, normals_hvd: np.ndarray, buf, tol: float, cell: float
                + np.minimum(((bj + 0.5) * ratio).astype(np.int64), nx - 1))
 
     def binned(at, weights=None):
-        return np.bincount(at, weights=weights, minlength=ny * nx).reshape(ny, nx).astype(np.float64)
+        return np.bincount(at, weights=weights, minlength=ny * nx).reshape(ny, nx).astype(np.float32)
 
     share = np.minimum(binned(covered) * ratio ** 2, 1.0)
     return _Grid(binned(flat), binned(flat, -n[:, 0] / n[:, 2]), binned(flat, -n[:, 1] / n[:, 2]), share,
                  buf.h0, buf.v0, cell)
+
+
+def _finest(buf, sigma: float) -> float:
+    """The finest grid's cell: half the width, no finer than the buffer's, at most MAX_SIDE cells a side."""
+    return max(buf.cell, sigma / 2.0, max(buf.depth.shape) * buf.cell / MAX_SIDE)
 
 
 def demarcating_fields(hvd: np.ndarray, normals_hvd: np.ndarray, buf, tol: float, sigma: float, *,
@@ -160,7 +168,7 @@ def demarcating_fields(hvd: np.ndarray, normals_hvd: np.ndarray, buf, tol: float
         NaN where masked; cell (i, j) is centred at (h0 + (j + 0.5) cell,
         v0 + (i + 0.5) cell).
     """
-    grid = _grid(hvd, normals_hvd, buf, tol, max(buf.cell, sigma / 2.0), max_slope)
+    grid = _grid(hvd, normals_hvd, buf, tol, _finest(buf, sigma), max_slope)
     return _fields(grid, sigma, max_slope) + (grid.h0, grid.v0, grid.cell)
 
 
@@ -224,7 +232,7 @@ def demarcating_curves(hvd: np.ndarray, normals_hvd: np.ndarray, buf, tol: float
 
     rows, cols = np.flatnonzero(buf.covered.any(axis=1)), np.flatnonzero(buf.covered.any(axis=0))
     extent = (max(np.ptp(rows), np.ptp(cols)) + 1) * buf.cell if len(rows) else 0.0
-    grid = _grid(hvd, normals_hvd, buf, tol, max(buf.cell, sigma / 2.0), MAX_SLOPE)
+    grid = _grid(hvd, normals_hvd, buf, tol, _finest(buf, sigma), MAX_SLOPE)
     drawn = _Samples(creases, 0.5 * grid.cell)
     out: list = []
     for k in range(octaves):
