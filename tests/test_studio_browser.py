@@ -6,6 +6,7 @@ Skipped (with the reason in pytest's summary) where chromium or Playwright is mi
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import socket
 import subprocess
@@ -82,6 +83,16 @@ def test_open_the_demo_click_a_line_delete_it_and_export(studio):
             page.wait_for_function("!!document.getElementById('view').contentWindow.stonelineViewer",
                                    timeout=60_000)
             before = page.evaluate(ridges)
+            # a lasso round that point selects its line; Escape clears the selection
+            page.mouse.move(x + 15, y + 1)
+            page.mouse.down()
+            for k in range(1, 25):
+                a = 2 * math.pi * k / 24
+                page.mouse.move(x + 15 * math.cos(a), y + 1 + 15 * math.sin(a))
+            page.mouse.up()
+            assert line in page.evaluate("window.stonelineStudio.state().selected")
+            page.keyboard.press("Escape")
+            assert page.evaluate("window.stonelineStudio.state().selected") == []
             page.mouse.move(x, y)
             page.mouse.click(x, y)
             assert page.evaluate("window.stonelineStudio.state().selected") == [line]

@@ -125,33 +125,48 @@ $("sheet-pane").addEventListener("pointermove", function (ev) {
 $("sheet-pane").addEventListener("pointerdown", function (ev) {
   var id = lineNear(ev.clientX, ev.clientY);
   if (id) { select(id, ev.shiftKey); return; }
-  var pane = $("sheet-pane").getBoundingClientRect();
-  drag = {x: ev.clientX, y: ev.clientY, add: ev.shiftKey, left: pane.left, top: pane.top};
-});
-window.addEventListener("pointermove", function (ev) {
-  if (!drag) { return; }
-  var b = $("box"), pane = $("sheet-pane");
-  b.hidden = false;
-  b.style.left = (Math.min(drag.x, ev.clientX) - drag.left + pane.scrollLeft) + "px";
-  b.style.top = (Math.min(drag.y, ev.clientY) - drag.top + pane.scrollTop) + "px";
-  b.style.width = Math.abs(ev.clientX - drag.x) + "px";
-  b.style.height = Math.abs(ev.clientY - drag.y) + "px";
-});
-window.addEventListener("pointerup", function (ev) {
-  if (!drag) { return; }
-  var x0 = Math.min(drag.x, ev.clientX), x1 = Math.max(drag.x, ev.clientX);
-  var y0 = Math.min(drag.y, ev.clientY), y1 = Math.max(drag.y, ev.clientY);
-  $("box").hidden = true;
-  var add = drag.add;
-  drag = null;
-  if (x1 - x0 < 3 && y1 - y0 < 3) { select(null, add); return; }
-  if (!add) { selected = {}; }
-  $("sheet").querySelectorAll("path[data-line]").forEach(function (p) {
-    var r = p.getBoundingClientRect();
-    if (r.right >= x0 && r.left <= x1 && r.bottom >= y0 && r.top <= y1) { selected[p.getAttribute("data-line")] = true; }
+  drag = true;
+  lassoStart(ev.clientX, ev.clientY, ev.shiftKey, function (poly, add) {
+    drag = null;
+    if (small(poly)) { select(null, add); return; }
+    if (!add) { selected = {}; }
+    $("sheet").querySelectorAll("path[data-line]").forEach(function (p) {  // a stroke with a point inside
+      var L = p.getTotalLength(), m = p.getScreenCTM();
+      for (var k = 0; k <= 16; k++) {
+        var q = p.getPointAtLength(L * k / 16);
+        if (inside(poly, m.a * q.x + m.c * q.y + m.e, m.b * q.x + m.d * q.y + m.f)) {
+          selected[p.getAttribute("data-line")] = true;
+          break;
+        }
+      }
+    });
+    paint();
   });
-  paint();
 });
+window.addEventListener("pointermove", function (ev) { if (lasso) { lassoMove(ev.clientX, ev.clientY); } });
+window.addEventListener("pointerup", function () { if (lasso) { lassoEnd(); } });
+
+// ------------------------------------------------------------------ the lasso (page pixels), for both views
+var lasso = null;
+function lassoStart(x, y, add, done) { lasso = {pts: [[x, y]], add: add, done: done}; drawLasso(); }
+function lassoMove(x, y) { lasso.pts.push([x, y]); drawLasso(); }
+function lassoEnd() { var l = lasso; lasso = null; drawLasso(); l.done(l.pts, l.add); }
+function drawLasso() {
+  $("lasso").style.display = lasso ? "block" : "none";
+  $("lasso-line").setAttribute("points", lasso ? lasso.pts.map(function (p) { return p.join(","); }).join(" ") : "");
+}
+function small(poly) {
+  var xs = poly.map(function (p) { return p[0]; }), ys = poly.map(function (p) { return p[1]; });
+  return Math.max.apply(null, xs) - Math.min.apply(null, xs) < 3 && Math.max.apply(null, ys) - Math.min.apply(null, ys) < 3;
+}
+function inside(poly, x, y) {  // even-odd rule
+  var c = false;
+  for (var i = 0, j = poly.length - 1; i < poly.length; j = i++) {
+    var a = poly[i], b = poly[j];
+    if ((a[1] > y) !== (b[1] > y) && x < (b[0] - a[0]) * (y - a[1]) / (b[1] - a[1]) + a[0]) { c = !c; }
+  }
+  return c;
+}
 
 var zoom = 1;
 $("sheet-pane").addEventListener("wheel", function (ev) {  // the sheet zooms about the pointer
@@ -239,45 +254,40 @@ function pick3d(v, x, y) {  // the nearest drawn line within 8 px of (x, y), can
   });
   return best;
 }
-function box3d(v, x0, y0, x1, y1, add) {  // the lines with a vertex inside the box (canvas pixels)
-  var c = v.header.center;
+function lasso3d(v, poly, add) {  // the lines with a vertex inside the lasso (page pixels)
+  var c = v.header.center, f = $("view").getBoundingClientRect(), r = v.canvas.getBoundingClientRect();
   if (!add) { selected = {}; }
   order.forEach(function (id) {
     if (lines[id].removed) { return; }
     var hit = lines[id].points.some(function (p) {
       var q = v.project([p[0] - c[0], p[1] - c[1], p[2] - c[2]]);
-      return q && q[0] >= x0 && q[0] <= x1 && q[1] >= y0 && q[1] <= y1;
+      return q && inside(poly, q[0] + r.left + f.left, q[1] + r.top + f.top);
     });
     if (hit) { selected[id] = true; }
   });
   paint();
 }
 function hook3d(v) {
-  var down = null, boxing = null, b = $("box3d");
-  // Alt + drag: a box (in the capture phase, before the viewer turns the view)
+  var down = null;
+  function page(ev) { var f = $("view").getBoundingClientRect(); return [ev.clientX + f.left, ev.clientY + f.top]; }
+  // Alt + drag: a lasso (in the capture phase, before the viewer turns the view)
   v.canvas.addEventListener("pointerdown", function (ev) {
     if (!ev.altKey) { return; }
     ev.stopImmediatePropagation();
     ev.preventDefault();
-    boxing = {x: ev.clientX, y: ev.clientY, add: ev.shiftKey};
+    var p = page(ev);
+    lassoStart(p[0], p[1], ev.shiftKey, function (poly, add) { if (!small(poly)) { lasso3d(v, poly, add); } });
   }, true);
   v.canvas.addEventListener("pointermove", function (ev) {
-    if (!boxing) { return; }
+    if (!lasso) { return; }
     ev.stopImmediatePropagation();
-    b.hidden = false;
-    b.style.left = Math.min(boxing.x, ev.clientX) + "px";
-    b.style.top = Math.min(boxing.y, ev.clientY) + "px";
-    b.style.width = Math.abs(ev.clientX - boxing.x) + "px";
-    b.style.height = Math.abs(ev.clientY - boxing.y) + "px";
+    var p = page(ev);
+    lassoMove(p[0], p[1]);
   }, true);
   v.canvas.addEventListener("pointerup", function (ev) {
-    if (!boxing) { return; }
+    if (!lasso) { return; }
     ev.stopImmediatePropagation();
-    var r = v.canvas.getBoundingClientRect();
-    box3d(v, Math.min(boxing.x, ev.clientX) - r.left, Math.min(boxing.y, ev.clientY) - r.top,
-          Math.max(boxing.x, ev.clientX) - r.left, Math.max(boxing.y, ev.clientY) - r.top, boxing.add);
-    boxing = null;
-    b.hidden = true;
+    lassoEnd();
   }, true);
   v.canvas.addEventListener("pointerdown", function (ev) { down = {x: ev.clientX, y: ev.clientY}; });
   v.canvas.addEventListener("pointerup", function (ev) {
