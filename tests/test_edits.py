@@ -101,6 +101,11 @@ def test_draw_with_edits_drops_and_retypes_lines(drawn, tmp_path, capsys):
     assert len(after) == len(before) - 1
     assert sum(pl.kind == RIDGE for pl in after) == sum(pl.kind == RIDGE for pl in before) - 2
     assert (edited / "edits.json").read_text() == edits_json(read_edits(edits))
+    svg = (edited / "drawing.svg").read_text()
+    assert f'stoneline:line="{ridge[0]}"' not in svg
+    # the re-typed line's strokes keep its id, and none is drawn with the ridge pen
+    assert f'stoneline:line="{ridge[1]}"' in svg
+    assert f'stoneline:line="{ridge[1]}"' not in svg.split('inkscape:label="RIDGE"')[1].split("</g>")[0]
     report = json.loads((edited / "report.json").read_text())
     assert report["drawing"]["edits"] == {"removed": 1, "retyped": 1, "unknown": 0}
     assert "edits.json" in report["files"]

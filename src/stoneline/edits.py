@@ -65,8 +65,10 @@ class Edits:
         return bool(self.remove or self.kind)
 
 
-def apply_edits(lines, edits: Edits) -> tuple[list, list[str], list[str]]:
+def apply_edits(lines, edits: Edits, ids=None) -> tuple[list, list[str], list[str]]:
     """The lines with ``edits`` applied, their ids, and the edited ids no line has.
+
+    ``ids``: the lines' :func:`line_ids`, when the caller has them already.
 
     Returns
     -------
@@ -78,7 +80,7 @@ def apply_edits(lines, edits: Edits) -> tuple[list, list[str], list[str]]:
         Sorted ids the edits name that are not among ``lines`` (another
         input or other settings made them).
     """
-    ids = line_ids(lines)
+    ids = line_ids(lines) if ids is None else ids
     out, kept = [], []
     for pl, i in zip(lines, ids):
         if i in edits.remove:

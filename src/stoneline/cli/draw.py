@@ -151,9 +151,12 @@ def _method(input_path, dparams, lparams, gparams, tparams, sample, quiet, t0, e
     return DrawRun(result, seconds, *sheet, features, edits)
 
 
-def edited_sheet(input_path: Path, result, gparams, seconds: dict, edits=None):
+def edited_sheet(input_path: Path, result, gparams, seconds: dict, edits=None, ids=None):
     """The result with ``edits`` applied to its lines (when given), and its sheet: (result, (sheet, info,
-    provenance)), the provenance being the metadata written into every drawing file."""
+    provenance)), the provenance being the metadata written into every drawing file.
+
+    Strokes name their lines by the ids the unedited lines have (``ids``, when
+    the caller has them): a re-typed line keeps its id."""
     from dataclasses import replace
 
     from stoneline.drawing.make import make_sheet
@@ -164,13 +167,16 @@ def edited_sheet(input_path: Path, result, gparams, seconds: dict, edits=None):
     stats = None
     if edits is not None:
         before = result.lines.polylines
-        lines, kept, unknown = apply_edits(before, edits)
+        ids = line_ids(before) if ids is None else ids
+        lines, ids_kept, unknown = apply_edits(before, edits, ids)
         result = replace(result, lines=replace(result.lines, polylines=lines))
-        kinds = {i: pl.kind for i, pl in zip(line_ids(before), before)}
-        retyped = sum(kinds[i] != pl.kind for i, pl in zip(kept, lines))
+        kinds = {i: pl.kind for i, pl in zip(ids, before)}
+        retyped = sum(kinds[i] != pl.kind for i, pl in zip(ids_kept, lines))
         stats = {"removed": len(before) - len(lines), "retyped": retyped, "unknown": len(unknown)}
+        ids = ids_kept
     meta = provenance(input_path, result, gparams)
-    sheet, info = make_sheet(result.points, result.lines.polylines, gparams, title=input_path.name, metadata=meta)
+    sheet, info = make_sheet(result.points, result.lines.polylines, gparams, title=input_path.name, metadata=meta,
+                             ids=ids)
     if stats is not None:
         info["edits"] = stats
     seconds["drawing"] = time.perf_counter() - t

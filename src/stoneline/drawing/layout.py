@@ -266,7 +266,7 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
                   local_spacing=None, weights: dict | None = None, title: str = "",
                   metadata: dict | None = None, title_block: dict | None = None,
                   sections: list | None = None, shading: str = "none", relief: bool = False,
-                  normals=None) -> Sheet:
+                  normals=None, line_ids=None) -> Sheet:
     """Lay the requested views out on one sheet at a standard scale.
 
     Parameters
@@ -310,6 +310,8 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
         on the CONTOUR pen (:mod:`stoneline.drawing.relief`).
     normals : (n, 3) float ndarray, optional
         The points' normals, for the shading and the relief.
+    line_ids : list of str, optional
+        The id each polyline's strokes name (default: :func:`stoneline.edits.line_ids`).
 
     Returns
     -------
@@ -322,7 +324,7 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
     if shading not in SHADINGS:
         raise InvalidParameterError(f"--shading must be one of {', '.join(SHADINGS)}, got {shading!r}")
     geoms = _view_geometries(points, polylines, frame, views, UNITS_MM[units], spacing, local_spacing,
-                             normals=normals, shading=shading != "none", relief=relief)
+                             normals=normals, shading=shading != "none", relief=relief, ids=line_ids)
     for cut in sections or ():
         geoms.append(section_geometry(frame, *cut, to_mm=UNITS_MM[units]))
         _mark_cut(geoms, frame, cut, UNITS_MM[units])
@@ -344,11 +346,11 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
 
 def _view_geometries(points, polylines, frame: Frame, views, to_mm: float, spacing: float,
                      local_spacing, normals=None, shading: bool = False,
-                     relief: bool = False) -> list[ViewGeometry]:
-    """Each view's geometry in object millimetres; every run of a line keeps the line's id."""
+                     relief: bool = False, ids=None) -> list[ViewGeometry]:
+    """Each view's geometry in object millimetres; every run of a line keeps the line's id (``ids``)."""
     from stoneline.edits import line_ids
 
-    ids = line_ids(polylines)
+    ids = line_ids(polylines) if ids is None else ids
     pts = np.asarray(points, dtype=np.float64) * to_mm
     lines_mm = [Polyline(pl.points * to_mm, pl.kind, pl.closed) for pl in polylines]
     radius = (2.0 * spacing if local_spacing is None else np.asarray(local_spacing)) * to_mm

@@ -34,8 +34,12 @@ def section_cuts(pts: np.ndarray, frame, spec: str, offset, spacing: float) -> l
 
 
 def make_sheet(points: DrawPoints, polylines: list, params: DrawingParams = DrawingParams(), *,
-               title: str = "", metadata: dict | None = None):
+               title: str = "", metadata: dict | None = None, ids=None):
     """The 2D drawing sheet of a run: its :class:`~stoneline.method.results.DrawPoints` and 3D lines.
+
+    ``ids``: the id each stroke of a line names (default: the lines' own,
+    :func:`stoneline.edits.line_ids`; an edited run gives the ids its lines
+    had before they were re-typed).
 
     Returns
     -------
@@ -65,7 +69,7 @@ def make_sheet(points: DrawPoints, polylines: list, params: DrawingParams = Draw
     sheet = compose_sheet(pts, polylines, frame, views=params.views, units=units, scale=params.scale,
                           paper=params.paper, spacing=spacing, local_spacing=local, weights=weights, title=title,
                           metadata=metadata, title_block=block, sections=cuts, shading=params.shading,
-                          relief=params.relief == "on", normals=points.normals)
+                          relief=params.relief == "on", normals=points.normals, line_ids=ids)
     sheet.sections = [pl for cut in cuts for pl in cut[4]]
     info = {"frame": frame.rule, "units": units, "units_guessed": params.units is None, "extent": extent,
             "scale": sheet.scale, "paper": [sheet.width, sheet.height],

@@ -155,21 +155,16 @@ class Studio:
                 "folders": dirs, "files": files}
 
     def save_upload(self, name: str, chunks) -> Path:
-        """Write an upload under the scratch folder (at most ``max_upload`` bytes); return its path."""
+        """Write an upload (its chunks, which the server has held to ``max_upload`` bytes) under the scratch
+        folder; return its path."""
         safe = Path(str(name)).name.replace("\0", "")
         if not safe or safe.startswith(".") or Path(safe).suffix.lower() not in INPUT_SUFFIXES:
             raise Refused(400, f"upload {name!r}: give a scan file ({', '.join(INPUT_SUFFIXES)})")
         folder = self.scratch / "uploads" / uuid.uuid4().hex[:12]
         folder.mkdir(parents=True)
-        path, size = folder / safe, 0
+        path = folder / safe
         with open(path, "wb") as fh:
-            for chunk in chunks:
-                size += len(chunk)
-                if size > self.max_upload:
-                    fh.close()
-                    shutil.rmtree(folder, ignore_errors=True)
-                    raise Refused(413, f"upload {safe}: larger than the limit of {self.max_upload} bytes")
-                fh.write(chunk)
+            fh.writelines(chunks)
         return path
 
     # ------------------------------------------------------------ jobs
@@ -294,7 +289,7 @@ class Studio:
         """The sheet of the job's result with its edits (the same function as ``draw --edits``)."""
         from stoneline.cli.draw import edited_sheet
 
-        job.edited = edited_sheet(job.path, job.result, job.params[2], {}, job.edits)
+        job.edited = edited_sheet(job.path, job.result, job.params[2], {}, job.edits, job.ids)
         job.version += 1
 
     def _ready(self, job: Job) -> None:
