@@ -115,10 +115,9 @@ class _Grid:
 
 def _grid(hvd: np.ndarray, normals_hvd: np.ndarray, buf, tol: float, cell: float, max_slope: float) -> _Grid:
     """The points in front (the buffer's hidden-line rule), their normals turned toward the viewer, binned."""
-    i, j = buf.cells(hvd[:, :2])
-    n = np.asarray(normals_hvd, dtype=np.float64)
-    ok = (hvd[:, 2] >= buf.depth[i, j] - tol) & np.isfinite(n).all(axis=1)
-    n = n[ok] * np.where(n[ok, 2] < 0, -1.0, 1.0)[:, None]  # what the viewer sees faces the viewer
+    from stoneline.drawing.visibility import front_normals
+
+    ok, n, _ = front_normals(hvd, normals_hvd, buf, tol)
     # a point seen nearly edge-on carries no slope worth averaging
     keep = n[:, 2] > 1.0 / np.sqrt(1.0 + (4.0 * max_slope) ** 2)
     n, hv = n[keep], hvd[ok, :2][keep]

@@ -548,6 +548,20 @@ def _inner_contours(buf: DepthBuffer, cov: np.ndarray, jump: float, min_cells: i
 LIGHT = np.array([-0.5, 0.5, np.sqrt(0.5)])
 
 
+def front_normals(hvd: np.ndarray, normals_hvd: np.ndarray, buf: DepthBuffer, tol: float) -> tuple:
+    """The points a view sees and their normals as seen: ``(ok, normals, (rows, columns))``.
+
+    ``ok``: the points within ``tol`` of their cell's nearest depth (the
+    hidden-line rule) with a finite normal; ``normals`` theirs, turned toward
+    the viewer where they point away (a surface seen faces its viewer,
+    whatever the orientation gave); the buffer cell of every point.
+    """
+    i, j = buf.cells(hvd[:, :2])
+    n = np.asarray(normals_hvd, dtype=np.float64)
+    ok = (hvd[:, 2] >= buf.depth[i, j] - tol) & np.isfinite(n).all(axis=1)
+    return ok, n[ok] * np.where(n[ok, 2] < 0, -1.0, 1.0)[:, None], (i, j)
+
+
 def shade_map(hvd: np.ndarray, normals_hvd: np.ndarray, buf: DepthBuffer, tol: float) -> tuple:
     """The light on the visible surface of a view: (ny, nx) intensity in [0, 1] (NaN: no surface), its grid.
 
@@ -557,11 +571,7 @@ def shade_map(hvd: np.ndarray, normals_hvd: np.ndarray, buf: DepthBuffer, tol: f
     a cell's intensity is the mean, and a covered cell without a point takes
     the Gaussian mean of its neighbours'.  Returns ``(intensity, h0, v0, cell)``.
     """
-    i, j = buf.cells(hvd[:, :2])
-    front = hvd[:, 2] >= buf.depth[i, j] - tol
-    n = np.asarray(normals_hvd, dtype=np.float64)
-    ok = front & np.isfinite(n).all(axis=1)
-    n = n[ok] * np.where(n[ok, 2] < 0, -1.0, 1.0)[:, None]  # what the viewer sees faces the viewer
+    ok, n, (i, j) = front_normals(hvd, normals_hvd, buf, tol)
     lit = np.clip(n @ LIGHT, 0.0, 1.0)
     ny, nx = (buf.depth.shape[0] + 1) // 2, (buf.depth.shape[1] + 1) // 2
     flat = (i[ok] // 2) * nx + j[ok] // 2
