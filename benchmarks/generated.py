@@ -1,0 +1,177 @@
+"""Score the detection on a generated set (``benchmarks/generate.py``): per family and noise level.
+
+    python benchmarks/generated.py DIR [--split tune|check] [--preset default|paper] [--json rows.json]
+                                       [--lines] [--band]
+
+Per file: the exact per-point crease F1 (ridge or valley against the truth
+band, the PCEDNet benchmark's metric; clutter points count as flagged when
+labelled), the share of points flagged, the share of the object's
+estimated normals facing outward (dot with the exact normal > 0), the
+precision of the boundary labels (within 2.5 spacings of the patch's real
+border), the share of clutter removed and of the object removed.  With
+``--lines`` (always on the smooth family) the lines are grown too and
+counted.
+
+The table gives, per family and noise level, the mean and the worst F1
+over the files that have truth, and the other figures' means; the last
+rows the worst family.  ``--split check`` is for reporting only: rules are
+chosen on ``tune``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from generate import load  # noqa: E402
+
+from stoneline.labels import BOUNDARY, REMOVED, RIDGE, VALLEY  # noqa: E402
+from stoneline.method.params import PRESETS  # noqa: E402
+from stoneline.method.run import detect_points, lines_from_detection  # noqa: E402
+
+#: A boundary label is right within this many spacings of the patch's border (the band, plus the detector's own).
+BORDER_TOLERANCE = 2.5
+
+
+def exact_f1(predicted: np.ndarray, truth: np.ndarray) -> float:
+    tp = int(np.count_nonzero(predicted & truth))
+    wrong = int(np.count_nonzero(predicted ^ truth))
+    return 2 * tp / (2 * tp + wrong) if tp + wrong else 1.0
+
+
+def score(path: Path, params, lines: bool = False) -> dict:
+    a, meta = load(path)
+    t = time.perf_counter()
+    det = detect_points(a["xyz"], params)
+    seconds = time.perf_counter() - t
+    truth = a["truth"] > 0
+    pred = np.isin(det.labels, (RIDGE, VALLEY))
+    obj = ~a["clutter"]
+    est = det.normals[obj]
+    ok = np.isfinite(est[:, 0]) & np.isfinite(a["normals"][obj][:, 0])
+    outward = float(np.mean(np.einsum("ij,ij->i", est[ok], a["normals"][obj][ok]) > 0)) if ok.any() else float("nan")
+    bnd = det.labels == BOUNDARY
+    row = {"file": path.name, "family": meta["family"], "variant": meta["variant"], "noise": meta["noise"],
+           "uneven": meta["uneven"], "one_sided": meta["one_sided"], "clutter": meta["clutter"],
+           "points": len(truth), "truth_share": float(truth.mean()), "flagged": float(pred[obj].mean()),
+           "f1": exact_f1(pred, truth) if truth.any() else float("nan"),
+           "kind_accuracy": float(np.mean(det.labels[pred & truth] == a["truth"][pred & truth]))
+           if (pred & truth).any() else float("nan"),
+           "outward": outward, "boundary": int(bnd.sum()),
+           "boundary_precision": float(np.mean(a["border_dist"][bnd] <= BORDER_TOLERANCE)) if bnd.any() else float("nan"),
+           "clutter_removed": float(np.mean(det.labels[a["clutter"]] == REMOVED)) if (~obj).any() else float("nan"),
+           "object_removed": float(np.mean(det.labels[obj] == REMOVED)),
+           "seconds": seconds, "decisions": det.info.to_dict().get("decisions") if hasattr(det.info, "to_dict") else None}
+    if lines or meta["family"] == "smooth":
+        from stoneline.method.stages import first_copies  # noqa: F401  (the spacing as the method measures it)
+
+        used = det.labels != REMOVED
+        xyz = a["xyz"][used]
+        spacing = float(meta["spacing"])
+        band = (det.band if det.band is not None else det.labels)[used]
+        lns = lines_from_detection(xyz, band, det.radius, spacing).polylines
+        row["lines"] = sum(1 for pl in lns if pl.kind in (RIDGE, VALLEY))
+    return row
+
+
+def _mean(v):
+    v = [x for x in v if x is not None and np.isfinite(x)]
+    return float(np.mean(v)) if v else float("nan")
+
+
+def _min(v):
+    v = [x for x in v if x is not None and np.isfinite(x)]
+    return float(np.min(v)) if v else float("nan")
+
+
+def table(rows: list) -> str:
+    groups = defaultdict(list)
+    for r in rows:
+        groups[(r["family"], r["noise"])].append(r)
+        groups[(r["family"], "all")].append(r)
+        groups[("all", r["noise"])].append(r)
+        groups[("all", "all")].append(r)
+    out = ["| family | noise | files | F1 mean | F1 worst | flagged (smooth) | lines (smooth, max) | outward | "
+           "boundary precision | clutter removed | object removed |", "|---" * 11 + "|"]
+    fams = sorted({r["family"] for r in rows}) + ["all"]
+    for f in fams:
+        for nz in sorted({r["noise"] for r in rows}) + ["all"]:
+            g = groups.get((f, nz))
+            if not g:
+                continue
+            smooth = [r for r in g if r["family"] == "smooth"]
+            out.append(f"| {f} | {nz} | {len(g)} | {_mean([r['f1'] for r in g]):.3f} | {_min([r['f1'] for r in g]):.3f} | "
+                       f"{_mean([r['flagged'] for r in smooth]):.4f} | "
+                       f"{max([r.get('lines', 0) for r in smooth], default=0)} | "
+                       f"{_mean([r['outward'] for r in g]):.4f} | {_mean([r['boundary_precision'] for r in g]):.3f} | "
+                       f"{_mean([r['clutter_removed'] for r in g]):.3f} | {_mean([r['object_removed'] for r in g]):.4f} |")
+    by_variant = defaultdict(list)
+    for r in rows:
+        if np.isfinite(r["f1"]):
+            by_variant[f"{r['family']} {r['variant']}"].append(r["f1"])
+    if by_variant:
+        worst = sorted(by_variant.items(), key=lambda kv: np.mean(kv[1]))
+        out += ["", "| family variant | files | F1 mean | F1 worst |", "|---|---|---|---|"]
+        out += [f"| {k} | {len(v)} | {np.mean(v):.3f} | {np.min(v):.3f} |" for k, v in worst]
+    return "\n".join(out)
+
+
+def band_stats(files: list) -> str:
+    """The PCEDNet files' band measure on the clean generated files: truth points' distance to a non-truth point."""
+    from scipy.spatial import cKDTree
+
+    med, top = [], []
+    for path in files:
+        a, meta = load(path)
+        if meta["noise"] or meta["uneven"] or meta["family"] != "cad":
+            continue
+        t = a["truth"] > 0
+        if t.sum() < 10:
+            continue
+        d, _ = cKDTree(a["xyz"][~t]).query(a["xyz"][t])
+        med.append(np.median(d) / meta["spacing"])
+        top.append(np.max(d) / meta["spacing"])
+    return f"clean CAD files: {len(med)}; median {np.median(med):.2f}, max (median over files) {np.median(top):.2f} spacings"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("data", type=Path)
+    ap.add_argument("--split", default="tune", choices=("tune", "check"))
+    ap.add_argument("--preset", default="default", choices=tuple(PRESETS))
+    ap.add_argument("--json", type=Path, help="write the per-file rows here")
+    ap.add_argument("--lines", action="store_true", help="grow and count the lines on every family")
+    ap.add_argument("--band", action="store_true", help="the truth band's measure instead")
+    ap.add_argument("--only", default="", help="only files whose name contains this")
+    args = ap.parse_args(argv)
+    files = sorted((args.data / args.split).glob("*.npz"))
+    files = [f for f in files if args.only in f.name]
+    if not files:
+        print(f"{args.data / args.split}: no generated files (python benchmarks/generate.py --out {args.data})",
+              file=sys.stderr)
+        return 1
+    if args.band:
+        print(band_stats(files))
+        return 0
+    rows = []
+    for k, f in enumerate(files):
+        rows.append(score(f, PRESETS[args.preset], args.lines))
+        if (k + 1) % 50 == 0:
+            print(f"{k + 1}/{len(files)}", file=sys.stderr, flush=True)
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1, default=float))
+    print(table(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
