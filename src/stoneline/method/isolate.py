@@ -24,13 +24,16 @@ decides exactly as one in memory. The reasons:
   least ``MIN_OBJECT_SHARE`` of the points and is at least ``MIN_UPRIGHT``
   times as tall as it is wide. A CAD part's flat bottom and a relief's flat
   background are therefore kept: the bottom face lies under the part, and
-  the relief is far wider than it is tall.
+  the relief is far wider than it is tall.  Nor is a level with its
+  underside scanned (``MAX_UNDERSIDE``): a floor has nothing under it.
 - ``CROP``: outside the box the user gave (``--crop``), before the rest.
 - ``FLOATER``: what is left unconnected to the object. Voxels are joined
   across faces, edges and corners (26-connectivity), and every component
   with fewer than ``MIN_COMPONENT_SHARE`` of the largest one's points is
   removed: floaters, far clusters, bushes with a gap to the statue, ground
-  fragments cut off by the ground's removal.
+  fragments cut off by the ground's removal.  So is a larger one that
+  stands beside the object: mostly outside the largest component's box
+  and at most ``CLUTTER_SIZE`` of its size (a shrub, a stone, a plank).
 
 Vegetation that touches the object stays. Scattering (the surface variation
 of the voxels at several scales) was measured on the lion. It marks the
@@ -63,6 +66,11 @@ CELL = 1.0
 QUANT = 1024
 #: A component with fewer points than this share of the largest one's is removed.
 MIN_COMPONENT_SHARE = 0.2
+#: So is one beside the object (the component of the largest extent): at most OVERLAP of its points within
+#: the object's box and at most CLUTTER_SIZE of its size (:func:`_beside`): clutter up to 60 % of the
+#: object's size, with a margin for the voxels (a box's diagonal in cells is known to a cell or two).
+OVERLAP = 0.5
+CLUTTER_SIZE = 0.7
 #: The ground is looked for only where at least this share of the points are floaters (an uncleaned scan).
 CLUTTER_SHARE = 0.001
 #: Ground voxels: normal (of the 3 x 3 x 3 block about the voxel) within this many degrees of +z ...
@@ -75,6 +83,9 @@ MIN_OBJECT_SHARE = 0.3
 MIN_UPRIGHT = 0.3
 #: At least this share of the ground level's points lies outside the footprint of what stands on it.
 MIN_OUTSIDE = 0.5
+#: A floor has nothing under it: a level with at least this share of its points again directly below it
+#: (in its columns of 4 x 4 cells) is a slab.
+MAX_UNDERSIDE = 0.3
 #: Points this close to the ground's level (in cells) are ground wherever they are.
 GROUND_TOLERANCE = 0.3
 #: Keys stay within +-2^20 cells of the origin (21 bits each in one int64 code).
@@ -187,6 +198,17 @@ def _block_normals(st: VoxelStats, codes: np.ndarray) -> tuple[np.ndarray, np.nd
     return n, centroid, vec[:, :, 0]
 
 
+def _cells(xy: np.ndarray) -> np.ndarray:
+    """Keys of the columns of 4 x 4 cells that hold the points ``xy`` (in cells)."""
+    c = np.floor(xy / 4.0).astype(np.int64)
+    return c[:, 0] * (1 << 32) + c[:, 1]
+
+
+def _under(centroid: np.ndarray, low: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """The voxels of ``low`` that lie in the columns of ``plane``'s (directly under it)."""
+    return low & np.isin(_cells(centroid[:, :2]), _cells(centroid[plane, :2]))
+
+
 def _ground(st: VoxelStats, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray, float | None]:
     """The ground's voxels (see the module docstring), the other voxels at its level, its height in cells."""
     none = np.zeros(len(codes), dtype=bool), np.zeros(len(codes), dtype=bool), None
@@ -205,6 +227,8 @@ def _ground(st: VoxelStats, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     plane = flat & (np.abs(z - level) <= 1.5)
     if st.count[plane].sum() < MIN_GROUND_SHARE * total:
         return none
+    if st.count[_under(centroid, z < level - 1.5, plane)].sum() >= MAX_UNDERSIDE * st.count[plane].sum():
+        return none  # a slab with its underside scanned (a part's base), not a floor
     above = z > level + 2.0
     if st.count[above].sum() < MIN_OBJECT_SHARE * total:
         return none
@@ -212,11 +236,7 @@ def _ground(st: VoxelStats, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     if not z[above].max() - level >= MIN_UPRIGHT * width:
         return none
     # the footprint of what stands above, on a grid of 4 cells: most of a floor lies outside it
-    foot = np.unique(np.floor(centroid[above, :2] / 4.0).astype(np.int64), axis=0)
-    cells = np.floor(centroid[plane, :2] / 4.0).astype(np.int64)
-    fk = foot[:, 0] * (1 << 32) + foot[:, 1]
-    ck = cells[:, 0] * (1 << 32) + cells[:, 1]
-    outside = ~np.isin(ck, fk)
+    outside = ~np.isin(_cells(centroid[plane, :2]), _cells(centroid[above, :2]))
     if not st.count[plane][outside].sum() >= MIN_OUTSIDE * st.count[plane].sum():
         return none
     ground = plane | (z < level - 1.5)
@@ -242,8 +262,34 @@ def _components(st: VoxelStats, codes: np.ndarray, keep: np.ndarray) -> np.ndarr
     _, comp = connected_components(coo_matrix((np.ones(len(r), np.int8), (r, c)), shape=(m, m)), directed=False)
     size = np.bincount(comp, weights=st.count[idx])
     small = np.zeros(len(codes), dtype=bool)
-    small[idx] = size[comp] < MIN_COMPONENT_SHARE * size.max()
+    small[idx] = (size[comp] < MIN_COMPONENT_SHARE * size.max()) | _beside(st.keys[idx], st.count[idx], comp, size)[comp]
     return small
+
+
+def _beside(keys: np.ndarray, count: np.ndarray, comp: np.ndarray, size: np.ndarray) -> np.ndarray:
+    """Per component: whether it stands beside the object, as clutter does.
+
+    The object is the component of the largest extent (the diagonal of its
+    box; of the most points among equals): clutter beside a statue can
+    hold more points than a statue scanned from one side, never more
+    extent.  A component is beside it when at most OVERLAP of its points
+    lie within the object's box (grown by a cell) and its extent is at most
+    CLUTTER_SIZE of the object's: a bush, a stone or a plank next to a
+    statue.  A piece as large as the object (a second fragment) stays, and
+    so does what stands inside its box (a raised hand cut off by a gap).
+    """
+    n = len(size)
+    lo = np.full((n, 3), np.iinfo(np.int64).max)
+    hi = np.full((n, 3), np.iinfo(np.int64).min)
+    np.minimum.at(lo, comp, keys)
+    np.maximum.at(hi, comp, keys)
+    diag = np.linalg.norm((hi - lo + 1).astype(np.float64), axis=1)
+    main = int(np.lexsort((-size, -diag))[0])
+    inside = np.all((keys >= lo[main] - 1) & (keys <= hi[main] + 1), axis=1)
+    share = np.bincount(comp, weights=count * inside, minlength=n) / np.maximum(size, 1)
+    out = (share <= OVERLAP) & (diag <= CLUTTER_SIZE * diag[main])
+    out[main] = False
+    return out
 
 
 def decide(st: VoxelStats, cell: float) -> Isolation:
