@@ -43,7 +43,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from gen import conditions, relief  # noqa: E402
+from gen import conditions, relief
 
 CAD_VARIANTS = ("mixed", "plate", "ribs", "smooth", "sharp")
 #: The slots the items cycle through (a CAD variant twice: the CAD parts are the benchmarks' main set).
@@ -75,7 +75,7 @@ def plan(n: int, seed: int, families) -> list:
     return out
 
 
-def make(item: dict, points: int) -> "conditions.Scan":
+def make(item: dict, points: int) -> conditions.Scan:
     """The scan of one item (deterministic in its seed)."""
     rng = np.random.default_rng(item["seed"])
     dense = points if not (item["uneven"] or item["one_sided"]) else 2 * points

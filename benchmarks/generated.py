@@ -8,7 +8,8 @@ band, the PCEDNet benchmark's metric; clutter points count as flagged when
 labelled), the share of points flagged, the share of the object's
 estimated normals facing outward (dot with the exact normal > 0), the
 precision of the boundary labels (within 2.5 spacings of the patch's real
-border), the share of clutter removed and of the object removed.  With
+border; not scored on one-sided scans, whose cut the generator does not
+record), the share of clutter removed and of the object removed.  With
 ``--lines`` (always on the smooth family) the lines are grown too and
 counted.
 
@@ -32,11 +33,11 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from generate import load  # noqa: E402
+from generate import load
 
-from stoneline.labels import BOUNDARY, REMOVED, RIDGE, VALLEY  # noqa: E402
-from stoneline.method.params import PRESETS  # noqa: E402
-from stoneline.method.run import detect_points, lines_from_detection  # noqa: E402
+from stoneline.labels import BOUNDARY, REMOVED, RIDGE, VALLEY
+from stoneline.method.params import PRESETS
+from stoneline.method.run import detect_points, lines_from_detection
 
 #: A boundary label is right within this many spacings of the patch's border (the band, plus the detector's own).
 BORDER_TOLERANCE = 2.5
@@ -67,13 +68,13 @@ def score(path: Path, params, lines: bool = False) -> dict:
            "kind_accuracy": float(np.mean(det.labels[pred & truth] == a["truth"][pred & truth]))
            if (pred & truth).any() else float("nan"),
            "outward": outward, "boundary": int(bnd.sum()),
-           "boundary_precision": float(np.mean(a["border_dist"][bnd] <= BORDER_TOLERANCE)) if bnd.any() else float("nan"),
+           # a one-sided scan's cut is a real border the generator does not record: not scored
+           "boundary_precision": float(np.mean(a["border_dist"][bnd] <= BORDER_TOLERANCE))
+           if bnd.any() and not meta["one_sided"] else float("nan"),
            "clutter_removed": float(np.mean(det.labels[a["clutter"]] == REMOVED)) if (~obj).any() else float("nan"),
            "object_removed": float(np.mean(det.labels[obj] == REMOVED)),
-           "seconds": seconds, "decisions": det.info.to_dict().get("decisions") if hasattr(det.info, "to_dict") else None}
+           "seconds": seconds, "decisions": det.info.decisions}
     if lines or meta["family"] == "smooth":
-        from stoneline.method.stages import first_copies  # noqa: F401  (the spacing as the method measures it)
-
         used = det.labels != REMOVED
         xyz = a["xyz"][used]
         spacing = float(meta["spacing"])

@@ -168,8 +168,9 @@ def test_small_sphere_and_cylinder_have_no_crease(n):
         det = detect_points(pts, DetectParams())
         assert 1.0 / det.radius < 9
         assert np.isin(det.labels, (RIDGE, VALLEY)).mean() < 0.005  # a few isolated points at most, no line
-        # without the contrast floor the upper tail of the uniform response would be flagged
-        assert np.isin(detect_points(pts, DetectParams(min_contrast=0)).labels, (RIDGE, VALLEY)).mean() > 0.05
+        # without the contrast and the noise floors the upper tail of the uniform response would be flagged
+        assert np.isin(detect_points(pts, DetectParams(min_contrast=0, noise_floor=0)).labels,
+                       (RIDGE, VALLEY)).mean() > 0.05
 
 
 def test_v_grooves_of_three_depths_are_valleys():
@@ -203,3 +204,109 @@ def test_paper_preset_keeps_the_plain_rule(rng):
 
     assert np.array_equal(np.isin(det.labels, (RIDGE, VALLEY)), np.isin(labels_above(det.score, det.threshold),
                                                                          (RIDGE, VALLEY)))
+
+
+# ------------------------------------------------ issue 22: one shape per failure of the old rules
+
+
+def _box_surface(rng, ext, n):
+    """``n`` points uniform on the surface of the box [0, ext], and their outward normals."""
+    from conftest import _faces_of_box
+
+    pts = _faces_of_box(rng, (0, 0, 0), ext, n)
+    ext = np.asarray(ext, float)
+    d = np.minimum(pts, ext - pts)  # distance to the low and high face on each axis
+    axis = np.argmin(d, axis=1)
+    nrm = np.zeros_like(pts)
+    nrm[np.arange(len(pts)), axis] = np.where(pts[np.arange(len(pts)), axis] > ext[axis] / 2, 1.0, -1.0)
+    return pts, nrm
+
+
+def test_thin_plate_keeps_its_rim_creases(rng):
+    """A plate 2 spacings thick: its rim (the four narrow sides and their edges) is a ridge, not a boundary."""
+    n = 40000
+    sp = 0.5 / np.sqrt(n / 2)  # two 1 x 1 faces: the mean spacing of uniform samples
+    pts, _ = _box_surface(rng, (1.0, 1.0, 2 * sp), n)
+    det = detect_points(pts, DetectParams())
+    rim = np.minimum(pts[:, :2], 1 - pts[:, :2]).min(axis=1) < sp
+    assert np.mean(det.labels[rim] == RIDGE) > 0.7
+    assert np.mean(det.labels[rim] == BOUNDARY) < 0.05
+    inner = np.minimum(pts[:, :2], 1 - pts[:, :2]).min(axis=1) > 2 * det.radius
+    assert not np.isin(det.labels[inner], (RIDGE, VALLEY, BOUNDARY)).any()
+
+
+def _noisy_sphere(rng, n, noise, one_sided=False):
+    p = rng.normal(size=(3 * n if one_sided else n, 3))
+    p /= np.linalg.norm(p, axis=1, keepdims=True)
+    if one_sided:
+        p = p[p[:, 2] > -0.3][:n]  # the underside unseen
+    sp = 0.5 * np.sqrt(4 * np.pi / n)
+    return p + rng.normal(scale=noise * sp, size=p.shape), p
+
+
+@pytest.mark.parametrize("noise", [0.25, 0.5])
+def test_noisy_sphere_gets_no_lines(rng, noise):
+    """Noise of 0.25 and 0.5 spacing on a sphere: at most 1 % ridge/valley and at most 3 lines."""
+    from stoneline.method.run import lines_from_detection
+
+    pts, _ = _noisy_sphere(rng, 40000, noise)
+    det = detect_points(pts, DetectParams())
+    assert np.isin(det.labels, (RIDGE, VALLEY)).mean() <= 0.01
+    lines = lines_from_detection(pts, det.band, det.radius, det.info.mean_spacing).polylines
+    assert sum(pl.kind in (RIDGE, VALLEY) for pl in lines) <= 3
+    assert "noise floor" in det.info.decisions["threshold"] or "contrast" in det.info.decisions["threshold"]
+
+
+def test_noisy_one_sided_scan_of_a_closed_shape_faces_outward(rng):
+    """A sphere scanned from above (underside missing) with noise of 0.5 spacing: >= 99 % outward normals."""
+    pts, truth = _noisy_sphere(rng, 30000, 0.5, one_sided=True)
+    det = detect_points(pts, DetectParams())
+    ok = np.isfinite(det.normals[:, 0])
+    assert np.mean(np.einsum("ij,ij->i", det.normals[ok], truth[ok]) > 0) >= 0.99
+
+
+def test_open_cylinder_faces_outward_though_its_top_is_a_rim(rng):
+    """The highest points of an upright open cylinder have horizontal normals: the ray votes decide."""
+    th, z = rng.uniform(0, 2 * np.pi, 20000), rng.uniform(0, 3, 20000)
+    pts = np.c_[np.cos(th), np.sin(th), z]
+    det = detect_points(pts, DetectParams())
+    assert np.mean(np.einsum("ij,ij->i", det.normals[:, :2], pts[:, :2]) > 0) >= 0.99
+    assert "ray votes decided 1" in det.info.orientation
+
+
+def test_short_edge_on_a_large_cylinder_gives_no_false_lines(rng):
+    """A cylinder of radius 1 with a flat cut 0.2 wide along 0.3 of its length: lines only along the cut."""
+    from stoneline.method.run import lines_from_detection
+
+    n = 60000
+    th, z = rng.uniform(0, 2 * np.pi, n), rng.uniform(0, 3, n)
+    pts = np.c_[np.cos(th), np.sin(th), z]
+    cut = (pts[:, 0] > np.cos(0.1)) & (np.abs(z - 1.5) < 0.15)  # a flat at x = cos(0.1) over 0.3 of the height
+    pts[cut, 0] = np.cos(0.1)
+    det = detect_points(pts, DetectParams())
+    lines = [pl for pl in lines_from_detection(pts, det.band, det.radius, det.info.mean_spacing).polylines
+             if pl.kind in (RIDGE, VALLEY)]
+    near_cut = (pts[:, 0] > 0.9) & (np.abs(z - 1.5) < 0.15 + 2 * det.radius)
+    assert np.isin(det.labels[~near_cut], (RIDGE, VALLEY)).mean() < 0.002
+    for pl in lines:
+        assert (pl.points[:, 0] > 0.9).all() and (np.abs(pl.points[:, 2] - 1.5) < 0.15 + 2 * det.radius).all()
+
+
+def test_large_clutter_beside_a_statue_is_removed(rng):
+    """Three shrubs beside a tall ellipsoid, each 20 % of its points and 30-50 % of its size: they go."""
+    from stoneline.labels import REMOVED
+
+    p = rng.normal(size=(30000, 3))
+    p /= np.linalg.norm(p, axis=1, keepdims=True)
+    statue = p * [0.5, 0.5, 1.5] + [0, 0, 1.5]
+    size = np.linalg.norm(np.ptp(statue, axis=0))
+    shrubs = []
+    for share, centre in ((0.5, (1.6, 0.0, 1.0)), (0.4, (-1.4, 0.5, 0.8)), (0.3, (0.2, -1.3, 0.5))):
+        leaves = rng.normal(size=(6000, 3))
+        leaves *= share * size / (2 * np.sqrt(3)) / np.linalg.norm(leaves, axis=1, keepdims=True)
+        shrubs.append(leaves * rng.uniform(0.75, 1.0, (6000, 1)) + centre)
+    pts = np.concatenate([statue] + shrubs)
+    clutter = np.r_[np.zeros(len(statue), bool), np.ones(len(pts) - len(statue), bool)]
+    det = detect_points(pts, DetectParams())
+    assert np.mean(det.labels[clutter] == REMOVED) >= 0.95
+    assert np.mean(det.labels[~clutter] == REMOVED) <= 0.01

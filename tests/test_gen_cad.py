@@ -12,7 +12,7 @@ build123d = pytest.importorskip("build123d", reason="the CAD extra (build123d on
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from gen import cad, surface  # noqa: E402
+from gen import cad, surface
 
 bd = build123d
 

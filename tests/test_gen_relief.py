@@ -9,8 +9,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from gen import conditions, relief  # noqa: E402
-from gen.surface import CONCAVE, CONVEX  # noqa: E402
+from gen import conditions, relief
+from gen.surface import CONCAVE, CONVEX
 
 
 def test_profiles_and_their_creases():

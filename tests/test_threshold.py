@@ -60,3 +60,22 @@ def test_contrast_floor_is_a_multiple_of_the_median():
     st = score_stats(s)
     assert threshold(st, percentile=None, sigma=1.5) < 1.2
     assert threshold(st, percentile=None, sigma=1.5, contrast=3.0) == pytest.approx(3 * np.median(s), rel=1e-3)
+
+
+def test_the_decision_names_the_bound_that_set_xi():
+    from stoneline.method.threshold import decide
+
+    rng = np.random.default_rng(0)
+    noise = rng.normal(scale=0.01, size=20000)  # a noisy flat surface: the relative rule passes ~9 %
+    stats = score_stats(noise)
+    relative = decide(stats, percentile=None, sigma=1.5)
+    assert relative.rule == "relative" and np.mean(np.abs(noise) > relative.xi) > 0.05
+    floored = decide(stats, percentile=None, sigma=1.5, noise_floor=3.0, noise=0.01)
+    assert floored.rule == "noise floor" and floored.sigmas == pytest.approx(3.0 + 0.6745, abs=0.05)
+    assert np.mean(np.abs(noise) > floored.xi) < 0.002
+    assert decide(stats, percentile=None, sigma=1.5, floor=1.0).rule == "depth floor"
+    # the crease angle whose apex reaches xi: |s| = 4 r / (3 pi) sin(psi / 2)
+    d = decide(score_stats(np.r_[np.zeros(10), np.ones(10)]), percentile=None, sigma=0.0, floor=0.3)
+    assert d.xi == 0.5 and d.rule == "relative"
+    assert d.crease_angle(2.0) == pytest.approx(np.degrees(2 * np.arcsin(0.5 / (2 * 4 / (3 * np.pi)))))
+    assert np.isnan(d.crease_angle(1.0))  # no crease's apex reaches 0.5 at r = 1 (at most 0.42)

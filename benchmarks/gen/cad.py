@@ -43,21 +43,33 @@ def _ocp():
     """The build123d / OCP names used here (imported lazily: the CAD extra is optional)."""
     import build123d as bd
     from OCP.BRep import BRep_Tool
-    from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d, BRepAdaptor_Surface
+    from OCP.BRepAdaptor import (
+        BRepAdaptor_Curve,
+        BRepAdaptor_Curve2d,
+        BRepAdaptor_Surface,
+    )
     from OCP.BRepGProp import BRepGProp
     from OCP.BRepMesh import BRepMesh_IncrementalMesh
-    from OCP.GProp import GProp_GProps
     from OCP.BRepTools import BRepTools
+    from OCP.collections import (
+        IndexedDataMap_TopoDS_Shape_List_TopoDS_Shape_TopTools_ShapeMapHasher,
+        IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher,
+    )
     from OCP.GCPnts import GCPnts_AbscissaPoint
-    from OCP.GeomAbs import (GeomAbs_Cone, GeomAbs_Cylinder, GeomAbs_Line, GeomAbs_Plane, GeomAbs_Sphere,
-                             GeomAbs_Torus)
+    from OCP.GeomAbs import (
+        GeomAbs_Cone,
+        GeomAbs_Cylinder,
+        GeomAbs_Line,
+        GeomAbs_Plane,
+        GeomAbs_Sphere,
+        GeomAbs_Torus,
+    )
     from OCP.gp import gp_Pnt, gp_Pnt2d, gp_Vec
+    from OCP.GProp import GProp_GProps
     from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_REVERSED
     from OCP.TopExp import TopExp, TopExp_Explorer
     from OCP.TopLoc import TopLoc_Location
     from OCP.TopoDS import TopoDS
-    from OCP.collections import (IndexedDataMap_TopoDS_Shape_List_TopoDS_Shape_TopTools_ShapeMapHasher,
-                                 IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher)
 
     return dict(bd=bd, BRep_Tool=BRep_Tool, BRepAdaptor_Curve=BRepAdaptor_Curve,
                 BRepAdaptor_Curve2d=BRepAdaptor_Curve2d,

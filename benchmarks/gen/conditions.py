@@ -56,7 +56,11 @@ def mean_spacing(points: np.ndarray) -> float:
 
 
 def _bush(rng, centre, size, spacing):
-    """A shrub as a scanner sees it: leaves (small discs at random attitudes) in the outer shell of a ball."""
+    """A shrub as a scanner sees it: leaves (small discs at random attitudes) in the outer shell of a ball.
+
+    ``size``: the diagonal of its box, as the object's size is measured (the ball's diameter is size / sqrt 3).
+    """
+    size = size / np.sqrt(3.0)
     leaf = rng.uniform(1.5, 4.0) * spacing
     count = max(int(2 * (size / 2) ** 2 / leaf ** 2), 4)  # the ball's surface covered about twice
     c = rng.normal(size=(count, 3))
@@ -74,8 +78,12 @@ def _bush(rng, centre, size, spacing):
 
 
 def _slab(rng, centre, size, spacing):
-    """A plank or stone: the surface of a box of largest side ``size``, sampled at ``spacing``."""
-    dims = size * np.array([1.0, rng.uniform(0.2, 0.8), rng.uniform(0.05, 0.5)])
+    """A plank or stone: the surface of a box at a random attitude, sampled at ``spacing``.
+
+    ``size``: the diagonal of its axis-aligned bounding box, as the object's size is measured.
+    """
+    dims = np.array([1.0, rng.uniform(0.2, 0.8), rng.uniform(0.05, 0.5)])
+    dims *= size / np.linalg.norm(dims)
     rot, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     area = 2 * (dims[0] * dims[1] + dims[1] * dims[2] + dims[0] * dims[2])
     m = int(DENSITY * area / (spacing * spacing))
@@ -83,11 +91,15 @@ def _slab(rng, centre, size, spacing):
     p = (rng.random((m, 3)) - 0.5) * dims
     axis = np.array([2, 2, 0, 0, 1, 1])[face]
     p[np.arange(m), axis] = np.where(face % 2 == 0, -0.5, 0.5) * dims[axis]
-    return centre + p @ rot.T
+    p = p @ rot.T
+    return centre + p * (size / max(float(np.linalg.norm(np.ptp(p, axis=0))), 1e-300))
 
 
 def clutter_points(rng, xyz: np.ndarray, spacing: float, count: int) -> np.ndarray:
-    """``count`` clutter components 10-60 % of the object's size, beside it (touching to 0.5 sizes away)."""
+    """``count`` clutter components 10-60 % of the object's size, beside it (touching to 0.5 sizes away).
+
+    Sizes are the diagonals of the bounding boxes, the object's and each component's.
+    """
     lo, hi = xyz.min(0), xyz.max(0)
     size = float(np.linalg.norm(hi - lo))
     centre = (lo + hi) / 2
@@ -136,8 +148,8 @@ def scan(surface: Surface, rng: np.random.Generator, n: int, *, noise: float = 0
     if noise > 0:
         xyz = xyz + rng.normal(scale=noise * spacing, size=xyz.shape)
     nan3 = np.full((len(extra), 3), np.nan)
-    meta.update(points=int(len(xyz)), object_points=take, spacing=spacing,
-                truth_share=float(np.mean(truth[:take] > 0)), clutter_points=int(len(extra)))
+    meta.update(points=len(xyz), object_points=take, spacing=spacing,
+                truth_share=float(np.mean(truth[:take] > 0)), clutter_points=len(extra))
     return Scan(xyz=xyz, normals=np.concatenate([normals, nan3]), truth=np.r_[truth, np.zeros(len(extra), np.uint8)],
                 edge_dist=np.r_[edge, np.full(len(extra), np.inf)], border_dist=np.r_[border, np.full(len(extra), np.inf)],
                 clutter=is_clutter, spacing=spacing, meta=meta)

@@ -82,6 +82,7 @@ def draw_report(input_path: Path, result, seconds: dict, files, drawing: dict | 
                 "refine_radius": li.refine_radius, "voxel": li.voxel,
                 "growth_radius": li.growth_radius, "orientation": di.orientation,
             },
+            "decisions": dict(di.decisions),
         },
         "seconds": {k: round(float(v), 4) for k, v in seconds.items()},
         "counts": {

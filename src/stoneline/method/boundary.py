@@ -387,3 +387,36 @@ def robust_boundary_mask(points, normals, idx, counts, angle_deg: float = 90.0) 
     _check_angle(angle_deg)
     gap, shift, inward, flat = boundary_evidence(points, normals, idx, counts)
     return _robust_mask(gap, shift, inward, flat, idx, counts, angle_deg)
+
+
+#: A neighbour whose oriented normal turns more than 120 deg from the point's lies on another sheet.
+SHEET_COS = -0.5
+#: A border point with at least this many neighbours on another sheet is the rim of a thin part.
+RIM_SUPPORT = 3
+
+
+@nb.njit(cache=True, parallel=True)
+def _other_sheet(normals, idx, counts, cos, out):  # pragma: no cover - numba
+    for i in nb.prange(idx.shape[0]):
+        m = 0
+        nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
+        for a in range(counts[i]):
+            j = idx[i, a]
+            if j < 0 or j == i:
+                continue
+            if nx * normals[j, 0] + ny * normals[j, 1] + nz * normals[j, 2] < cos:
+                m += 1
+        out[i] = m
+
+
+def other_sheet(normals, idx, counts) -> np.ndarray:
+    """Per point: how many of its neighbours face the other way (oriented normals more than 120 deg apart).
+
+    On a part thinner than the neighbourhood (a plate, a rib, a wall), the
+    neighbourhood holds the far face, whose outward normals face away: its
+    border points are not a border of the surface but the rim where the
+    two faces meet, a crease.  NaN normals count as none.
+    """
+    out = np.zeros(len(normals), np.int32)
+    _other_sheet(np.ascontiguousarray(normals, np.float64), idx, counts.astype(np.int64), SHEET_COS, out)
+    return out

@@ -152,8 +152,20 @@ def estimate_radius(
 MAX_NOISE_SCALE = 2.0
 
 
+#: The median over sampled points of min over their 3 nearest neighbours of |residual difference|, for
+#: noise of unit sigma (measured on noisy planes at 16 neighbours: 0.35 at 0.1-0.5 spacing of noise).
+NN_DIFF = 0.35
+
+
 def noise_level(points: np.ndarray, radius: float, *, tree: cKDTree | None = None, sample_size: int = 4000,
                 max_neighbors: int = 64, seed: int = 0) -> float:
+    """nu of :func:`noise_levels`."""
+    return noise_levels(points, radius, tree=tree, sample_size=sample_size, max_neighbors=max_neighbors,
+                        seed=seed)[0]
+
+
+def noise_levels(points: np.ndarray, radius: float, *, tree: cKDTree | None = None, sample_size: int = 4000,
+                 max_neighbors: int = 64, seed: int = 0) -> tuple[float, float]:
     """The cloud's noise relative to ``radius``: nu = median |residual| / r of a local quadric fit.
 
     On the same position sample as :func:`estimate_radius`, each point's
@@ -166,6 +178,14 @@ def noise_level(points: np.ndarray, radius: float, *, tree: cKDTree | None = Non
     thinner than r reads as noise too (both faces in one neighbourhood: a
     plate 2 spacings thick gives 0.12), which matters only when most of the
     cloud is such a sheet.  NaN where no sampled point has 7 neighbours.
+
+    Also returns sigma, the noise as a length: the residual of a sampled
+    point and the nearest of its three nearest neighbours' residuals differ
+    by noise alone on a smooth surface, so sigma = the median of that
+    difference / ``NN_DIFF`` (its median for noise of unit sigma, measured
+    on noisy planes).  A sheet thinner than r fakes some (the quadric bends
+    between its faces: 0.36 spacings on a plate 2 or 3 spacings thick,
+    none at 8).
     """
     n = len(points)
     if tree is None:
@@ -178,7 +198,7 @@ def noise_level(points: np.ndarray, radius: float, *, tree: cKDTree | None = Non
     ok = np.isfinite(dist)
     use = ok.sum(axis=1) >= 7  # more points than the 6 coefficients
     if not use.any():
-        return float("nan")
+        return float("nan"), float("nan")
     ok, idx = ok[use], idx[use]
     m = ok.sum(axis=1)
     nb_pts = np.where(ok[..., None], points[np.minimum(idx, n - 1)], 0.0)
@@ -190,8 +210,12 @@ def noise_level(points: np.ndarray, radius: float, *, tree: cKDTree | None = Non
     basis = np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=-1) * ok[..., None]
     gram = np.einsum("nki,nkj->nij", basis, basis) + 1e-12 * np.eye(6)
     coef = np.linalg.solve(gram, np.einsum("nki,nk->ni", basis, h)[..., None])[..., 0]
-    residual = np.abs(h - np.einsum("nki,ni->nk", basis, coef))
-    return float(np.median(residual[ok]))
+    signed = h - np.einsum("nki,ni->nk", basis, coef)
+    # the sample point itself is column 0 (distance 0), its nearest neighbours columns 1-3
+    pair = ok[:, 0] & ok[:, 3]
+    diff = np.abs(signed[pair, :1] - signed[pair, 1:4]).min(axis=1)
+    sigma = float(np.median(diff) * radius / NN_DIFF) if pair.any() else float("nan")
+    return float(np.median(np.abs(signed)[ok])), sigma
 
 
 def noise_scale(nu: float, tolerance: float | None) -> float:

@@ -304,10 +304,12 @@ _PATCH_WEIGHT = 0.25
 SEED_POINTS = 32
 #: Weight per unit of max |n . e|: an edge leaving the tangent plane (across a sheet, over an edge) costs more.
 _OFF_PLANE = 1.0
+#: An edge's offsets along the normals count beyond this many sigmas of the cloud's noise.
+NOISE_SHRINK = 2.0
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _edge_relation(points, normals, i, j):  # pragma: no cover - numba
+def _edge_relation(points, normals, i, j, cut):  # pragma: no cover - numba
     """n_j . R(n_i), R the reflection across the plane bisecting p_i p_j, and max |n . e| at either end.
 
     For two points of a circle (an osculating circle, a rolled rim, the two
@@ -315,6 +317,12 @@ def _edge_relation(points, normals, i, j):  # pragma: no cover - numba
     Gumhold 2009): the sign of the product says whether the two signs agree.
     Along the surface (n . e ~ 0) it is Hoppe's n_i . n_j; across a sheet
     (e ~ +-n) it is -n_i . n_j, the two faces facing away from each other.
+    The edge's components along the normals are shrunk by ``cut``
+    (NOISE_SHRINK x the cloud's noise, a length), and its length with
+    them: on a noisy surface neighbours sit as far apart along the normal
+    as across it, and the reflection of the raw edge would read half of
+    them as facing away; straight across a sheet thicker than the cut the
+    shrunk edge still points along the normals.
     """
     ex = points[j, 0] - points[i, 0]
     ey = points[j, 1] - points[i, 1]
@@ -323,13 +331,21 @@ def _edge_relation(points, normals, i, j):  # pragma: no cover - numba
     ll = ex * ex + ey * ey + ez * ez
     if not ll > 0.0:
         return dot, 0.0
-    ci = (normals[i, 0] * ex + normals[i, 1] * ey + normals[i, 2] * ez) / np.sqrt(ll)
-    cj = (normals[j, 0] * ex + normals[j, 1] * ey + normals[j, 2] * ez) / np.sqrt(ll)
+    ai = normals[i, 0] * ex + normals[i, 1] * ey + normals[i, 2] * ez
+    aj = normals[j, 0] * ex + normals[j, 1] * ey + normals[j, 2] * ez
+    si = np.sign(ai) * max(abs(ai) - cut, 0.0)
+    sj = np.sign(aj) * max(abs(aj) - cut, 0.0)
+    # the shrunk edge's length: its part along the normals shrunk as they are
+    big = max(abs(ai), abs(aj))
+    small = max(abs(si), abs(sj))
+    l = np.sqrt(max(ll - big * big + small * small, 1e-300 * ll))
+    ci = si / l
+    cj = sj / l
     return dot - 2.0 * ci * cj, max(abs(ci), abs(cj))
 
 
 @nb.njit(cache=True, parallel=True, error_model="numpy")
-def _graph_weights(points, normals, ok, idx, k, lam, w):  # pragma: no cover - numba
+def _graph_weights(points, normals, ok, idx, k, lam, noise, w):  # pragma: no cover - numba
     """Quantised weight of every edge i -> idx[i, a], 1 <= a < k, of the Riemannian graph.
 
     Weight 1 - |n_j . R(n_i)| + lam max |n . e| (clipped to 1): low for
@@ -358,7 +374,7 @@ def _graph_weights(points, normals, ok, idx, k, lam, w):  # pragma: no cover - n
                 if mirror:
                     w[e] = _NO_EDGE
                     continue
-            rel, c = _edge_relation(points, normals, i, j)
+            rel, c = _edge_relation(points, normals, i, j, noise)
             x = min(1.0, 1.0 - abs(rel) + lam * c)
             w[e] = np.uint32(np.rint(x * float(_W_STEPS)))
 
@@ -415,18 +431,18 @@ def _union(parent, parity, size, ru, rv, rel):  # pragma: no cover - numba
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _roots_relation(points, normals, parent, parity, u, v):  # pragma: no cover - numba
+def _roots_relation(points, normals, parent, parity, u, v, noise):  # pragma: no cover - numba
     """The roots of u and v, whether their parities differ, and the edge's relation n_v . R(n_u)."""
     ru, pu = _find_parity(parent, parity, u)
     rv, pv = _find_parity(parent, parity, v)
     rel = 0.0
     if ru != rv:
-        rel, _ = _edge_relation(points, normals, u, v)
+        rel, _ = _edge_relation(points, normals, u, v, noise)
     return ru, rv, pu ^ pv, rel
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewpoint):  # pragma: no cover - numba
+def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewpoint, noise):  # pragma: no cover
     """Patches by Kruskal on the reliable edges, then the patches' relative signs by votes.
 
     A union-find whose links also record the relative sign (parity 1 =
@@ -452,7 +468,7 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewp
     for t in range(m_patch):
         if joined >= n_ok - 1:
             break  # one tree spans every defined point
-        ru, rv, flip, rel = _roots_relation(points, normals, parent, parity, eu[t], ev[t])
+        ru, rv, flip, rel = _roots_relation(points, normals, parent, parity, eu[t], ev[t], noise)
         if ru == rv:
             continue
         _union(parent, parity, size, ru, rv, flip ^ (1 if rel < 0 else 0))
@@ -464,7 +480,7 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewp
         vote = np.empty(m2)
         q = 0
         for t in range(m_patch, len(eu)):
-            ru, rv, flip, rel = _roots_relation(points, normals, parent, parity, eu[t], ev[t])
+            ru, rv, flip, rel = _roots_relation(points, normals, parent, parity, eu[t], ev[t], noise)
             if ru == rv:
                 continue
             if flip:
@@ -559,6 +575,7 @@ def orient_normals(
     direction=(0.0, 0.0, 1.0),
     viewpoint: np.ndarray | None = None,
     return_components: bool = False,
+    noise: float = 0.0,
 ):
     """Consistently orient ``normals`` by a minimum spanning tree.
 
@@ -577,6 +594,9 @@ def orient_normals(
         If given, those points' normals face it instead.
     return_components : bool, default=False
         Also return each point's component.
+    noise : float, default=0.0
+        The cloud's noise sigma (a length): edges' offsets along the normals
+        count beyond NOISE_SHRINK of it (:func:`_edge_relation`).
 
     Returns
     -------
@@ -601,7 +621,7 @@ def orient_normals(
         # Hoppe's weight 1 - |n_i.n_j| quantised to 16 bits: a counting sort
         # orders the edges, Kruskal's union-find then runs in numba
         w = np.empty(n * (k - 1), dtype=np.uint32)
-        _graph_weights(points, normals, ok, idx, k, _OFF_PLANE, w)
+        _graph_weights(points, normals, ok, idx, k, _OFF_PLANE, NOISE_SHRINK * float(noise), w)
         eu, ev, m_patch = _sorted_edges(w, idx, k, int(round(_PATCH_WEIGHT * _W_STEPS)))
         del w
     else:
@@ -609,7 +629,8 @@ def orient_normals(
         m_patch = 0
     use_vp = viewpoint is not None
     vp = np.asarray(viewpoint, dtype=np.float64).reshape(3) if use_vp else np.zeros(3)
-    sign, n_comp, root = _orient_kernel(points, normals, ok, eu, ev, m_patch, d, vp, use_vp)
+    sign, n_comp, root = _orient_kernel(points, normals, ok, eu, ev, m_patch, d, vp, use_vp,
+                                        NOISE_SHRINK * float(noise))
     if not return_components:
         return normals * sign[:, None], int(n_comp)
     comp = np.full(n, -1, dtype=np.int32)

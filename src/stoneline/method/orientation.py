@@ -17,6 +17,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
+from stoneline.method import rays as _rays
 from stoneline.method.normals import SEED_POINTS
 
 #: Points within this many radii either side of a core border vote on orientation.
@@ -40,6 +41,7 @@ class OrientationPart:
     core: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     comp: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
     normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.float32))
+    rays: dict = field(default_factory=dict)
 
 
 def orientation_part(xyz, normals, comp, core, ids, lo, hi, radius: float, direction,
@@ -78,7 +80,20 @@ def _distance_inside(xyz, lo, hi):
     return np.minimum(xyz - lo, hi - xyz).min(axis=1)
 
 
-def solve_orientation(parts: list) -> tuple[list, int]:
+def ray_flips(part: OrientationPart, report: dict | None = None) -> list:
+    """The flips of a cloud oriented as one piece: its components whose ray votes say they face inward."""
+    flips, decided = {}, 0
+    for c, (total, count) in sorted(part.rays.items()):
+        side = _rays.decisive(total, count)
+        decided += side != 0
+        if side < 0:
+            flips[c] = -1.0
+    if report is not None:
+        report.update(decided=decided, turned=len(flips))
+    return [flips]
+
+
+def solve_orientation(parts: list, report: dict | None = None) -> tuple[list, int]:
     """Flip (+1/-1) per tile component so that orientations agree across tiles.
 
     A point read by two tiles (owned by one, in the other's halo) votes on
@@ -87,6 +102,11 @@ def solve_orientation(parts: list) -> tuple[list, int]:
     tree from each one's highest point, and, as untiled, a component whose
     SEED_POINTS highest points mostly face away from the seed direction is
     turned over.
+
+    Then, as untiled, a component whose ray votes (:mod:`~stoneline.method.rays`,
+    summed over its tile components as the flips turn them) are decisive is
+    turned to face the way they say; ``report`` (a dict) receives how many
+    components the votes decided and turned.
 
     Returns
     -------
@@ -114,6 +134,25 @@ def solve_orientation(parts: list) -> tuple[list, int]:
         # as untiled: the majority of the component's SEED_POINTS highest points (a tie: the highest's facing)
         if sum((-1.0 if f < 0 else 1.0) * flip[node] for _, node, f in cand[:SEED_POINTS]) < 0:
             flip[:n_nodes][label == k] *= -1.0
+    total = np.zeros(n_nodes)
+    count = np.zeros(n_nodes, np.int64)
+    for t, s in enumerate(parts):
+        for c, (v, m) in s.rays.items():
+            total[base[t] + c] += v * flip[base[t] + c]
+            count[base[t] + c] += m
+    decided = turned = 0
+    lab = label[:n_nodes]
+    top = int(lab.max()) + 1
+    ray_total = np.bincount(lab, weights=total, minlength=top)
+    ray_count = np.bincount(lab, weights=count, minlength=top)
+    for k in np.flatnonzero(ray_count):
+        side = _rays.decisive(int(round(ray_total[k])), int(ray_count[k]))
+        decided += side != 0
+        if side < 0:
+            flip[:n_nodes][lab == k] *= -1.0
+            turned += 1
+    if report is not None:
+        report.update(decided=decided, turned=turned)
     out = []
     for t, s in enumerate(parts):
         top = (base[t + 1] if t + 1 < len(base) else n_nodes) - base[t]

@@ -133,6 +133,12 @@ class DetectParams:
         sphere, a cylinder) then gets no feature point.  2.5 is the ratio of
         mean + 1.5 std to the median of pure noise (half-normal |s|), so on
         a noisy cloud the floor stays at the relative rule.  0 = off.
+    noise_floor : float, default=3.0
+        xi is at least this many sigmas of the cloud's noise, measured
+        with the automatic radius (:func:`~stoneline.method.neighbors.noise_levels`;
+        none with a given ``radius``): a noisy smooth surface then gets no
+        feature point.  0 = off.  Chosen on the generated set's tune split
+        (docs/accuracy.md).
     nms : float, default=0.65
         Non-maximum suppression across the feature: a point is a feature point
         where the largest |s| within r exceeds xi and its own |s| is at least
@@ -180,6 +186,7 @@ class DetectParams:
     percentile: float | None = None
     sigma: float = 1.5
     min_contrast: float = 2.5
+    noise_floor: float = 3.0
     nms: float = 0.65
     min_depth: float = 0.03
     boundary_angle: float = 90.0
@@ -209,6 +216,7 @@ class DetectParams:
                             none="the rule of --sigma"),
         "sigma": Param((_AT_LEAST_0,), "automatic threshold mean + SIGMA x std of |s|"),
         "min_contrast": Param((_AT_LEAST_0,), "threshold floor as a multiple of the median |s|"),
+        "noise_floor": Param((_AT_LEAST_0,), "threshold floor in sigmas of the measured noise (0 = off)"),
         "nms": Param((Interval(0, 1, closed="both"),), "non-maximum suppression: keep points whose |s| is at "
                      "least this share of the largest |s| within r (0 = off)"),
         "min_depth": Param((_AT_LEAST_0,), "threshold floor as a fraction of the radius"),
@@ -249,7 +257,8 @@ class DetectParams:
 PRESETS = {
     "default": DetectParams(),
     "paper": DetectParams(neighbors=16, percentile=80.0, weights="paper", mu_r=1e-3, min_depth=0.0,
-                          noise_tolerance=None, nms=0.0, min_contrast=0.0, boundary_test="angle", isolate="off"),
+                          noise_tolerance=None, nms=0.0, min_contrast=0.0, noise_floor=0.0, boundary_test="angle",
+                          isolate="off"),
 }
 
 

@@ -78,6 +78,10 @@ class DetectionInfo:
         empty when isolation is off).
     ground : float or None
         Height (z, local coordinates) of the ground removed (None: none was).
+    decisions : dict of str to str
+        What each rule took from the data, in words (the noise and the
+        radius it grew, what set the threshold and the crease angle it
+        passes, how the normals were oriented): report.json's ``decisions``.
     seconds : dict of str to float
     tiles : TilingInfo or None
     """
@@ -98,6 +102,7 @@ class DetectionInfo:
     score_units: str | None = None
     removed: dict = field(default_factory=dict)
     ground: float | None = None
+    decisions: dict = field(default_factory=dict)
     seconds: dict = field(default_factory=dict)
     tiles: TilingInfo | None = None
 

@@ -176,6 +176,30 @@ def _whole(points: np.ndarray, **extra) -> dict:
     return {"xyz": points, "ids": np.arange(n, dtype=np.int64), "core": np.ones(n, dtype=bool), **extra}
 
 
+def decisions(ctx: Context) -> dict:
+    """What the rules took from the data, in words (:attr:`DetectionInfo.decisions`)."""
+    s = ctx.summaries
+    out = {}
+    r, spacing = s["radius"], s["spacing"]
+    scale = s.get("radius_scale")
+    if scale is not None and np.isfinite(scale.noise):
+        out["noise"] = (f"quadric residual {scale.noise:.4f} r: radius x{scale.factor:.2f}; noise sigma "
+                        f"{scale.sigma:.4g} ({scale.sigma / spacing:.2f} spacings)")
+    t = s["threshold"]
+    d = t.decision
+    if d is not None and np.isfinite(d.xi):
+        text = f"xi = {d.xi:.4g} set by the {d.rule}"
+        if np.isfinite(d.noise) and d.noise > 0:
+            text += f", {d.sigmas:.1f} sigma of the noise"
+        if t.is_length and ctx.detect.method == "wcp":
+            angle = d.crease_angle(r)
+            text += (f": creases turning {angle:.0f} deg or more reach it" if np.isfinite(angle)
+                     else ": no crease's apex reaches it")
+        out["threshold"] = text
+    out["orientation"] = s["orientation"].rule
+    return out
+
+
 def detection_info(ctx: Context, params: DetectParams, seconds: dict, **extra) -> DetectionInfo:
     """The typed figures of a detection from the merged summaries."""
     s = ctx.summaries
@@ -189,7 +213,7 @@ def detection_info(ctx: Context, params: DetectParams, seconds: dict, **extra) -
                          noise=noise, radius_scale=1.0 if scale is None else float(scale.factor),
                          merged_duplicates=len(nc.gone), truncated_neighborhoods=nc.truncated,
                          orientation=orient.rule, components=orient.components,
-                         undefined_normals=s["undefined_normals"], mu_r=scales.get("mu_r"),
+                         undefined_normals=s["undefined_normals"], mu_r=scales.get("mu_r"), decisions=decisions(ctx),
                          mu_theta=scales.get("mu_theta"), score_units=s["threshold"].score_units, seconds=seconds,
                          **extra)
 

@@ -39,14 +39,14 @@ lines          polylines grown in the piece
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
 
 from stoneline.errors import InvalidInputError
 from stoneline.labels import BOUNDARY, LINE_KINDS, NONE, RIDGE, VALLEY
-from stoneline.method import boundary, isolate, neighbors, normals, orientation, threshold
+from stoneline.method import boundary, isolate, neighbors, normals, orientation, rays, threshold
 from stoneline.method.curves import Polyline
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.score import wcp
@@ -189,6 +189,32 @@ ISOLATION = Summary("isolation", ("xyz", "core"), _voxel_part, _isolation_merge,
                     lambda ctx: isolate.voxel_stats(np.zeros((0, 3)), 1.0) if isolating(ctx) else None)
 
 
+def _occupancy_part(state: dict, ctx: Context) -> np.ndarray:
+    if ctx.radius is None or ctx.detect.use_normals or ctx.viewpoint is not None:
+        return np.zeros((0, 3), np.int64)
+    own = state["core"] & ~_cropped(state["xyz"], ctx)
+    return rays.voxel_codes(state["xyz"][own], isolate.CELL * ctx.radius)
+
+
+def _occupancy_merge(parts: list, ctx: Context) -> rays.Occupancy:
+    """The cloud's occupied voxels (cell r), less those isolation removed: what the orientation's rays meet."""
+    if ctx.radius is None:
+        return rays.occupancy(np.zeros((0, 3), np.int64), 1.0)
+    keys = np.unique(np.concatenate(parts), axis=0) if len(parts) > 1 else parts[0]
+    iso = ctx.summaries.get("isolation")
+    if iso is not None and iso.any and len(keys):
+        j = isolate._lookup(iso.codes, keys)
+        gone = np.zeros(len(keys), bool)
+        gone[j >= 0] = np.isin(iso.reason[j[j >= 0]], (isolate.FLOATER, isolate.GROUND))
+        keys = keys[~gone]
+    return rays.occupancy(keys, isolate.CELL * ctx.radius)
+
+
+#: The occupied voxels of the whole cloud (after isolation) for the orientation's ray votes.
+OCCUPANCY = Summary("occupancy", ("xyz", "core"), _occupancy_part, _occupancy_merge,
+                    lambda ctx: np.zeros((0, 3), np.int64))
+
+
 def _removed_part(state: dict, ctx: Context) -> np.ndarray:
     return np.bincount(state["removed_reasons"], minlength=len(isolate.REASONS) + 1)
 
@@ -229,10 +255,14 @@ def _isolate(state: dict, ctx: Context) -> dict:
 
 @dataclass(frozen=True)
 class RadiusScale:
-    """The noise rule's part in the automatic radius: the noise nu measured at the radius of ``neighbors``, the scale."""
+    """The noise rule's part in the automatic radius: the noise nu measured at the radius of ``neighbors``, the scale.
+
+    ``sigma``: the noise as a length (:func:`~stoneline.method.neighbors.noise_levels`), NaN if not measured.
+    """
 
     noise: float
     factor: float
+    sigma: float = float("nan")
 
 
 def automatic_radius(points: np.ndarray, params: DetectParams, *, tree=None,
@@ -249,12 +279,13 @@ def automatic_radius(points: np.ndarray, params: DetectParams, *, tree=None,
     if params.noise_tolerance is None:
         return r, RadiusScale(float("nan"), 1.0)
     if expected is None or expected >= params.neighbors:
-        nu = neighbors.noise_level(points, r, tree=tree)
+        nu, sigma = neighbors.noise_levels(points, r, tree=tree)
     else:  # measured where the sample has ``neighbors`` neighbours; sigma / r_cloud = (sigma / r_sample) r_sample / r_cloud
         widen = float(np.sqrt(params.neighbors / expected))
-        nu = neighbors.noise_level(points, r * widen, tree=tree) * widen
+        nu, sigma = neighbors.noise_levels(points, r * widen, tree=tree)
+        nu *= widen
     factor = neighbors.noise_scale(nu, params.noise_tolerance)
-    return r * factor, RadiusScale(nu, factor)
+    return r * factor, RadiusScale(nu, factor, sigma)
 
 
 def cloud_radius(points: np.ndarray, params: DetectParams) -> tuple[float, RadiusScale]:
@@ -400,17 +431,34 @@ def unoriented_normals(points: np.ndarray, nbh, params: DetectParams, input_norm
     return nrm, centroids
 
 
+#: The orientation allows for noise from this many radii of ``neighbors`` (about 0.65 spacings) up: a
+#: sheet 2-3 spacings thick fakes 0.36 spacings (neighbors.noise_levels), and allowing for that much
+#: would read a fifth of the edges across it as along it.
+NOISE_GATE = 0.15
+
+
+def noise_sigma(radius: float, scale: "RadiusScale | None") -> float:
+    """The cloud's noise sigma as a length, for the orientation; 0 below NOISE_GATE or not measured."""
+    if scale is None or not np.isfinite(scale.sigma) or scale.sigma < NOISE_GATE * radius / scale.factor:
+        return 0.0
+    return float(scale.sigma)
+
+
 def _normals(state: dict, ctx: Context) -> dict:
     """PCA normals (Eq. 2), oriented by one spanning tree over the piece (DESIGN §2.2)."""
     p = ctx.detect
     nrm, centroids = unoriented_normals(state["xyz"], state["nbh"], p, state.get("input_normals"))
-    comp, n_comp = None, None
+    comp, n_comp, votes = None, None, {}
     if not p.use_normals:
-        oriented = normals.orient_normals(state["xyz"], nrm, state["nbh"].idx, direction=p.toward,
-                                          viewpoint=ctx.viewpoint, return_components=not ctx.piece.whole)
-        nrm, n_comp = oriented[0], oriented[1]
-        comp = oriented[2] if len(oriented) > 2 else None
-    return {"normals": nrm, "centroids": centroids, "components": comp, "n_components": n_comp}
+        nrm, n_comp, comp = normals.orient_normals(state["xyz"], nrm, state["nbh"].idx, direction=p.toward,
+                                                   viewpoint=ctx.viewpoint, return_components=True,
+                                                   noise=noise_sigma(state["radius"], state["radius_scale"]))
+        occ = ctx.summaries.get("occupancy") if ctx.summaries else None
+        if occ is not None and ctx.viewpoint is None and not occ.empty:
+            voter = rays.voters(state["xyz"], state["radius"]) & state["core"]
+            votes = rays.component_votes(rays.ray_votes(state["xyz"], nrm, occ, voter), comp, voter)
+    return {"normals": nrm, "centroids": centroids, "components": comp, "n_components": n_comp,
+            "ray_votes": votes}
 
 
 @dataclass(frozen=True)
@@ -420,6 +468,8 @@ class Orientation:
     rule: str
     components: int | None
     flips: tuple
+    turned: int = 0
+    decided: int = 0
 
 
 def _orientation_rule(ctx: Context) -> str:
@@ -432,27 +482,32 @@ def _orientation_rule(ctx: Context) -> str:
 
 def _orientation_part(state: dict, ctx: Context):
     if ctx.piece.whole or ctx.detect.use_normals:
-        return orientation.OrientationPart(components=state["n_components"] or 0)
-    return orientation.orientation_part(state["xyz"], state["normals"], state["components"], state["core"],
+        return orientation.OrientationPart(components=state["n_components"] or 0, rays=state.get("ray_votes") or {})
+    part = orientation.orientation_part(state["xyz"], state["normals"], state["components"], state["core"],
                                         state["ids"], ctx.piece.lo, ctx.piece.hi, state["radius"],
                                         ctx.detect.toward, ctx.viewpoint)
+    return replace(part, rays=state.get("ray_votes") or {})
 
 
 def _orientation_merge(parts: list, ctx: Context) -> Orientation:
     rule = _orientation_rule(ctx)
     if ctx.detect.use_normals:
         return Orientation(rule, None, tuple({} for _ in parts))
-    if len(parts) == 1 and not len(parts[0].ids):  # one piece: oriented as a whole already
-        return Orientation(rule, parts[0].components, ({},))
-    flips, n_comp = orientation.solve_orientation(parts)
-    return Orientation(rule, n_comp, tuple(flips))
+    report: dict = {}
+    if len(parts) == 1 and not len(parts[0].ids):  # one piece: oriented as a whole already, but for the rays
+        flips, n_comp = orientation.ray_flips(parts[0], report), parts[0].components
+    else:
+        flips, n_comp = orientation.solve_orientation(parts, report=report)
+    if report.get("decided"):
+        rule += f"; ray votes decided {report['decided']} of {n_comp} components, turned {report['turned']}"
+    return Orientation(rule, n_comp, tuple(flips), report.get("turned", 0), report.get("decided", 0))
 
 
 def _undefined_part(state: dict, ctx: Context) -> int:
     return int(np.count_nonzero(state["core"] & ~np.isfinite(state["normals"][:, 0])))
 
 
-ORIENTATION = Summary("orientation", ("xyz", "normals", "components", "core", "ids", "radius"),
+ORIENTATION = Summary("orientation", ("xyz", "normals", "components", "core", "ids", "radius", "ray_votes"),
                       _orientation_part, _orientation_merge, lambda ctx: orientation.OrientationPart(components=0))
 UNDEFINED_NORMALS = Summary("undefined_normals", ("normals", "core"), _undefined_part, lambda parts, ctx: sum(parts),
                             lambda ctx: 0)
@@ -572,11 +627,12 @@ def _score(state: dict, ctx: Context) -> dict:
 
 @dataclass(frozen=True)
 class Threshold:
-    """The merged threshold xi, whether the score is a length, and its units (comparison methods)."""
+    """The merged threshold xi, what set it, whether the score is a length, and its units (comparison methods)."""
 
     xi: float
     is_length: bool
     score_units: str | None
+    decision: threshold.Decision | None = None
 
 
 def _threshold_part(state: dict, ctx: Context):
@@ -590,9 +646,11 @@ def _threshold_merge(parts: list, ctx: Context) -> Threshold:
     units = next((p[2] for p in parts if p[2] is not None), None)
     p = ctx.detect
     floor = p.min_depth * ctx.summary("radius") if is_length else 0.0  # the floor is a depth
-    return Threshold(threshold.threshold(stats, percentile=p.percentile, sigma=p.sigma, floor=floor,
-                                         contrast=p.min_contrast),
-                     bool(is_length), units)
+    scale = ctx.summaries.get("radius_scale")
+    noise = scale.sigma if is_length and scale is not None else float("nan")  # the floor is a length
+    decision = threshold.decide(stats, percentile=p.percentile, sigma=p.sigma, floor=floor, contrast=p.min_contrast,
+                                noise_floor=p.noise_floor, noise=noise)
+    return Threshold(decision.xi, bool(is_length), units, decision)
 
 
 THRESHOLD = Summary("threshold", ("score", "core", "is_length", "score_units"), _threshold_part, _threshold_merge,
@@ -608,9 +666,11 @@ def _boundary(state: dict, ctx: Context) -> dict:
     if p.boundary_test == "angle":
         gap = boundary.max_angle_gap(state["xyz"], state["normals"], nbh.idx, nbh.counts_reach)
         mask = boundary.boundary_mask(gap, p.boundary_angle)
-        return {"boundary": mask, "boundary_band": mask}
+        return {"boundary": mask, "boundary_band": mask, "rim": None}
     mask, band = boundary.robust_boundary(state["xyz"], state["normals"], nbh.idx, nbh.counts_reach, p.boundary_angle)
-    return {"boundary": mask, "boundary_band": band}
+    # the rims of thin parts: border points with the far face in their neighbourhood are creases
+    rim = band & (boundary.other_sheet(state["normals"], nbh.idx, nbh.counts) >= boundary.RIM_SUPPORT)
+    return {"boundary": mask & ~rim, "boundary_band": band & ~rim, "rim": rim}
 
 
 def _boundary_reach(ctx: Context, r: float) -> float:
@@ -621,7 +681,7 @@ def _boundary_reach(ctx: Context, r: float) -> float:
 
 
 def final_labels(score, depth, is_boundary, xi: float, radius: float, params: DetectParams, nbh=None,
-                 *, band: bool = False, boundary_band=None):
+                 *, band: bool = False, boundary_band=None, rim=None):
     """Ridge / valley near the maxima above xi (the floor on the plain depth for unit-free scores), then boundary.
 
     ``nbh`` (the neighbourhoods within r) is needed when ``params.nms`` > 0.
@@ -631,11 +691,15 @@ def final_labels(score, depth, is_boundary, xi: float, radius: float, params: De
     crest of a crease, which on an unevenly sampled edge leaves gaps along
     it (one point in four on a randomly sampled cube's edges); refinement
     pulls the whole band onto the crest anyway, so the lines stay whole.
+    ``rim``: the rims of thin parts (border points facing the far face),
+    ridges where the score did not already label them.
     """
     def finish(labels, border):
         if depth is not None:  # a unit-free score: the same floor, on the plain centroid depth
             with np.errstate(invalid="ignore"):
                 labels[~(np.abs(depth) >= params.min_depth * radius)] = NONE
+        if rim is not None:
+            labels[rim & (labels == NONE)] = RIDGE
         # a crease point stays a crease point; the rest of the border is boundary
         labels[border & (labels == NONE)] = BOUNDARY
         return labels
@@ -654,7 +718,7 @@ def _labels(state: dict, ctx: Context) -> dict:
     """Ridge / valley / boundary labels (Eqs. 15-16), and the band the lines grow from."""
     xi = ctx.summary("threshold").xi
     labels, band = final_labels(state["score"], state["depth"], state["boundary"], xi, state["radius"], ctx.detect,
-                                state["nbh"], band=True, boundary_band=state["boundary_band"])
+                                state["nbh"], band=True, boundary_band=state["boundary_band"], rim=state.get("rim"))
     return {"labels": labels, "band": band}
 
 
@@ -788,7 +852,7 @@ def _halo_sparse(ctx: Context, r: float) -> float:
 #: Detection, in order (DESIGN §2 steps 1-7): labelled points.
 DETECT_STAGES = (
     # the object alone: the voxels of the whole cloud decide, so the stage reads nothing beyond a point
-    Stage("voxels", ("xyz", "core"), (), lambda state, ctx: {}, feeds=(ISOLATION,),
+    Stage("voxels", ("xyz", "core"), (), lambda state, ctx: {}, feeds=(ISOLATION, OCCUPANCY),
           params=("isolate", "crop", "radius", "neighbors", "noise_tolerance")),
     Stage("isolate", ("xyz", "ids", "core"),
           ("xyz", "ids", "core", "colors", "input_normals", "removed", "removed_reasons"), _isolate,
@@ -799,19 +863,21 @@ DETECT_STAGES = (
           _neighbors, feeds=(RADIUS, RADIUS_SCALE, SPACING, NEIGHBOR_COUNTS),
           params=("neighbors", "radius", "noise_tolerance", "max_neighbors"),
           reach=lambda ctx, r: r),  # normals and roughness read the points within r
-    Stage("normals", ("xyz", "nbh", "input_normals"), ("normals", "centroids", "components", "n_components"),
-          _normals, feeds=(ORIENTATION, UNDEFINED_NORMALS), params=("use_normals", "toward")),
+    Stage("normals", ("xyz", "nbh", "input_normals", "radius", "radius_scale", "core"),
+          ("normals", "centroids", "components", "n_components", "ray_votes"),
+          _normals, needs=("occupancy",), feeds=(ORIENTATION, UNDEFINED_NORMALS), params=("use_normals", "toward")),
     Stage("roughness", ("xyz", "normals", "centroids", "nbh"), ("terms",), _roughness, feeds=(SCALES,),
           params=("method", "weights", "mu_r", "mu_theta")),
     Stage("score", ("xyz", "normals", "components", "nbh", "terms"), ("normals", "score", "depth", "is_length",
                                                                       "score_units"),
           _score, needs=("orientation", "scales"), feeds=(THRESHOLD,),
-          params=("method", "weights", "percentile", "sigma", "min_depth", "min_contrast"),
+          params=("method", "weights", "percentile", "sigma", "min_depth", "min_contrast", "noise_floor"),
           reach=lambda ctx, r: r),  # each neighbour's roughness
-    Stage("boundary", ("xyz", "normals", "nbh"), ("boundary", "boundary_band"), _boundary,
+    Stage("boundary", ("xyz", "normals", "nbh"), ("boundary", "boundary_band", "rim"), _boundary,
           params=("boundary_angle", "boundary_test"),
           reach=_boundary_reach),
-    Stage("labels", ("score", "depth", "boundary", "boundary_band", "radius", "nbh"), ("labels", "band"), _labels,
+    Stage("labels", ("score", "depth", "boundary", "boundary_band", "rim", "radius", "nbh"), ("labels", "band"),
+          _labels,
           needs=("threshold",),
           params=("min_depth", "nms"),
           reach=lambda ctx, r: r if ctx.detect.nms > 0 else 0.0),  # the scores of the neighbours within r

@@ -106,27 +106,71 @@ def histogram_percentile(stats: ScoreStats, percentile: float) -> float:
     return float(2.0 ** (lo + (k + min(max(frac, 0.0), 1.0)) * (hi - lo) / HIST_BINS))
 
 
-def threshold(stats: ScoreStats, *, percentile: float | None, sigma: float, floor: float = 0.0,
-              contrast: float = 0.0) -> float:
-    """xi: the ``percentile`` of |s|, or mean + ``sigma`` std without one; at least ``floor``.
+#: |s| / r at the apex of a crease of turning angle psi, for the plain centroid of a disc of radius r folded
+#: along a diameter: each half-disc's centroid lies 4 r / (3 pi) from the fold, lifted by sin(psi / 2) of that.
+CREASE_DEPTH = 4.0 / (3.0 * np.pi)
 
-    ``contrast`` > 0: xi is also at least ``contrast`` times the median |s|.
-    The median is the response of the cloud's typical surface.  On a
-    surface of smooth curvature alone (a sphere, a cylinder) |s| varies
-    little about it, and a relative rule alone would flag the upper tail;
-    on one of noise alone (half-normal |s|) mean + 1.5 std is 2.5 medians,
-    so a contrast of 2.5 leaves a noisy cloud to the relative rule.
+
+@dataclass(frozen=True)
+class Decision:
+    """The threshold xi and what set it.
+
+    ``rule``: which bound is the largest ("percentile", "relative" =
+    mean + sigma std, "contrast" = ``contrast`` x median |s|, "noise
+    floor" = ``noise_floor`` x the noise, "depth floor" = ``floor``);
+    ``noise``: the cloud's measured noise sigma (NaN: not measured);
+    ``sigmas``: xi in units of it.
     """
-    if contrast > 0 and stats.count:
-        floor = max(floor, contrast * histogram_percentile(stats, 50.0))
+
+    xi: float
+    rule: str
+    noise: float
+    sigmas: float
+
+    def crease_angle(self, radius: float) -> float:
+        """The turning angle (degrees) of the weakest crease whose apex reaches xi at radius r (NaN: none does)."""
+        x = self.xi / (CREASE_DEPTH * radius) if radius > 0 else float("nan")
+        return float(np.degrees(2 * np.arcsin(x))) if 0 <= x <= 1 else float("nan")
+
+
+def decide(stats: ScoreStats, *, percentile: float | None, sigma: float, floor: float = 0.0,
+           contrast: float = 0.0, noise_floor: float = 0.0, noise: float = float("nan")) -> Decision:
+    """xi: the ``percentile`` of |s|, or mean + ``sigma`` std without one; at least the floors.
+
+    ``contrast`` > 0: xi is also at least ``contrast`` times the median
+    |s|, the response of the cloud's typical surface: where that is smooth
+    curvature (a sphere, a cylinder), |s| varies little about the median
+    and nothing passes.  ``noise_floor`` > 0: xi is at least that many
+    ``noise`` sigmas (the cloud's measured noise, a length, for a score
+    that is one) above the median |s|: on a noisy plane the score's
+    deviation is 0.96-0.99 of the points' noise sigma, and on a curved one
+    it deviates so about its curvature's response, so a noisy smooth
+    surface gets no feature point whatever share of it a relative rule
+    would pass.  ``floor``: a fixed floor (the depth floor ``min_depth`` x r).
+    """
+    if not stats.count:
+        return Decision(float("nan"), "percentile" if percentile is not None else "relative", noise, float("nan"))
+    median = histogram_percentile(stats, 50.0)
+    bounds = {"depth floor": floor}
+    if contrast > 0:
+        bounds["contrast"] = contrast * median
+    if noise_floor > 0 and np.isfinite(noise):
+        bounds["noise floor"] = median + noise_floor * noise
     if percentile is not None:
-        xi = percentile_of(stats, percentile)
-    elif not stats.count:
-        xi = float("nan")
+        bounds["percentile"] = percentile_of(stats, percentile)
     else:
         mean = stats.total / stats.count
-        xi = float(mean + sigma * np.sqrt(max(stats.total_sq / stats.count - mean * mean, 0.0)))
-    return max(xi, floor)
+        bounds["relative"] = float(mean + sigma * np.sqrt(max(stats.total_sq / stats.count - mean * mean, 0.0)))
+    rule = max(bounds, key=lambda k: (bounds[k], k == "relative" or k == "percentile"))
+    xi = float(bounds[rule])
+    return Decision(xi, rule, float(noise), float(xi / noise) if noise > 0 else float("inf"))
+
+
+def threshold(stats: ScoreStats, *, percentile: float | None, sigma: float, floor: float = 0.0,
+              contrast: float = 0.0, noise_floor: float = 0.0, noise: float = float("nan")) -> float:
+    """xi of :func:`decide`."""
+    return decide(stats, percentile=percentile, sigma=sigma, floor=floor, contrast=contrast,
+                  noise_floor=noise_floor, noise=noise).xi
 
 
 def labels_above(score: np.ndarray, xi: float) -> np.ndarray:
