@@ -14,8 +14,10 @@ record), the share of clutter removed and of the object removed.  With
 counted.
 
 The table gives, per family and noise level, the mean and the worst F1
-over the files that have truth, and the other figures' means; the last
-rows the worst family.  ``--split check`` is for reporting only: rules are
+over the files that have truth, the boundary labels' precision over all
+their labels, and the other figures' means; the last rows the families'
+variants, worst first.  ``--rows FILE`` prints the table of rows written
+by ``--json`` instead of running.  ``--split check`` is for reporting only: rules are
 chosen on ``tune``.
 """
 
@@ -94,6 +96,13 @@ def _min(v):
     return float(np.min(v)) if v else float("nan")
 
 
+def _pooled(rows: list) -> float:
+    """The boundary labels' precision over all the rows' labels (files without a score left out)."""
+    scored = [r for r in rows if np.isfinite(r["boundary_precision"]) and not r["one_sided"]]
+    total = sum(r["boundary"] for r in scored)
+    return sum(r["boundary_precision"] * r["boundary"] for r in scored) / total if total else float("nan")
+
+
 def table(rows: list) -> str:
     groups = defaultdict(list)
     for r in rows:
@@ -113,7 +122,7 @@ def table(rows: list) -> str:
             out.append(f"| {f} | {nz} | {len(g)} | {_mean([r['f1'] for r in g]):.3f} | {_min([r['f1'] for r in g]):.3f} | "
                        f"{_mean([r['flagged'] for r in smooth]):.4f} | "
                        f"{max([r.get('lines', 0) for r in smooth], default=0)} | "
-                       f"{_mean([r['outward'] for r in g]):.4f} | {_mean([r['boundary_precision'] for r in g]):.3f} | "
+                       f"{_mean([r['outward'] for r in g]):.4f} | {_pooled(g):.3f} | "
                        f"{_mean([r['clutter_removed'] for r in g]):.3f} | {_mean([r['object_removed'] for r in g]):.4f} |")
     by_variant = defaultdict(list)
     for r in rows:
@@ -153,7 +162,11 @@ def main(argv=None) -> int:
     ap.add_argument("--lines", action="store_true", help="grow and count the lines on every family")
     ap.add_argument("--band", action="store_true", help="the truth band's measure instead")
     ap.add_argument("--only", default="", help="only files whose name contains this")
+    ap.add_argument("--rows", type=Path, help="print the table of these rows (from --json) instead")
     args = ap.parse_args(argv)
+    if args.rows:
+        print(table(json.loads(args.rows.read_text())))
+        return 0
     files = sorted((args.data / args.split).glob("*.npz"))
     files = [f for f in files if args.only in f.name]
     if not files:

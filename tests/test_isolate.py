@@ -135,3 +135,12 @@ def test_a_bad_crop_box_names_the_option(text):
 
     with pytest.raises(InvalidParameterError, match="crop|xmin"):
         DetectParams(crop=parse_box(text))
+
+
+def test_voxel_codes_and_keys_invert_each_other(rng):
+    from stoneline.method.isolate import voxel_codes, voxel_keys
+
+    pts = rng.normal(scale=50.0, size=(1000, 3))
+    codes = voxel_codes(pts, 0.7)
+    assert np.all(np.diff(codes) > 0)
+    assert np.array_equal(voxel_keys(codes), np.unique(np.floor(pts / 0.7).astype(np.int64), axis=0))

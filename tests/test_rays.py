@@ -12,7 +12,9 @@ def _sphere(rng, n=4000, r=10.0):
 
 
 def _occ(points, cell):
-    return rays.occupancy(rays.voxel_codes(points, cell), cell)
+    from stoneline.method import isolate
+
+    return rays.occupancy(isolate.voxel_keys(isolate.voxel_codes(points, cell)), cell)
 
 
 def test_a_closed_shape_votes_outward_and_an_inward_one_inward(rng):
@@ -48,7 +50,7 @@ def test_voters_depend_on_position_not_row(rng):
     a = rays.voters(pts, 1.0)
     perm = rng.permutation(len(pts))
     assert np.array_equal(rays.voters(pts[perm], 1.0), a[perm])
-    assert 0.05 < a.mean() < 0.2
+    assert 0.03 < a.mean() < 0.1
 
 
 def test_the_grid_is_coarsened_to_its_cap_and_no_further():

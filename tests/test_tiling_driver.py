@@ -259,3 +259,20 @@ def test_a_crop_that_empties_tiles_is_untiled_bit_for_bit(tmp_path):
     assert np.array_equal(tr.detection.labels, un.detection.labels)
     assert np.count_nonzero(tr.detection.labels == REMOVED) == sum(un.detection.info.removed.values())
     assert len(tr.lines.polylines) == len(un.lines.polylines)
+
+
+def test_ray_votes_turn_the_same_components_tiled(tmp_path):
+    """An open cylinder with noise (its top is a rim, the seed unreliable): the tiles sum the same ray votes."""
+    rng = np.random.default_rng(11)
+    th, z = rng.uniform(0, 2 * np.pi, 30_000), rng.uniform(0, 3, 30_000)
+    xyz = np.c_[np.cos(th), np.sin(th), z]
+    xyz += rng.normal(0, 0.01, xyz.shape)
+    path = tmp_path / "tube.npy"
+    np.save(path, xyz)
+    un = draw_cloud(read_cloud(path), DetectParams(), LineParams())
+    tr = draw_tiled(path, DetectParams(), LineParams(), TileParams(tiles=6, scheduler="inline"))
+    assert "ray votes decided" in un.detection.info.orientation
+    assert tr.detection.info.orientation == un.detection.info.orientation
+    assert np.array_equal(tr.detection.labels, un.detection.labels)
+    outward = np.einsum("ij,ij->i", np.asarray(tr.detection.normals[:, :2], float), xyz[:, :2]) > 0
+    assert outward.mean() > 0.99

@@ -8,10 +8,18 @@ with the points (the labels of the noise-free positions, as the PCEDNet
 noisy sets keep theirs).
 
 The truth band, ``TRUTH_BAND`` = 1.0 mean spacing each side of a truth
-curve, matches the PCEDNet ABC files: on the four here, the truth points
-lie a median 0.99-1.22 and at most 1.46-1.73 spacings from the nearest
-non-truth point; a band of 1.0 spacing on the generated boxes gives a
-median 1.0 and a maximum 1.6 by the same measure (``benchmarks/generated.py --band``).
+curve, was set by the PCEDNet ABC files here (4 files), two ways:
+
+- the share of points that are truth: 2.4, 7.0, 7.7 and 11.9 % there
+  (median 7.3 %); 5.8 % on the generated CAD parts (median over 262; 4.9 %
+  on the "mixed" ones), 1.2 spacings would match it;
+- how far a truth point lies from the nearest non-truth point: a median
+  0.99-1.22 and at most 1.46-1.73 spacings there; a median 1.56 (max 3.8,
+  the rims of thin parts) on the clean generated CAD parts
+  (``benchmarks/generated.py --band``), so a narrower band would match it.
+
+The two disagree in direction (the PCEDNet files are sampled more evenly
+than uniform random points); 1.0 sits between them.
 """
 
 from __future__ import annotations

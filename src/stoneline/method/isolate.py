@@ -125,6 +125,17 @@ def _codes(keys: np.ndarray) -> np.ndarray:
     return (k[:, 0] << (2 * _BITS)) | (k[:, 1] << _BITS) | k[:, 2]
 
 
+def voxel_codes(xyz: np.ndarray, cell: float) -> np.ndarray:
+    """The sorted, distinct codes of the voxels of side ``cell`` that hold ``xyz`` (:func:`voxel_keys` inverts)."""
+    return np.unique(_codes(_keys(xyz, cell))) if len(xyz) else np.zeros(0, np.int64)
+
+
+def voxel_keys(codes: np.ndarray) -> np.ndarray:
+    """The integer keys (m, 3) of voxel ``codes``."""
+    mask = (1 << _BITS) - 1
+    return np.stack([(codes >> (2 * _BITS)) & mask, (codes >> _BITS) & mask, codes & mask], axis=1) - _HALF
+
+
 def _keys(xyz: np.ndarray, cell: float) -> np.ndarray:
     """Voxel keys; a point farther than 2^20 cells from the origin goes to the grid's last layer.
 
@@ -301,7 +312,13 @@ def decide(st: VoxelStats, cell: float) -> Isolation:
         everything = np.ones(len(codes), dtype=bool)
         small = _components(st, codes, everything)
         if st.count[small].sum() >= CLUTTER_SHARE * st.count.sum():
-            ground, near, level = _ground(st, codes)
+            # the ground is looked for under what is left of the object (clutter beside a relief lying
+            # flat would otherwise stand on it, and the relief be taken for the floor)
+            rest = np.flatnonzero(~small)
+            sub = VoxelStats(keys=st.keys[rest], count=st.count[rest], s1=st.s1[rest], s2=st.s2[rest])
+            g, nr, level = _ground(sub, codes[rest])
+            ground, near = np.zeros(len(codes), bool), np.zeros(len(codes), bool)
+            ground[rest[g]], near[rest[nr]] = True, True
             reason[ground] = GROUND
             reason[near] = _NEAR_GROUND
             small = _components(st, codes, ~ground)

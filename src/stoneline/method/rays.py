@@ -36,7 +36,7 @@ MAX_CELLS = 256
 #: (and meet other objects far away), so a cloud that wide relative to r is left to the seeds.
 MAX_COARSEN = 4
 #: The share of the points that vote.
-VOTER_RATE = 1.0 / 8.0
+VOTER_RATE = 1.0 / 16.0
 #: A ray starts this many cells away from its point (past the voxels of the point's own surface).
 START = 1.5
 #: A ray that meets a voxel nearer than this many cells says nothing: the far side of a hollow
@@ -58,13 +58,6 @@ class Occupancy:
     @property
     def empty(self) -> bool:
         return self.grid.size == 0
-
-
-def voxel_codes(xyz: np.ndarray, cell: float) -> np.ndarray:
-    """The sorted, distinct integer keys (m, 3) of the voxels of side ``cell`` that hold ``xyz``."""
-    if not len(xyz):
-        return np.zeros((0, 3), np.int64)
-    return np.unique(np.floor(np.asarray(xyz, np.float64) / cell).astype(np.int64), axis=0)
 
 
 def occupancy(keys: np.ndarray, cell: float) -> Occupancy:

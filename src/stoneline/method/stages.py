@@ -191,28 +191,26 @@ ISOLATION = Summary("isolation", ("xyz", "core"), _voxel_part, _isolation_merge,
 
 def _occupancy_part(state: dict, ctx: Context) -> np.ndarray:
     if ctx.radius is None or ctx.detect.use_normals or ctx.viewpoint is not None:
-        return np.zeros((0, 3), np.int64)
+        return np.zeros(0, np.int64)
     own = state["core"] & ~_cropped(state["xyz"], ctx)
-    return rays.voxel_codes(state["xyz"][own], isolate.CELL * ctx.radius)
+    return isolate.voxel_codes(state["xyz"][own], isolate.CELL * ctx.radius)
 
 
 def _occupancy_merge(parts: list, ctx: Context) -> rays.Occupancy:
     """The cloud's occupied voxels (cell r), less those isolation removed: what the orientation's rays meet."""
     if ctx.radius is None:
         return rays.occupancy(np.zeros((0, 3), np.int64), 1.0)
-    keys = np.unique(np.concatenate(parts), axis=0) if len(parts) > 1 else parts[0]
+    codes = np.unique(np.concatenate(parts)) if len(parts) > 1 else parts[0]
     iso = ctx.summaries.get("isolation")
-    if iso is not None and iso.any and len(keys):
-        j = isolate._lookup(iso.codes, keys)
-        gone = np.zeros(len(keys), bool)
-        gone[j >= 0] = np.isin(iso.reason[j[j >= 0]], (isolate.FLOATER, isolate.GROUND))
-        keys = keys[~gone]
-    return rays.occupancy(keys, isolate.CELL * ctx.radius)
+    if iso is not None and iso.any and len(codes):
+        gone = iso.codes[np.isin(iso.reason, (isolate.FLOATER, isolate.GROUND))]
+        codes = codes[~np.isin(codes, gone)]
+    return rays.occupancy(isolate.voxel_keys(codes), isolate.CELL * ctx.radius)
 
 
 #: The occupied voxels of the whole cloud (after isolation) for the orientation's ray votes.
 OCCUPANCY = Summary("occupancy", ("xyz", "core"), _occupancy_part, _occupancy_merge,
-                    lambda ctx: np.zeros((0, 3), np.int64))
+                    lambda ctx: np.zeros(0, np.int64))
 
 
 def _removed_part(state: dict, ctx: Context) -> np.ndarray:
