@@ -37,6 +37,9 @@ MAX_CELLS = 256
 MAX_COARSEN = 4
 #: The share of the points that vote.
 VOTER_RATE = 1.0 / 16.0
+#: Only points whose neighbourhood is a surface vote: surface variation lambda_0 / sum below this (a plane
+#: with noise of 1 spacing ~0.03; leaves of a shrub joined to the object, whose MST sign is arbitrary, ~0.2).
+MAX_VARIATION = 0.1
 #: A ray starts this many cells away from its point (past the voxels of the point's own surface).
 START = 1.5
 #: A ray that meets a voxel nearer than this many cells says nothing: the far side of a hollow

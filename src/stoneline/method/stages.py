@@ -418,15 +418,21 @@ RADIUS_SCALE = Summary("radius_scale", ("radius_scale",), lambda s, ctx: s["radi
 
 
 def unoriented_normals(points: np.ndarray, nbh, params: DetectParams, input_normals=None):
-    """PCA normals and neighbourhood centroids; the file's normals instead with ``use_normals``."""
-    nrm, centroids, _ = normals.pca_normals(points, nbh.idx, nbh.counts)
+    """PCA normals, neighbourhood centroids and surface variation; the file's normals instead with ``use_normals``.
+
+    The surface variation is lambda_0 / (lambda_0 + lambda_1 + lambda_2) of the neighbourhood
+    (0 on a plane, 1/3 on a scatter).
+    """
+    nrm, centroids, evals = normals.pca_normals(points, nbh.idx, nbh.counts)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        variation = evals[:, 0] / evals.sum(axis=1)
     if params.use_normals:
         if input_normals is None:
             raise InvalidInputError("--use-normals was given but the input carries no normals")
         length = np.linalg.norm(input_normals, axis=1, keepdims=True)
         with np.errstate(invalid="ignore", divide="ignore"):
             nrm = np.where(length > 0, input_normals / length, np.nan)
-    return nrm, centroids
+    return nrm, centroids, variation
 
 
 #: The orientation allows for noise from this many radii of ``neighbors`` (about 0.65 spacings) up: a
@@ -445,7 +451,7 @@ def noise_sigma(radius: float, scale: "RadiusScale | None") -> float:
 def _normals(state: dict, ctx: Context) -> dict:
     """PCA normals (Eq. 2), oriented by one spanning tree over the piece (DESIGN §2.2)."""
     p = ctx.detect
-    nrm, centroids = unoriented_normals(state["xyz"], state["nbh"], p, state.get("input_normals"))
+    nrm, centroids, variation = unoriented_normals(state["xyz"], state["nbh"], p, state.get("input_normals"))
     comp, n_comp, votes = None, None, {}
     if not p.use_normals:
         nrm, n_comp, comp = normals.orient_normals(state["xyz"], nrm, state["nbh"].idx, direction=p.toward,
@@ -453,7 +459,8 @@ def _normals(state: dict, ctx: Context) -> dict:
                                                    noise=noise_sigma(state["radius"], state["radius_scale"]))
         occ = ctx.summaries.get("occupancy") if ctx.summaries else None
         if occ is not None and ctx.viewpoint is None and not occ.empty:
-            voter = rays.voters(state["xyz"], state["radius"]) & state["core"]
+            # the voters: points of a surface (a shrub's leaves, joined to the object, scatter)
+            voter = rays.voters(state["xyz"], state["radius"]) & state["core"] & (variation < rays.MAX_VARIATION)
             votes = rays.component_votes(rays.ray_votes(state["xyz"], nrm, occ, voter), comp, voter)
     return {"normals": nrm, "centroids": centroids, "components": comp, "n_components": n_comp,
             "ray_votes": votes}
