@@ -261,7 +261,7 @@ def detect_points(points: np.ndarray, params: DetectParams = DetectParams(), *, 
         radius, scale = params.radius, None
     elif cache is not None:  # what the radius depends on: the points, neighbors and the noise rule
         key = ("radius", hashlib.sha1(np.ascontiguousarray(points).tobytes()).hexdigest(), params.neighbors,
-               params.noise_tolerance)
+               params.noise_tolerance, params.noise_floor > 0)
         radius, scale = cache.remembered(key, lambda: cloud_radius(points, params))
     else:
         radius, scale = cloud_radius(points, params)

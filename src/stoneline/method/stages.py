@@ -267,14 +267,15 @@ def automatic_radius(points: np.ndarray, params: DetectParams, *, tree=None,
                      expected: float | None = None) -> tuple[float, RadiusScale]:
     """The radius of ``expected`` (default ``params.neighbors``) neighbours, grown by the noise rule.
 
-    The noise is measured at that radius (:func:`~stoneline.method.neighbors.noise_level`)
-    and scales it by :func:`~stoneline.method.neighbors.noise_scale`.  A
+    The noise is measured at that radius (:func:`~stoneline.method.neighbors.noise_levels`)
+    and scales it by :func:`~stoneline.method.neighbors.noise_scale`; with no noise rule
+    (``noise_tolerance`` None) it is still measured for the threshold's noise floor.  A
     sample of the cloud (``expected`` below ``neighbors``) measures the noise
     at its own, wider radius: nu is rescaled to the cloud's radius (the
     sample's curvature sag then counts a little more).
     """
     r = float(neighbors.estimate_radius(points, params.neighbors if expected is None else expected, tree=tree))
-    if params.noise_tolerance is None:
+    if params.noise_tolerance is None and params.noise_floor <= 0:
         return r, RadiusScale(float("nan"), 1.0)
     if expected is None or expected >= params.neighbors:
         nu, sigma = neighbors.noise_levels(points, r, tree=tree)
@@ -282,6 +283,8 @@ def automatic_radius(points: np.ndarray, params: DetectParams, *, tree=None,
         widen = float(np.sqrt(params.neighbors / expected))
         nu, sigma = neighbors.noise_levels(points, r * widen, tree=tree)
         nu *= widen
+    if params.noise_tolerance is None:  # no growth: the noise is measured for the threshold's floor alone
+        return r, RadiusScale(float("nan"), 1.0, sigma)
     factor = neighbors.noise_scale(nu, params.noise_tolerance)
     return r * factor, RadiusScale(nu, factor, sigma)
 
