@@ -25,12 +25,12 @@ nbh            :class:`~stoneline.method.neighbors.Neighborhoods` (without the d
 full           (n,) bool: every slot of the row is within r (farther neighbours may be missing)
 nn, local      distance to the nearest distinct and to the 4th neighbour
 copies         (gone, kept): input rows of merged duplicates and of their copy kept
-normals        (n, 3) unit normals; components (n,) int32 or None
+normals        (n, 3) unit normals; components (n,) int32 or None; ray_votes: component -> votes on its side
 centroids      neighbourhood centroids; terms: roughness terms (dict)
 score, depth   signed score s_i; plain centroid depth of a unit-free score or None
 is_length      whether the score is a length; score_units: "length"/"ratio"/None
 boundary       (n,) bool: the boundary test passed (``boundary_test``: robust, or the angle criterion);
-               boundary_band: and the band the boundary lines grow from
+               boundary_band: and the band the boundary lines grow from; rim: the rims of thin parts (ridges)
 labels, band   (n,) uint8: the labels, and the band the lines grow from
 refined        points after refinement; sparse: kind -> sparse points
 lines          polylines grown in the piece
@@ -861,7 +861,7 @@ def _halo_sparse(ctx: Context, r: float) -> float:
 DETECT_STAGES = (
     # the object alone: the voxels of the whole cloud decide, so the stage reads nothing beyond a point
     Stage("voxels", ("xyz", "core"), (), lambda state, ctx: {}, feeds=(ISOLATION, OCCUPANCY),
-          params=("isolate", "crop", "radius", "neighbors", "noise_tolerance")),
+          params=("isolate", "crop", "radius", "neighbors", "noise_tolerance", "use_normals")),
     Stage("isolate", ("xyz", "ids", "core"),
           ("xyz", "ids", "core", "colors", "input_normals", "removed", "removed_reasons"), _isolate,
           needs=("isolation",), feeds=(REMOVED,),
@@ -869,7 +869,7 @@ DETECT_STAGES = (
     Stage("neighbors", ("xyz",), ("xyz", "ids", "core", "colors", "input_normals", "radius", "radius_scale", "width",
                                   "nbh", "full", "nn", "local", "copies"),
           _neighbors, feeds=(RADIUS, RADIUS_SCALE, SPACING, NEIGHBOR_COUNTS),
-          params=("neighbors", "radius", "noise_tolerance", "max_neighbors"),
+          params=("neighbors", "radius", "noise_tolerance", "noise_floor", "max_neighbors"),
           reach=lambda ctx, r: r),  # normals and roughness read the points within r
     Stage("normals", ("xyz", "nbh", "input_normals", "radius", "radius_scale", "core"),
           ("normals", "centroids", "components", "n_components", "ray_votes"),
