@@ -36,6 +36,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 from generate import load
+from pcednet import exact_f1  # the PCEDNet benchmark's metric: precision, recall, F1
 
 from stoneline.labels import BOUNDARY, REMOVED, RIDGE, VALLEY
 from stoneline.method.params import PRESETS
@@ -43,12 +44,6 @@ from stoneline.method.run import detect_points, lines_from_detection
 
 #: A boundary label is right within this many spacings of the patch's border (the band, plus the detector's own).
 BORDER_TOLERANCE = 2.5
-
-
-def exact_f1(predicted: np.ndarray, truth: np.ndarray) -> float:
-    tp = int(np.count_nonzero(predicted & truth))
-    wrong = int(np.count_nonzero(predicted ^ truth))
-    return 2 * tp / (2 * tp + wrong) if tp + wrong else 1.0
 
 
 def score(path: Path, params, lines: bool = False) -> dict:
@@ -66,7 +61,7 @@ def score(path: Path, params, lines: bool = False) -> dict:
     row = {"file": path.name, "family": meta["family"], "variant": meta["variant"], "noise": meta["noise"],
            "uneven": meta["uneven"], "one_sided": meta["one_sided"], "clutter": meta["clutter"],
            "points": len(truth), "truth_share": float(truth.mean()), "flagged": float(pred[obj].mean()),
-           "f1": exact_f1(pred, truth) if truth.any() else float("nan"),
+           "f1": exact_f1(pred, truth)[2] if truth.any() else float("nan"),
            "kind_accuracy": float(np.mean(det.labels[pred & truth] == a["truth"][pred & truth]))
            if (pred & truth).any() else float("nan"),
            "outward": outward, "boundary": int(bnd.sum()),

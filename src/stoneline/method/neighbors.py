@@ -255,16 +255,22 @@ def position_sample(points: np.ndarray, size: int, seed: int = 0) -> np.ndarray:
     return np.flatnonzero(_hash_below(p, lo, scale, np.uint64(seed), limit))
 
 
+@nb.njit(cache=True, inline="always")
+def mix_hash(h, v):  # pragma: no cover - numba
+    """One splitmix64 step of a position hash: ``h`` (uint64) with one quantised coordinate ``v`` (uint64)."""
+    h ^= v + np.uint64(0x632BE59BD9B4E019)
+    h = (h ^ (h >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    h = (h ^ (h >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return h ^ (h >> np.uint64(31))
+
+
 @nb.njit(cache=True, parallel=True)
 def _hash_below(p, lo, scale, seed, limit):  # pragma: no cover - numba
     out = np.empty(len(p), dtype=np.bool_)
     for i in nb.prange(len(p)):
         h = seed * np.uint64(0x9E3779B97F4A7C15)
         for a in range(3):
-            h ^= np.uint64(min(max((p[i, a] - lo[a]) * scale, 0.0), 1048575.0)) + np.uint64(0x632BE59BD9B4E019)
-            h = (h ^ (h >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-            h = (h ^ (h >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-            h = h ^ (h >> np.uint64(31))
+            h = mix_hash(h, np.uint64(min(max((p[i, a] - lo[a]) * scale, 0.0), 1048575.0)))
         out[i] = float(h >> np.uint64(11)) < limit
     return out
 

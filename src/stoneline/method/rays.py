@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from stoneline.method.neighbors import mix_hash
+
 #: At most this many cells a side of the grid ...
 MAX_CELLS = 256
 #: ... merged from at most this many cells of side r a side: a coarser grid's rays start past whole parts
@@ -85,13 +87,11 @@ def occupancy(keys: np.ndarray, cell: float) -> Occupancy:
 
 @nb.njit(cache=True)
 def _hash_voter(p, q, limit):  # pragma: no cover - numba
+    # quantised in absolute local coordinates (not to a bounding box, as position_sample's): a tile
+    # and the whole cloud hash a point alike
     h = np.uint64(0x9E3779B97F4A7C15)
     for a in range(3):
-        v = np.int64(np.floor(p[a] * q))
-        h ^= np.uint64(v & 0xFFFFFFFFFFFF) + np.uint64(0x632BE59BD9B4E019)
-        h = (h ^ (h >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-        h = (h ^ (h >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-        h = h ^ (h >> np.uint64(31))
+        h = mix_hash(h, np.uint64(np.int64(np.floor(p[a] * q)) & 0xFFFFFFFFFFFF))
     return float(h >> np.uint64(11)) < limit
 
 

@@ -476,8 +476,6 @@ class Orientation:
     rule: str
     components: int | None
     flips: tuple
-    turned: int = 0
-    decided: int = 0
 
 
 def _orientation_rule(ctx: Context) -> str:
@@ -508,7 +506,7 @@ def _orientation_merge(parts: list, ctx: Context) -> Orientation:
         flips, n_comp = orientation.solve_orientation(parts, report=report)
     if report.get("decided"):
         rule += f"; ray votes decided {report['decided']} of {n_comp} components, turned {report['turned']}"
-    return Orientation(rule, n_comp, tuple(flips), report.get("turned", 0), report.get("decided", 0))
+    return Orientation(rule, n_comp, tuple(flips))
 
 
 def _undefined_part(state: dict, ctx: Context) -> int:
