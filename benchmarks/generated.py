@@ -1,7 +1,7 @@
 """Score the detection on a generated set (``benchmarks/generate.py``): per family and noise level.
 
     python benchmarks/generated.py DIR [--split tune|check] [--preset default|paper] [--json rows.json]
-                                       [--lines] [--band]
+                                       [--lines] [--band] [--only TEXT] [--every K]
 
 Per file: the exact per-point crease F1 (ridge or valley against the truth
 band, the PCEDNet benchmark's metric; clutter points count as flagged when
@@ -157,13 +157,14 @@ def main(argv=None) -> int:
     ap.add_argument("--lines", action="store_true", help="grow and count the lines on every family")
     ap.add_argument("--band", action="store_true", help="the truth band's measure instead")
     ap.add_argument("--only", default="", help="only files whose name contains this")
+    ap.add_argument("--every", type=int, default=1, help="every K-th file only (the sweeps' sample)")
     ap.add_argument("--rows", type=Path, help="print the table of these rows (from --json) instead")
     args = ap.parse_args(argv)
     if args.rows:
         print(table(json.loads(args.rows.read_text())))
         return 0
     files = sorted((args.data / args.split).glob("*.npz"))
-    files = [f for f in files if args.only in f.name]
+    files = [f for f in files if args.only in f.name][::max(args.every, 1)]
     if not files:
         print(f"{args.data / args.split}: no generated files (python benchmarks/generate.py --out {args.data})",
               file=sys.stderr)

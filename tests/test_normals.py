@@ -241,3 +241,32 @@ def test_thin_sheet_with_a_rolled_edge_faces_outward():
     assert defined.mean() > 0.97  # PCA across a sheet this thin sees both faces near the rims
     assert (dots[defined] > 0).mean() >= 0.995
     assert (dots > 0).mean() >= 0.99
+
+
+def test_decisive_side_votes_link_a_patch_to_the_outside_over_the_seed(rng):
+    from stoneline.method import rays
+    from stoneline.method.neighbors import radius_neighbors
+    from stoneline.method.normals import orient_normals, pca_normals
+
+    a = np.c_[rng.uniform(0, 1, (2000, 2)), np.zeros(2000)]
+    pts = np.vstack([a, a + [5.0, 0, 0]])
+    nbh = radius_neighbors(pts, 0.06, 32)
+    nrm, _, _ = pca_normals(pts, nbh.idx, nbh.counts)
+    side = np.zeros(len(pts), np.int8)
+    voters = 2000 + rng.choice(2000, 100, replace=False)
+    side[voters] = -np.sign(nrm[voters, 2]).astype(np.int8)  # the second plane's outside is -z
+    out, n_comp = orient_normals(pts, nrm, nbh.idx, side=side)
+    both = side.copy()
+    top = rng.choice(2000, 100, replace=False)
+    both[top] = np.sign(nrm[top, 2]).astype(np.int8)  # the first plane's outside is +z
+    out2, n2, comp = orient_normals(pts, nrm, nbh.idx, side=both, return_components=True)
+    assert n2 == 2 and comp[0] != comp[-1]  # the outside node joins no parts
+    assert np.all(out2[:2000, 2] > 0) and np.all(out2[2000:, 2] < 0)
+    assert np.all(out[:2000, 2] > 0)  # no votes: the seed toward +z
+    assert np.all(out[2000:, 2] < 0)  # the votes overrule its seed
+    few = np.zeros_like(side)
+    few[voters[: rays.MIN_VOTES - 1]] = side[voters[: rays.MIN_VOTES - 1]]
+    assert np.all(orient_normals(pts, nrm, nbh.idx, side=few)[0][:, 2] > 0)  # too few votes: the seed
+    split = side.copy()
+    split[voters[::2]] *= -1  # half for, half against: not decisive
+    assert np.all(orient_normals(pts, nrm, nbh.idx, side=split)[0][:, 2] > 0)

@@ -12,7 +12,9 @@ across a sheet; and the tree is built in two stages: the edges along a face
 (weight 1 - |n_j . R(n_i)| + max |n . e| small) join patches by Kruskal,
 then the patches are joined in order of the summed votes of all the edges
 between them, so that many edges straight across a sheet outvote a few
-along a rim whose normals are poorly defined.  Each component's sign is
+along a rim whose normals are poorly defined; a patch that the ray votes
+(:mod:`~stoneline.method.rays`) decide is linked to an "outside" node in the
+same order, by its votes' sum.  Each component not linked so has the sign of
 the majority of its SEED_POINTS extreme points along a direction d, their
 normals pointed along d (near the support point of a closed surface the
 outward normals point along d); or, when the cloud records a sensor
@@ -25,6 +27,8 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
+
+from stoneline.method import rays
 
 
 @nb.njit(cache=True)
@@ -306,6 +310,10 @@ SEED_POINTS = 32
 _OFF_PLANE = 1.0
 #: An edge's offsets along the normals count beyond this many sigmas of the cloud's noise.
 NOISE_SHRINK = 2.0
+#: A patch's decisive side votes (one point in 1 / rays.VOTER_RATE votes) link it to the outside with this
+#: weight per vote, against the summed relations (each in [-1, 1]) of the edges between two patches
+#: (chosen on the generated tune split: 1, 4, 16 gave 0.953, 0.951, 0.951 of the normals outward).
+SIDE_WEIGHT = 1.0
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -421,6 +429,15 @@ def _find_parity(parent, parity, x):  # pragma: no cover - numba
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _find(parent, x):  # pragma: no cover - numba
+    """Root of ``x`` in a plain union-find (path halving)."""
+    while parent[x] != x:
+        parent[x] = parent[parent[x]]
+        x = parent[x]
+    return x
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _union(parent, parity, size, ru, rv, rel):  # pragma: no cover - numba
     """Link the roots ``ru`` and ``rv`` with relative parity ``rel``."""
     if size[ru] < size[rv]:
@@ -442,24 +459,31 @@ def _roots_relation(points, normals, parent, parity, u, v, noise):  # pragma: no
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewpoint, noise):  # pragma: no cover
-    """Patches by Kruskal on the reliable edges, then the patches' relative signs by votes.
+def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewpoint, noise,
+                   side, side_weight, min_votes, decisive):  # pragma: no cover
+    """Patches by Kruskal on the reliable edges, then the patches' relative signs and sides by votes.
 
     A union-find whose links also record the relative sign (parity 1 =
     opposite): each point's sign relative to its component's root is the
     product along the tree path.  Stage 1 joins the edges of weight up to
     the patch weight in increasing order (a minimum spanning forest: the
     faces of the surface).  Stage 2: every other edge between two patches
-    votes n_v . R(n_u) on their relative sign; the patch pairs are joined
-    in decreasing |sum of votes| (a maximum spanning tree on agreement), so
-    that many edges straight across a sheet outvote a few along a rim whose
-    normals are poorly defined.  Returns the sign per point, the number of
-    components with a defined normal and each point's root.
+    votes n_v . R(n_u) on their relative sign, and every patch whose points'
+    ``side`` votes (+1: the normal as given faces out, -1: in, 0: none) are
+    decisive (at least ``min_votes``, their sum at least ``decisive`` of
+    their number) votes ``side_weight`` x their sum on its link to an
+    "outside" node (index n).  The links are made in decreasing |vote| (a
+    maximum spanning tree on agreement), so that many edges straight across
+    a sheet outvote a few along a rim whose normals are poorly defined, and
+    a patch that the rays clearly see from outside is not turned over by a
+    weak seam to a patch that noise turned.  Returns the sign per point,
+    the number of components with a defined normal and each point's root.
     """
     n = len(points)
-    parent = np.arange(n).astype(np.int32)
-    parity = np.zeros(n, dtype=np.uint8)
-    size = np.ones(n, dtype=np.int32)
+    out = n  # the outside node
+    parent = np.arange(n + 1).astype(np.int32)
+    parity = np.zeros(n + 1, dtype=np.uint8)
+    size = np.ones(n + 1, dtype=np.int32)
     n_ok = 0
     for i in range(n):
         if ok[i]:
@@ -473,11 +497,26 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewp
             continue
         _union(parent, parity, size, ru, rv, flip ^ (1 if rel < 0 else 0))
         joined += 1
-    if joined < n_ok - 1 and m_patch < len(eu):
-        # stage 2: votes of the remaining edges between patches, summed per patch pair
+    # the patches' side votes, on their roots' signs
+    total = np.zeros(n)
+    count = np.zeros(n, dtype=np.int64)
+    n_side = 0
+    for i in range(n):
+        if ok[i] and side[i] != 0:
+            r, p = _find_parity(parent, parity, i)
+            total[r] += -side[i] if p else side[i]
+            count[r] += 1
+    for r in range(n):
+        if count[r] >= min_votes and abs(total[r]) >= decisive * count[r]:
+            n_side += 1
+    conn = np.empty(0, dtype=np.int32)  # the connectivity alone, where the outside node joins roots
+    if n_side > 0:
+        conn = np.empty(n + 1, dtype=np.int32)
+    if n_side > 0 or (joined < n_ok - 1 and m_patch < len(eu)):
+        # stage 2: votes of the remaining edges between patches, summed per patch pair, and the sides
         m2 = len(eu) - m_patch
-        key = np.empty(m2, dtype=np.int64)
-        vote = np.empty(m2)
+        key = np.empty(m2 + n_side, dtype=np.int64)
+        vote = np.empty(m2 + n_side)
         q = 0
         for t in range(m_patch, len(eu)):
             ru, rv, flip, rel = _roots_relation(points, normals, parent, parity, eu[t], ev[t], noise)
@@ -487,9 +526,14 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewp
                 rel = -rel  # the vote on the roots' relative sign
             if ru > rv:
                 ru, rv = rv, ru
-            key[q] = np.int64(ru) * n + rv
+            key[q] = np.int64(ru) * (n + 1) + rv
             vote[q] = rel
             q += 1
+        for r in range(n):
+            if count[r] >= min_votes and abs(total[r]) >= decisive * count[r]:
+                key[q] = np.int64(r) * (n + 1) + out
+                vote[q] = side_weight * total[r]
+                q += 1
         key = key[:q]
         vote = vote[:q]
         order = np.argsort(key, kind="mergesort")
@@ -507,16 +551,27 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewp
         pk = pk[:npair]
         pv_ = pv_[:npair]
         order = np.argsort(-np.abs(pv_), kind="mergesort")
+        if n_side > 0:
+            # the components are what the edges join, not the outside: separate parts stay separate
+            conn[:] = parent
+            for a in range(npair):
+                u = np.int32(pk[a] // (n + 1))
+                v = np.int32(pk[a] % (n + 1))
+                if v != out:
+                    cu, cv = _find(conn, u), _find(conn, v)
+                    if cu != cv:
+                        conn[cv] = cu
         for a in range(npair):
-            if joined >= n_ok - 1:
+            if joined >= n_ok:
                 break
             t = order[a]
-            ru, pu = _find_parity(parent, parity, np.int32(pk[t] // n))
-            rv, pv = _find_parity(parent, parity, np.int32(pk[t] % n))
+            ru, pu = _find_parity(parent, parity, np.int32(pk[t] // (n + 1)))
+            rv, pv = _find_parity(parent, parity, np.int32(pk[t] % (n + 1)))
             if ru == rv:
                 continue
             _union(parent, parity, size, ru, rv, pu ^ pv ^ (1 if pv_[t] < 0 else 0))
             joined += 1
+    out_root, out_par = _find_parity(parent, parity, out)
     # per point: root and parity; per component: the vote of its SEED_POINTS highest points
     root = np.empty(n, dtype=np.int64)
     par = np.empty(n, dtype=np.uint8)
@@ -527,9 +582,9 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewp
         par[i] = p
         height[i] = points[i, 0] * d[0] + points[i, 1] * d[1] + points[i, 2] * d[2]
     order = np.argsort(-height, kind="mergesort")  # highest first; equal heights: the lower index first
-    taken = np.zeros(n, dtype=np.int64)
-    vote = np.zeros(n)
-    first = np.full(n, -1.0)  # the facing of the highest point: breaks a tied vote
+    taken = np.zeros(n + 1, dtype=np.int64)
+    vote = np.zeros(n + 1)
+    first = np.full(n + 1, -1.0)  # the facing of the highest point: breaks a tied vote
     n_comp = 0
     for a in range(n):
         i = order[a]
@@ -555,15 +610,29 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewp
         vote[r] += f
         taken[r] += 1
     sign = np.ones(n)
+    comp = root
+    if n_side > 0:
+        comp = np.empty(n, dtype=np.int64)
+        n_comp = 0
+        counted = np.zeros(n + 1, dtype=np.bool_)
+        for i in range(n):
+            c = _find(conn, i)
+            comp[i] = c
+            if ok[i] and not counted[c]:
+                counted[c] = True
+                n_comp += 1
     for i in range(n):
         if not ok[i]:
             continue
         r = root[i]
-        sg = 1.0 if vote[r] > 0 or (vote[r] == 0 and first[r] > 0) else -1.0
+        if r == out_root:
+            sg = 1.0 if out_par == 0 else -1.0  # the outside node's sign is +1
+        else:
+            sg = 1.0 if vote[r] > 0 or (vote[r] == 0 and first[r] > 0) else -1.0
         if par[i]:
             sg = -sg
         sign[i] = sg
-    return sign, n_comp, root
+    return sign, n_comp, comp
 
 
 def orient_normals(
@@ -576,6 +645,7 @@ def orient_normals(
     viewpoint: np.ndarray | None = None,
     return_components: bool = False,
     noise: float = 0.0,
+    side: np.ndarray | None = None,
 ):
     """Consistently orient ``normals`` by a minimum spanning tree.
 
@@ -597,6 +667,11 @@ def orient_normals(
     noise : float, default=0.0
         The cloud's noise sigma (a length): edges' offsets along the normals
         count beyond NOISE_SHRINK of it (:func:`_edge_relation`).
+    side : (n,) int8 ndarray, optional
+        Per point +1 where its normal as given faces out, -1 where it faces
+        in, 0 where it is not known (:func:`stoneline.method.rays.ray_votes`):
+        a patch whose votes are decisive is linked to the outside with
+        SIDE_WEIGHT x their sum, in the same order as the patches' links.
 
     Returns
     -------
@@ -629,8 +704,10 @@ def orient_normals(
         m_patch = 0
     use_vp = viewpoint is not None
     vp = np.asarray(viewpoint, dtype=np.float64).reshape(3) if use_vp else np.zeros(3)
+    side = np.zeros(n, np.int8) if side is None else np.asarray(side, np.int8)
     sign, n_comp, root = _orient_kernel(points, normals, ok, eu, ev, m_patch, d, vp, use_vp,
-                                        NOISE_SHRINK * float(noise))
+                                        NOISE_SHRINK * float(noise), side, float(SIDE_WEIGHT),
+                                        int(rays.MIN_VOTES), float(rays.DECISIVE))
     if not return_components:
         return normals * sign[:, None], int(n_comp)
     comp = np.full(n, -1, dtype=np.int32)

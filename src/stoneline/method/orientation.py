@@ -32,7 +32,8 @@ class OrientationPart:
     (height along the seed direction, how the normal faces the seed
     direction or viewpoint) of its SEED_POINTS highest owned points; ``ids``, ``core``,
     ``comp``, ``normals``: the band records (input row, owned, component,
-    float32 normal) of the points near the core's border.
+    float32 normal) of the points near the core's border; ``rays``:
+    component -> (sum, count) of its side votes.
     """
 
     components: int

@@ -13,7 +13,12 @@ normal meets the surface's far side.  Each voter gives +1 when the ray
 along its normal escapes and the one against it meets the cloud at least
 ``FAR`` cells away, -1 the other way round, 0 otherwise (an open sheet,
 where both escape; a hollow, whose near side is as near as a groove's
-other wall).  A component whose votes are decisive (:func:`decisive`) is
+other wall).  The votes are cast on the unoriented normals and used twice:
+inside the spanning tree, a patch whose own votes are decisive
+(:func:`decisive`) is linked to the outside with their weight, among the
+links between patches (:func:`~stoneline.method.normals.orient_normals`'s
+``side``), so that a patch the rays clearly see from outside is not turned
+over by a weak seam; and after it, a component whose votes are decisive is
 turned to face the way they say; otherwise its seed stands.
 
 The grid is that of isolation (cell r, anchored at the local origin),

@@ -452,19 +452,31 @@ def noise_sigma(radius: float, scale: "RadiusScale | None") -> float:
 
 
 def _normals(state: dict, ctx: Context) -> dict:
-    """PCA normals (Eq. 2), oriented by one spanning tree over the piece (DESIGN §2.2)."""
+    """PCA normals (Eq. 2), oriented by one spanning tree over the piece (DESIGN §2.2).
+
+    The ray votes (:mod:`~stoneline.method.rays`), cast on the unoriented
+    normals, link each patch they decide to the outside inside the tree
+    (``orient_normals``'s ``side``), and are summed per component for the
+    merge.
+    """
     p = ctx.detect
     nrm, centroids, variation = unoriented_normals(state["xyz"], state["nbh"], p, state.get("input_normals"))
     comp, n_comp, votes = None, None, {}
     if not p.use_normals:
-        nrm, n_comp, comp = normals.orient_normals(state["xyz"], nrm, state["nbh"].idx, direction=p.toward,
-                                                   viewpoint=ctx.viewpoint, return_components=True,
-                                                   noise=noise_sigma(state["radius"], state["radius_scale"]))
         occ = ctx.summaries.get("occupancy") if ctx.summaries else None
+        side = voter = None
         if occ is not None and ctx.viewpoint is None and not occ.empty:
             # the voters: points of a surface (a shrub's leaves, joined to the object, scatter)
             voter = rays.voters(state["xyz"], state["radius"]) & state["core"] & (variation < rays.MAX_VARIATION)
-            votes = rays.component_votes(rays.ray_votes(state["xyz"], nrm, occ, voter), comp, voter)
+            side = rays.ray_votes(state["xyz"], nrm, occ, voter)
+        given = nrm
+        nrm, n_comp, comp = normals.orient_normals(state["xyz"], nrm, state["nbh"].idx, direction=p.toward,
+                                                   viewpoint=ctx.viewpoint, return_components=True,
+                                                   noise=noise_sigma(state["radius"], state["radius_scale"]),
+                                                   side=side)
+        if side is not None:
+            turned = np.einsum("ij,ij->i", given, nrm) < 0  # the votes as the oriented normals face
+            votes = rays.component_votes(np.where(turned, -side, side).astype(np.int8), comp, voter)
     return {"normals": nrm, "centroids": centroids, "components": comp, "n_components": n_comp,
             "ray_votes": votes}
 
