@@ -460,7 +460,7 @@ def _roots_relation(points, normals, parent, parity, u, v, noise):  # pragma: no
 
 @nb.njit(cache=True, error_model="numpy")
 def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewpoint, noise,
-                   side, side_weight, min_votes, decisive):  # pragma: no cover
+                   side, side_weight):  # pragma: no cover
     """Patches by Kruskal on the reliable edges, then the patches' relative signs and sides by votes.
 
     A union-find whose links also record the relative sign (parity 1 =
@@ -470,7 +470,7 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewp
     faces of the surface).  Stage 2: every other edge between two patches
     votes n_v . R(n_u) on their relative sign, and every patch whose points'
     ``side`` votes (+1: the normal as given faces out, -1: in, 0: none) are
-    decisive (at least ``min_votes``, their sum at least ``decisive`` of
+    decisive (:func:`stoneline.method.rays.decisive`: enough, their sum a share of
     their number) votes ``side_weight`` x their sum on its link to an
     "outside" node (index n).  The links are made in decreasing |vote| (a
     maximum spanning tree on agreement), so that many edges straight across
@@ -507,7 +507,7 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewp
             total[r] += -side[i] if p else side[i]
             count[r] += 1
     for r in range(n):
-        if count[r] >= min_votes and abs(total[r]) >= decisive * count[r]:
+        if rays.decisive(total[r], count[r]) != 0:
             n_side += 1
     conn = np.empty(0, dtype=np.int32)  # the connectivity alone, where the outside node joins roots
     if n_side > 0:
@@ -530,7 +530,7 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewp
             vote[q] = rel
             q += 1
         for r in range(n):
-            if count[r] >= min_votes and abs(total[r]) >= decisive * count[r]:
+            if rays.decisive(total[r], count[r]) != 0:
                 key[q] = np.int64(r) * (n + 1) + out
                 vote[q] = side_weight * total[r]
                 q += 1
@@ -706,8 +706,7 @@ def orient_normals(
     vp = np.asarray(viewpoint, dtype=np.float64).reshape(3) if use_vp else np.zeros(3)
     side = np.zeros(n, np.int8) if side is None else np.asarray(side, np.int8)
     sign, n_comp, root = _orient_kernel(points, normals, ok, eu, ev, m_patch, d, vp, use_vp,
-                                        NOISE_SHRINK * float(noise), side, float(SIDE_WEIGHT),
-                                        int(rays.MIN_VOTES), float(rays.DECISIVE))
+                                        NOISE_SHRINK * float(noise), side, float(SIDE_WEIGHT))
     if not return_components:
         return normals * sign[:, None], int(n_comp)
     comp = np.full(n, -1, dtype=np.int32)

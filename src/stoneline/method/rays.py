@@ -203,7 +203,8 @@ def component_votes(votes: np.ndarray, comp: np.ndarray, mask: np.ndarray) -> di
     return {int(k): (int(round(total[k])), int(count[k])) for k in np.flatnonzero(count)}
 
 
-def decisive(total: int, count: int) -> int:
+@nb.njit(cache=True)
+def decisive(total, count):  # pragma: no cover - numba (also called from Python)
     """+1 or -1 where ``count`` non-zero votes summing to ``total`` decide the side, else 0."""
     if count >= MIN_VOTES and abs(total) >= DECISIVE * count:
         return 1 if total > 0 else -1
