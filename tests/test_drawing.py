@@ -442,3 +442,17 @@ def test_a_hatched_sphere_has_its_strokes_on_the_lower_right(rng):
     for s in strokes:  # 45 degrees, at least 1 mm
         dx, dy = s.points[1] - s.points[0]
         assert abs(abs(dx) - abs(dy)) < 1e-6 and np.hypot(dx, dy) >= 0.8
+
+
+def test_a_tall_views_caption_sits_below_its_cut_letters(rng):
+    column = rng.uniform(0, 1, (20000, 3)) * [40, 40, 900]  # 0.9 m tall: the cut's letters reach 6 % past it
+    sp = mean_spacing(column)
+    prof = [Polyline(points=np.array([[20.0, 0, 0], [20.0, 40, 0], [20.0, 40, 900], [20.0, 0, 900]]), kind=0,
+                     closed=True)]
+    cut = ("A", "left", np.array([20.0, 20, 450]), np.array([1.0, 0, 0]), prof)
+    sheet = compose_sheet(column, [], object_frame(column, **FRONT), views=("front", "left"), units="mm",
+                          spacing=sp, sections=[cut])
+    letters = [lab for lab in sheet.labels if lab.text == "A"]
+    caption = next(lab for lab in sheet.labels if lab.text == "front")
+    assert len(letters) == 2
+    assert caption.y >= max(lab.y for lab in letters) + 4.0

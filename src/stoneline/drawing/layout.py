@@ -427,12 +427,13 @@ def _place_view(sheet: Sheet, g: ViewGeometry, cell_x: float, cell_y: float, cel
         sheet.images.append(_render(g, to_sheet, (left, top, left + gw, top + gh), n))
     for poly in g.hatched:  # the cut's conventional 45 degree hatching, 1.2 mm apart on paper
         sheet.strokes.extend(Stroke(seg, "SECTION") for seg in hatch(to_sheet(poly), HATCH_STEP))
+    caption = top + gh + 6.0
     for where, text in g.marks:
         xy = to_sheet(np.asarray(where, dtype=np.float64).reshape(1, 2))[0]
         sheet.labels.append(Label(float(xy[0]), float(xy[1]), text, 3.0, "middle"))
+        caption = max(caption, float(xy[1]) + 4.5)  # clear of a cut line's letter (3 mm text)
     sheet.views.append(ViewBox(g.name, (float(ox), float(oy)), (left, top, left + gw, top + gh)))
-    below = 10.0 if g.marks else 6.0  # clear of a cut line's letter
-    sheet.labels.append(Label(left + gw / 2, top + gh + below, g.label or g.name, 3.0, "middle"))
+    sheet.labels.append(Label(left + gw / 2, caption, g.label or g.name, 3.0, "middle"))
 
 
 def _light_at(g: ViewGeometry, to_sheet, px: np.ndarray, py: np.ndarray, n: float) -> np.ndarray:
