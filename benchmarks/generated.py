@@ -11,7 +11,12 @@ precision of the boundary labels (within 2.5 spacings of the patch's real
 border; not scored on one-sided scans, whose cut the generator does not
 record), the share of clutter removed and of the object removed.  With
 ``--lines`` (always on the smooth family) the lines are grown too and
-counted.
+counted (all of them, and those on the object (most of their vertices
+nearest an object point; lines on clutter left in are isolation's
+failure, which the clutter column counts), and scored against the truth
+points: the share of truth points within 2 spacings of a line (line
+recall) and of line length within 2 spacings of a truth point (line
+precision).
 
 The table gives, per family and noise level, the mean and the worst F1
 over the files that have truth, the boundary labels' precision over all
@@ -24,6 +29,7 @@ chosen on ``tune``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -31,6 +37,7 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -76,9 +83,47 @@ def score(path: Path, params, lines: bool = False) -> dict:
         xyz = a["xyz"][used]
         spacing = float(meta["spacing"])
         band = (det.band if det.band is not None else det.labels)[used]
-        lns = lines_from_detection(xyz, band, det.radius, spacing).polylines
-        row["lines"] = sum(1 for pl in lns if pl.kind in (RIDGE, VALLEY))
+        lns = [pl for pl in lines_from_detection(xyz, band, det.radius, spacing).polylines
+               if pl.kind in (RIDGE, VALLEY)]
+        row["lines"] = len(lns)
+        # a line is the object's when most of its vertices lie nearest an object point (the rest are on
+        # clutter isolation kept, which the clutter column already counts)
+        row.update(line_scores(lns, a["xyz"][truth], spacing))
+        if lns:
+            _, j = cKDTree(xyz).query(np.concatenate([pl.points for pl in lns]))
+            on_obj = obj[used][j]
+            cut = np.cumsum([len(pl.points) for pl in lns])[:-1]
+            row["object_lines"] = int(sum(v.mean() > 0.5 for v in np.split(on_obj, cut)))
+        else:
+            row["object_lines"] = 0
     return row
+
+
+#: A line and a truth point match within this many spacings (the truth band plus the detector's own).
+LINE_TOLERANCE = 2.0
+
+
+def line_scores(lines: list, truth_xyz: np.ndarray, spacing: float) -> dict:
+    """The lines against the truth points: the share of truth points near a line, of line length near truth.
+
+    The lines are resampled every half spacing; NaN where there is no truth (or no line, for the precision).
+    """
+    tol = LINE_TOLERANCE * spacing
+    samples = []
+    for pl in lines:
+        p = pl.points
+        seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        t = np.r_[0.0, np.cumsum(seg)]
+        at = np.arange(0.0, t[-1] + 1e-12, 0.5 * spacing)
+        samples.append(np.c_[[np.interp(at, t, p[:, k]) for k in range(3)]].T)
+    if not len(truth_xyz):
+        return {"line_recall": float("nan"), "line_precision": float("nan")}
+    if not samples:
+        return {"line_recall": 0.0, "line_precision": float("nan")}
+    pts = np.concatenate(samples)
+    d_truth, _ = cKDTree(pts).query(truth_xyz, distance_upper_bound=tol)
+    d_line, _ = cKDTree(truth_xyz).query(pts, distance_upper_bound=tol)
+    return {"line_recall": float(np.mean(np.isfinite(d_truth))), "line_precision": float(np.mean(np.isfinite(d_line)))}
 
 
 def _mean(v):
@@ -105,8 +150,8 @@ def table(rows: list) -> str:
         groups[(r["family"], "all")].append(r)
         groups[("all", r["noise"])].append(r)
         groups[("all", "all")].append(r)
-    out = ["| family | noise | files | F1 mean | F1 worst | flagged (smooth) | lines (smooth, max) | outward | "
-           "boundary precision | clutter removed | object removed |", "|---" * 11 + "|"]
+    out = ["| family | noise | files | F1 mean | F1 worst | flagged (smooth) | lines (smooth, max) | on the object (max) | line recall | line precision | outward | "
+           "boundary precision | clutter removed | object removed |", "|---" * 14 + "|"]
     fams = sorted({r["family"] for r in rows}) + ["all"]
     for f in fams:
         for nz in sorted({r["noise"] for r in rows}) + ["all"]:
@@ -117,6 +162,8 @@ def table(rows: list) -> str:
             out.append(f"| {f} | {nz} | {len(g)} | {_mean([r['f1'] for r in g]):.3f} | {_min([r['f1'] for r in g]):.3f} | "
                        f"{_mean([r['flagged'] for r in smooth]):.4f} | "
                        f"{max([r.get('lines', 0) for r in smooth], default=0)} | "
+                       f"{max([r.get('object_lines', r.get('lines', 0)) for r in smooth], default=0)} | "
+                       f"{_mean([r.get('line_recall') for r in g]):.3f} | {_mean([r.get('line_precision') for r in g]):.3f} | "
                        f"{_mean([r['outward'] for r in g]):.4f} | {_pooled(g):.3f} | "
                        f"{_mean([r['clutter_removed'] for r in g]):.3f} | {_mean([r['object_removed'] for r in g]):.4f} |")
     by_variant = defaultdict(list)
@@ -132,8 +179,6 @@ def table(rows: list) -> str:
 
 def band_stats(files: list) -> str:
     """The PCEDNet files' band measure on the clean generated files: truth points' distance to a non-truth point."""
-    from scipy.spatial import cKDTree
-
     med, top = [], []
     for path in files:
         a, meta = load(path)
@@ -159,6 +204,8 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default="", help="only files whose name contains this")
     ap.add_argument("--every", type=int, default=1, help="every K-th file only (the sweeps' sample)")
     ap.add_argument("--rows", type=Path, help="print the table of these rows (from --json) instead")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="override a detection parameter of the preset (a sweep), e.g. --set sigma=2")
     args = ap.parse_args(argv)
     if args.rows:
         print(table(json.loads(args.rows.read_text())))
@@ -172,9 +219,15 @@ def main(argv=None) -> int:
     if args.band:
         print(band_stats(files))
         return 0
+    params = PRESETS[args.preset]
+    for item in args.set:
+        name, _, value = item.partition("=")
+        if not hasattr(params, name):
+            ap.error(f"--set {item}: no detection parameter {name!r}")
+        params = dataclasses.replace(params, **{name: type(getattr(params, name))(value)})
     rows = []
     for k, f in enumerate(files):
-        rows.append(score(f, PRESETS[args.preset], args.lines))
+        rows.append(score(f, params, args.lines))
         if (k + 1) % 50 == 0:
             print(f"{k + 1}/{len(files)}", file=sys.stderr, flush=True)
     if args.json:

@@ -11,6 +11,7 @@ from stoneline.method import neighbors
 from stoneline.method import score as baselines
 from stoneline.method.normals import orient_normals, pca_normals
 from stoneline.method.score import std
+from stoneline.method.threshold import crease_depth
 
 
 def _prepare(points):
@@ -93,7 +94,7 @@ def test_plane_has_nothing_that_stands_out(rng):
     assert np.isfinite(s).mean() > 0.99
     # relative to each cloud's radius, so the two clouds compare
     assert np.nanmax(np.abs(s)) / r < 0.2 * edge_median / r_cube
-    assert np.nanmax(np.abs(s)) < 0.03 * r  # below the pipeline's min_depth floor
+    assert np.nanmax(np.abs(s)) < crease_depth(8.0, r)  # below an angle floor of 8 degrees
 
 
 def test_pocket_box_signs(rng):

@@ -25,7 +25,7 @@ DETECT = [
     ("--weights", "heavy"), ("--method", "canny"), ("--preset", "fast"),
     ("--mu-r", "0"), ("--mu-r", "-1"), ("--mu-theta", "nan"),
     ("--percentile", "0"), ("--percentile", "100"), ("--percentile", "-5"), ("--percentile", "nan"),
-    ("--sigma", "-1"), ("--sigma", "inf"), ("--min-depth", "-0.1"),
+    ("--sigma", "-1"), ("--sigma", "inf"), ("--min-angle", "-0.1"), ("--min-angle", "181"),
     ("--boundary-angle", "0"), ("--boundary-angle", "181"), ("--boundary-angle", "-10"),
     ("--boundary-angle", "nan"),
     ("--toward", "0,0,0"), ("--toward", "q"), ("--toward", "1,2"), ("--toward", "nan,0,1"),
@@ -144,7 +144,7 @@ def test_the_dataclasses_refuse_the_same_values(cls, kwargs, option):
 
 
 def test_valid_edge_values_are_accepted():
-    DetectParams(neighbors=3, percentile=0.5, boundary_angle=180.0, sigma=0.0, min_depth=0.0, toward=(1, 1, 0))
+    DetectParams(neighbors=3, percentile=0.5, boundary_angle=180.0, sigma=0.0, min_angle=0.0, toward=(1, 1, 0))
     LineParams(refine_iterations=1, tau=90.0, absorb=1.0, link_gap=0.0, junction=0.0, smooth=0, min_length=0.0,
                simplify=0.0)
     DrawingParams(views=("top",), scale=250.0, paper="fit", weights=(("OUTLINE", 5.0),))

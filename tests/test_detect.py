@@ -168,8 +168,8 @@ def test_small_sphere_and_cylinder_have_no_crease(n):
         det = detect_points(pts, DetectParams())
         assert 1.0 / det.radius < 9
         assert np.isin(det.labels, (RIDGE, VALLEY)).mean() < 0.005  # a few isolated points at most, no line
-        # without the contrast and the noise floors the upper tail of the uniform response would be flagged
-        assert np.isin(detect_points(pts, DetectParams(min_contrast=0, noise_floor=0)).labels,
+        # a relative rule instead of the angle and noise floors flags the upper tail of the uniform response
+        assert np.isin(detect_points(pts, DetectParams(sigma=1.5, min_angle=0, noise_floor=0)).labels,
                        (RIDGE, VALLEY)).mean() > 0.05
 
 
@@ -196,7 +196,7 @@ def test_v_grooves_of_three_depths_are_valleys():
 def test_paper_preset_keeps_the_plain_rule(rng):
     """--preset paper: no noise scaling, no suppression, no contrast floor (the method as published)."""
     p = PRESETS["paper"]
-    assert p.noise_tolerance is None and p.nms == 0 and p.min_contrast == 0
+    assert p.noise_tolerance is None and p.nms == 0 and p.min_contrast == 0 and p.min_angle == 0
     pts = cube(rng, n=8000)
     det = detect_points(pts, p)
     assert det.radius == pytest.approx(detect_points(pts, DetectParams(noise_tolerance=None)).radius)

@@ -73,9 +73,42 @@ def test_the_decision_names_the_bound_that_set_xi():
     floored = decide(stats, percentile=None, sigma=1.5, noise_floor=3.0, noise=0.01)
     assert floored.rule == "noise floor" and floored.sigmas == pytest.approx(3.0 + 0.6745, abs=0.05)
     assert np.mean(np.abs(noise) > floored.xi) < 0.002
-    assert decide(stats, percentile=None, sigma=1.5, floor=1.0).rule == "depth floor"
+    assert decide(stats, percentile=None, sigma=1.5, floor=1.0).rule == "angle floor"
     # the crease angle whose apex reaches xi: |s| = 4 r / (3 pi) sin(psi / 2)
     d = decide(score_stats(np.r_[np.zeros(10), np.ones(10)]), percentile=None, sigma=0.0, floor=0.3)
     assert d.xi == 0.5 and d.rule == "relative"
     assert d.crease_angle(2.0) == pytest.approx(np.degrees(2 * np.arcsin(0.5 / (2 * 4 / (3 * np.pi)))))
     assert np.isnan(d.crease_angle(1.0))  # no crease's apex reaches 0.5 at r = 1 (at most 0.42)
+
+
+def test_without_sigma_the_floors_alone_decide():
+    """sigma None: no relative bound, so a crease's share of the points does not move xi."""
+    from stoneline.method.threshold import crease_depth, decide
+
+    rng = np.random.default_rng(1)
+    flat = np.abs(rng.normal(scale=0.001, size=20000))
+    for share in (0.01, 0.3):  # 1 % or 30 % of the points on creases 2 r deep
+        s = np.r_[flat, np.full(int(share * len(flat)), 2.0)]
+        d = decide(score_stats(s), percentile=None, sigma=None, floor=crease_depth(30.0, 1.0))
+        assert d.rule == "angle floor" and d.xi == pytest.approx(4 / (3 * np.pi) * np.sin(np.radians(15)))
+        assert np.mean(s > d.xi) == pytest.approx(share / (1 + share))
+    # the floor is the apex depth of its crease: crease_angle reads the angle back
+    assert d.crease_angle(1.0) == pytest.approx(30.0)
+    assert crease_depth(0.0, 1.0) == 0.0
+
+
+def test_the_band_takes_weak_points_only_beside_a_feature_point_of_their_kind():
+    """Hysteresis: |s| above the weak bound joins the band next to a label of its sign, nowhere else."""
+    from stoneline.labels import RIDGE, VALLEY
+    from stoneline.method.threshold import band_labels
+
+    score = np.array([-1.0, -0.6, 0.6, -0.6, 0.1])  # a ridge point, its weak neighbours, a lone weak ridge, flat
+    labels = np.array([RIDGE, 0, 0, 0, 0], np.uint8)
+    idx = np.array([[0, 1, 2], [1, 0, 2], [2, 0, 1], [3, 4, 4], [4, 3, 3]])
+    counts = np.array([3, 3, 3, 2, 2])
+    band = band_labels(score, labels, 0.5, idx, counts)
+    # point 1 (a weak ridge beside the ridge) joins; point 2 is a weak valley beside a ridge: not its kind;
+    # point 3 is weak with no feature point near: a noise blip stays out
+    assert band.tolist() == [RIDGE, RIDGE, 0, 0, 0]
+    assert band_labels(score, labels, 0.05, idx, counts).tolist() == [RIDGE, RIDGE, 0, 0, 0]
+    assert VALLEY not in band

@@ -22,6 +22,7 @@ from stoneline.evaluate import crease_scores, truth_labels_from_mesh
 from stoneline.evaluate.truth import cloud_truth
 from stoneline.method.params import DetectParams
 from stoneline.method.run import detect_cloud
+from stoneline.method.threshold import UNIT_FREE_SIGMA
 
 #: Files ``benchmark`` always writes into its output directory (plus one PNG per file).
 BENCHMARK_FILES = ("benchmark.md", "results.csv", "results.json")
@@ -249,7 +250,7 @@ def sweep_params(base: DetectParams, key: str, value) -> DetectParams:
     if key == "mu_r" and base.weights == "robust":
         return replace(base, weights="paper", mu_r=value)
     if key == "percentile":
-        return replace(base, percentile=value, min_depth=0.0)
+        return replace(base, percentile=value, min_angle=0.0)
     return replace(base, **{key: value})
 
 
@@ -356,7 +357,15 @@ def header(command: str, files: list, methods: list, base: DetectParams, sample:
 
     from stoneline import __version__
 
-    rule = "percentile " + str(base.percentile) if base.percentile else "mean + " + str(base.sigma) + " sd of |score|"
+    if base.percentile:
+        rule = f"percentile {base.percentile}"
+    else:
+        parts = [f"creases of {base.min_angle:g} deg or more"] if base.min_angle > 0 else []
+        if base.noise_floor > 0:
+            parts.append(f"{base.noise_floor:g} sigma of the noise above the median")
+        parts.append(f"mean + {base.sigma:g} sd of |score|" if base.sigma is not None else
+                     f"mean + {UNIT_FREE_SIGMA:g} sd for the unit-free scores")
+        rule = ", ".join(parts)
     if base.min_contrast > 0:
         rule += f", at least {base.min_contrast} x the median"
     if base.nms > 0:

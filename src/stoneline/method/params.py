@@ -124,15 +124,26 @@ class DetectParams:
         "paper"), mu_theta from the paper's balance rule r/mu_r = theta/mu_theta.
     percentile : float or None, default=None
         Threshold xi = this percentile of |s| (the paper: 80).  None = the
-        automatic rule xi = mean(|s|) + ``sigma`` std(|s|).
-    sigma : float, default=1.5
-        Multiplier of the automatic threshold rule.
-    min_contrast : float, default=2.5
+        floors below decide (``min_angle``, ``noise_floor``), with the
+        relative rule when ``sigma`` is given.
+    sigma : float or None, default=None
+        The relative rule xi >= mean(|s|) + ``sigma`` std(|s|).  None = no
+        relative rule for a score that is a length (the paper's and most
+        comparison methods'): the angle and noise floors then say what a
+        crease is on any part, where a relative rule passes a fixed share of
+        the points whatever they are; a unit-free score (which no angle
+        converts) keeps mean + ``UNIT_FREE_SIGMA`` std.
+    min_contrast : float, default=0.0
         xi is at least this multiple of the median |s|, the response of the
-        cloud's typical surface: a surface of smooth curvature alone (a
-        sphere, a cylinder) then gets no feature point.  2.5 is the ratio of
-        mean + 1.5 std to the median of pure noise (half-normal |s|), so on
-        a noisy cloud the floor stays at the relative rule.  0 = off.
+        cloud's typical surface.  0 = off (the default: on a sculpture's
+        soft forms it took the carving with the curvature).
+    min_angle : float, default=30.0
+        The weakest crease drawn, as its turning angle in degrees: xi is at
+        least the depth of its apex, |s| = 4 r / (3 pi) sin(min_angle / 2)
+        (the plain centroid of a disc of radius r folded along a diameter);
+        for a unit-free score the same depth bounds the plain centroid
+        projection of every feature point.  Chosen on the generated set's
+        tune split (docs/accuracy.md); 0 = off.
     noise_floor : float, default=3.0
         xi is at least this many sigmas of the cloud's noise, measured
         with the automatic radius (:func:`~stoneline.method.neighbors.noise_levels`;
@@ -144,10 +155,13 @@ class DetectParams:
         where the largest |s| within r exceeds xi and its own |s| is at least
         ``nms`` times that largest |s|, so the band keeps about the same width
         on strong and weak creases.  0 = the plain rule |s| > xi (Eqs. 15-16).
-    min_depth : float, default=0.03
-        Floor of the threshold as a fraction of r: xi >= min_depth * r, so a
-        smooth or flat cloud gets no feature points from a relative rule
-        (|s|/r ~ 0.42 sin(psi/2) at a crease of turning angle psi: 0.03 ~ 8 deg).
+    band_share : float, default=0.5
+        The band the lines grow from (not the labels): the feature points,
+        and the points above ``band_share`` x xi (never below the noise
+        floor) with a feature point of their kind within r, hysteresis as in
+        Canny's edge linking, so a crease scoring near xi still grows whole
+        lines.  1 = the points above xi only (the paper).  Chosen on the
+        generated set's tune split (docs/accuracy.md).
     boundary_angle : float, default=90.0
         Angle criterion epsilon in degrees (DESIGN §2.7).
     boundary_test : {"robust", "angle"}, default="robust"
@@ -184,11 +198,12 @@ class DetectParams:
     mu_r: float | None = None
     mu_theta: float | None = None
     percentile: float | None = None
-    sigma: float = 1.5
-    min_contrast: float = 2.5
+    sigma: float | None = None
+    min_contrast: float = 0.0
     noise_floor: float = 3.0
     nms: float = 0.65
-    min_depth: float = 0.03
+    min_angle: float = 30.0
+    band_share: float = 0.5
     boundary_angle: float = 90.0
     boundary_test: str = "robust"
     use_normals: bool = False
@@ -213,13 +228,17 @@ class DetectParams:
                       none="unit-free, the cloud's mean roughness"),
         "mu_theta": Param((_POSITIVE,), "normal-difference weight scale", none="the balance rule"),
         "percentile": Param((Interval(0, 100),), "feature threshold as a percentile of |s|",
-                            none="the rule of --sigma"),
-        "sigma": Param((_AT_LEAST_0,), "automatic threshold mean + SIGMA x std of |s|"),
+                            none="the floors (--min-angle, --noise-floor) and --sigma"),
+        "sigma": Param((_AT_LEAST_0,), "relative threshold floor mean + SIGMA x std of |s|",
+                       none="none for length scores, 1.5 for unit-free ones"),
         "min_contrast": Param((_AT_LEAST_0,), "threshold floor as a multiple of the median |s|"),
         "noise_floor": Param((_AT_LEAST_0,), "threshold floor in sigmas of the measured noise (0 = off)"),
         "nms": Param((Interval(0, 1, closed="both"),), "non-maximum suppression: keep points whose |s| is at "
                      "least this share of the largest |s| within r (0 = off)"),
-        "min_depth": Param((_AT_LEAST_0,), "threshold floor as a fraction of the radius"),
+        "min_angle": Param((Interval(0, 180, closed="both", unit="degrees"),),
+                           "threshold floor: the weakest crease drawn, as its turning angle in degrees (0 = off)"),
+        "band_share": Param((Interval(0, 1, closed="right"),), "the lines' band takes points above BAND_SHARE x "
+                            "the threshold beside a feature point (1 = above the threshold only)"),
         "boundary_angle": Param((Interval(0, 180, closed="right", unit="degrees"),), "angle criterion in degrees"),
         "boundary_test": Param((OneOf(("robust", "angle")),), "boundary points: robust = angle criterion, "
                                                                 "centroid shift and neighbour support; "
@@ -256,7 +275,7 @@ class DetectParams:
 #: every point (DESIGN §2.7).
 PRESETS = {
     "default": DetectParams(),
-    "paper": DetectParams(neighbors=16, percentile=80.0, weights="paper", mu_r=1e-3, min_depth=0.0,
+    "paper": DetectParams(neighbors=16, percentile=80.0, weights="paper", mu_r=1e-3, min_angle=0.0, band_share=1.0,
                           noise_tolerance=None, nms=0.0, min_contrast=0.0, noise_floor=0.0, boundary_test="angle",
                           isolate="off"),
 }

@@ -593,7 +593,7 @@ def _baseline_score(points, nrm, nbh, params: DetectParams):
 
     The plain centroid projection (Eq. 3 unweighted) gives the sign of an
     unsigned score, and, for a unit-free score, the depth that the
-    threshold floor ``min_depth * r`` is applied to: every method then
+    threshold's angle floor (``min_angle``) is applied to: every method then
     leaves a flat surface unlabelled, as the main method does.
     """
     from stoneline.method import score as scores
@@ -663,11 +663,12 @@ def _threshold_merge(parts: list, ctx: Context) -> Threshold:
     is_length = next((p[1] for p in parts if p[1] is not None), True)
     units = next((p[2] for p in parts if p[2] is not None), None)
     p = ctx.detect
-    floor = p.min_depth * ctx.summary("radius") if is_length else 0.0  # the floor is a depth
+    floor = threshold.crease_depth(p.min_angle, ctx.summary("radius")) if is_length else 0.0  # a depth
     scale = ctx.summaries.get("radius_scale")
     noise = scale.sigma if is_length and scale is not None else float("nan")  # the floor is a length
-    decision = threshold.decide(stats, percentile=p.percentile, sigma=p.sigma, floor=floor, contrast=p.min_contrast,
-                                noise_floor=p.noise_floor, noise=noise)
+    sigma = p.sigma if p.sigma is not None or is_length else threshold.UNIT_FREE_SIGMA
+    decision = threshold.decide(stats, percentile=p.percentile, sigma=sigma, floor=floor, contrast=p.min_contrast,
+                                noise_floor=p.noise_floor, noise=noise, band_share=p.band_share)
     return Threshold(decision.xi, bool(is_length), units, decision)
 
 
@@ -699,13 +700,14 @@ def _boundary_reach(ctx: Context, r: float) -> float:
 
 
 def final_labels(score, depth, is_boundary, xi: float, radius: float, params: DetectParams, nbh=None,
-                 *, band: bool = False, boundary_band=None, rim=None):
+                 *, band: bool = False, weak: float | None = None, boundary_band=None, rim=None):
     """Ridge / valley near the maxima above xi (the floor on the plain depth for unit-free scores), then boundary.
 
-    ``nbh`` (the neighbourhoods within r) is needed when ``params.nms`` > 0.
-    With ``band``, also return the band the lines grow from: the labels,
-    every other point with |s| > xi, and the rest of ``boundary_band``
-    (default ``is_boundary``) as boundary.  The suppression keeps the
+    ``nbh`` (the neighbourhoods within r) is needed when ``params.nms`` > 0
+    or ``band``.  With ``band``, also return the band the lines grow from:
+    the labels, every other point with |s| > ``weak`` (default xi) beside a
+    label of its kind (hysteresis, :func:`threshold.band_labels`), and the rest of ``boundary_band`` (default
+    ``is_boundary``) as boundary.  The suppression keeps the
     crest of a crease, which on an unevenly sampled edge leaves gaps along
     it (one point in four on a randomly sampled cube's edges); refinement
     pulls the whole band onto the crest anyway, so the lines stay whole.
@@ -715,28 +717,28 @@ def final_labels(score, depth, is_boundary, xi: float, radius: float, params: De
     def finish(labels, border):
         if depth is not None:  # a unit-free score: the same floor, on the plain centroid depth
             with np.errstate(invalid="ignore"):
-                labels[~(np.abs(depth) >= params.min_depth * radius)] = NONE
+                labels[~(np.abs(depth) >= threshold.crease_depth(params.min_angle, radius))] = NONE
         if rim is not None:
             labels[rim & (labels == NONE)] = RIDGE
         # a crease point stays a crease point; the rest of the border is boundary
         labels[border & (labels == NONE)] = BOUNDARY
         return labels
 
-    plain = threshold.labels_above(score, xi)
-    labels = plain.copy() if params.nms <= 0 else \
+    labels = threshold.labels_above(score, xi) if params.nms <= 0 else \
         threshold.labels_near_maxima(score, xi, nbh.idx, nbh.counts, params.nms)
     if not band:
         return finish(labels, is_boundary)
-    crest = np.isin(labels, (RIDGE, VALLEY))
-    plain[crest] = labels[crest]
-    return finish(labels, is_boundary), finish(plain, is_boundary if boundary_band is None else boundary_band)
+    grow = threshold.band_labels(score, labels, xi if weak is None or not np.isfinite(weak) else weak,
+                                 nbh.idx, nbh.counts)
+    return finish(labels, is_boundary), finish(grow, is_boundary if boundary_band is None else boundary_band)
 
 
 def _labels(state: dict, ctx: Context) -> dict:
     """Ridge / valley / boundary labels (Eqs. 15-16), and the band the lines grow from."""
-    xi = ctx.summary("threshold").xi
-    labels, band = final_labels(state["score"], state["depth"], state["boundary"], xi, state["radius"], ctx.detect,
-                                state["nbh"], band=True, boundary_band=state["boundary_band"], rim=state.get("rim"))
+    t = ctx.summary("threshold")
+    labels, band = final_labels(state["score"], state["depth"], state["boundary"], t.xi, state["radius"], ctx.detect,
+                                state["nbh"], band=True, weak=t.decision.weak if t.decision else None,
+                                boundary_band=state["boundary_band"], rim=state.get("rim"))
     return {"labels": labels, "band": band}
 
 
@@ -889,7 +891,8 @@ DETECT_STAGES = (
     Stage("score", ("xyz", "normals", "components", "nbh", "terms"), ("normals", "score", "depth", "is_length",
                                                                       "score_units"),
           _score, needs=("orientation", "scales"), feeds=(THRESHOLD,),
-          params=("method", "weights", "percentile", "sigma", "min_depth", "min_contrast", "noise_floor"),
+          params=("method", "weights", "percentile", "sigma", "min_angle", "min_contrast", "noise_floor",
+                  "band_share"),
           reach=lambda ctx, r: r),  # each neighbour's roughness
     Stage("boundary", ("xyz", "normals", "nbh"), ("boundary", "boundary_band", "rim"), _boundary,
           params=("boundary_angle", "boundary_test"),
@@ -897,8 +900,9 @@ DETECT_STAGES = (
     Stage("labels", ("score", "depth", "boundary", "boundary_band", "rim", "radius", "nbh"), ("labels", "band"),
           _labels,
           needs=("threshold",),
-          params=("min_depth", "nms"),
-          reach=lambda ctx, r: r if ctx.detect.nms > 0 else 0.0),  # the scores of the neighbours within r
+          params=("min_angle", "nms"),
+          # the band reads the labels within r, and each label the scores within r of it when suppressing
+          reach=lambda ctx, r: 2.0 * r if ctx.detect.nms > 0 else r),
 )
 #: The feature lines, in order (DESIGN §2 steps 8-11): from labelled points to polylines.
 LINE_STAGES = (

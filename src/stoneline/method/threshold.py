@@ -4,8 +4,10 @@ The rule needs cloud-wide statistics of |s|.  :func:`score_stats` takes
 them from the scores of one piece of the cloud, :func:`merge_stats` adds
 the pieces up and :func:`threshold` turns the result into xi:
 
-- the automatic rule xi = mean(|s|) + sigma std(|s|) needs only the count,
-  the sum and the sum of squares, which add exactly across pieces;
+- the floors (the apex depth of the weakest crease drawn, the measured
+  noise above the median |s|) and the relative rule xi = mean(|s|) +
+  sigma std(|s|) need only the count, the sum, the sum of squares and the
+  histogram below, which add exactly across pieces;
 - a percentile is exact on a whole cloud (the sorted values are at hand)
   and, over tiles, read from a fine log2 histogram of |s| that adds across
   them (to 1 part in 2^13 of the value).
@@ -109,6 +111,13 @@ def histogram_percentile(stats: ScoreStats, percentile: float) -> float:
 #: |s| / r at the apex of a crease of turning angle psi, for the plain centroid of a disc of radius r folded
 #: along a diameter: each half-disc's centroid lies 4 r / (3 pi) from the fold, lifted by sin(psi / 2) of that.
 CREASE_DEPTH = 4.0 / (3.0 * np.pi)
+#: The relative rule's sigma for a unit-free score, which no crease angle converts (the earlier default).
+UNIT_FREE_SIGMA = 1.5
+
+
+def crease_depth(angle: float, radius: float) -> float:
+    """|s| at the apex of a crease turning ``angle`` degrees, at radius r (the inverse of ``crease_angle``)."""
+    return float(CREASE_DEPTH * radius * np.sin(np.radians(angle) / 2.0))
 
 
 @dataclass(frozen=True)
@@ -117,15 +126,18 @@ class Decision:
 
     ``rule``: which bound is the largest ("percentile", "relative" =
     mean + sigma std, "contrast" = ``contrast`` x median |s|, "noise
-    floor" = ``noise_floor`` x the noise, "depth floor" = ``floor``);
+    floor" = ``noise_floor`` x the noise, "angle floor" = ``floor``);
     ``noise``: the cloud's measured noise sigma (NaN: not measured);
-    ``sigmas``: xi in units of it.
+    ``sigmas``: xi in units of it; ``weak``: the bound of the band the
+    lines grow from (:func:`band_labels`): ``band_share`` x xi, never below
+    the noise floor.
     """
 
     xi: float
     rule: str
     noise: float
     sigmas: float
+    weak: float = float("nan")
 
     def crease_angle(self, radius: float) -> float:
         """The turning angle (degrees) of the weakest crease whose apex reaches xi at radius r (NaN: none does)."""
@@ -133,9 +145,10 @@ class Decision:
         return float(np.degrees(2 * np.arcsin(x))) if 0 <= x <= 1 else float("nan")
 
 
-def decide(stats: ScoreStats, *, percentile: float | None, sigma: float, floor: float = 0.0,
-           contrast: float = 0.0, noise_floor: float = 0.0, noise: float = float("nan")) -> Decision:
-    """xi: the ``percentile`` of |s|, or mean + ``sigma`` std without one; at least the floors.
+def decide(stats: ScoreStats, *, percentile: float | None, sigma: float | None, floor: float = 0.0,
+           contrast: float = 0.0, noise_floor: float = 0.0, noise: float = float("nan"),
+           band_share: float = 1.0) -> Decision:
+    """xi: the ``percentile`` of |s|, or mean + ``sigma`` std (None: no such bound); at least the floors.
 
     ``contrast`` > 0: xi is also at least ``contrast`` times the median
     |s|, the response of the cloud's typical surface: where that is smooth
@@ -146,27 +159,30 @@ def decide(stats: ScoreStats, *, percentile: float | None, sigma: float, floor: 
     deviation is 0.96-0.99 of the points' noise sigma, and on a curved one
     it deviates so about its curvature's response, so a noisy smooth
     surface gets no feature point whatever share of it a relative rule
-    would pass.  ``floor``: a fixed floor (the depth floor ``min_depth`` x r).
+    would pass.  ``floor``: a fixed floor (the angle floor: the apex depth of
+    a crease of ``min_angle``).
     """
     if not stats.count:
-        return Decision(float("nan"), "percentile" if percentile is not None else "relative", noise, float("nan"))
+        rule = "percentile" if percentile is not None else "relative" if sigma is not None else "angle floor"
+        return Decision(float("nan"), rule, noise, float("nan"))
     median = histogram_percentile(stats, 50.0)
-    bounds = {"depth floor": floor}
+    bounds = {"angle floor": floor}
     if contrast > 0:
         bounds["contrast"] = contrast * median
     if noise_floor > 0 and np.isfinite(noise):
         bounds["noise floor"] = median + noise_floor * noise
     if percentile is not None:
         bounds["percentile"] = percentile_of(stats, percentile)
-    else:
+    elif sigma is not None:
         mean = stats.total / stats.count
         bounds["relative"] = float(mean + sigma * np.sqrt(max(stats.total_sq / stats.count - mean * mean, 0.0)))
     rule = max(bounds, key=lambda k: (bounds[k], k == "relative" or k == "percentile"))
     xi = float(bounds[rule])
-    return Decision(xi, rule, float(noise), float(xi / noise) if noise > 0 else float("inf"))
+    weak = max(band_share * xi, bounds.get("noise floor", 0.0))
+    return Decision(xi, rule, float(noise), float(xi / noise) if noise > 0 else float("inf"), float(weak))
 
 
-def threshold(stats: ScoreStats, *, percentile: float | None, sigma: float, floor: float = 0.0,
+def threshold(stats: ScoreStats, *, percentile: float | None, sigma: float | None, floor: float = 0.0,
               contrast: float = 0.0, noise_floor: float = 0.0, noise: float = float("nan")) -> float:
     """xi of :func:`decide`."""
     return decide(stats, percentile=percentile, sigma=sigma, floor=floor, contrast=contrast,
@@ -197,6 +213,35 @@ def _largest_near(a, idx, counts):  # pragma: no cover - numba
             if a[j] > m:  # NaN never is
                 m = a[j]
         out[i] = m
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _next_to(labels, weak, idx, counts):  # pragma: no cover - numba
+    out = np.zeros(len(labels), dtype=np.bool_)
+    for i in nb.prange(len(labels)):
+        if weak[i] == 0:
+            continue
+        for q in range(counts[i]):
+            if labels[idx[i, q]] == weak[i]:
+                out[i] = True
+                break
+    return out
+
+
+def band_labels(score: np.ndarray, labels: np.ndarray, weak: float, idx: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """The band the lines grow from: ``labels``, and each point with |s| > ``weak`` beside a label of its kind.
+
+    Hysteresis, as in Canny's edge linking: the labels are the strong
+    points; a weak one (above ``weak``, below xi) joins the band only where a
+    feature point of the same kind lies in its neighbourhood, so a crease
+    that scores near xi keeps a band dense enough to grow whole lines, and
+    a surface without feature points (a noisy sphere) gets no band.
+    """
+    above = labels_above(score, weak)
+    out = labels.copy()
+    join = (out == 0) & _next_to(labels, above, idx, counts.astype(np.int64))
+    out[join] = above[join]
     return out
 
 

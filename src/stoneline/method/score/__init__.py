@@ -19,7 +19,7 @@ Each baseline is one module with a ``score`` function and two constants:
     (then the pipeline takes the sign from the plain centroid projection).
 ``LENGTH_UNITS`` : bool
     True when the score is a length (then the main method's threshold floor
-    ``min_depth * r`` applies); False for unit-free ratios.
+    angle floor (``min_angle``) applies); False for unit-free ratios.
 
 The pipeline applies the same threshold rule and the same boundary test to
 every method, so a comparison differs only by the score (issue 5).

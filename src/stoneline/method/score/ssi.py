@@ -69,7 +69,7 @@ from stoneline.errors import InvalidParameterError
 
 #: The sign says convex (< 0, ridge) or concave (> 0, valley), like s_i.
 SIGNED = True
-#: A ratio to the local spacing, not a length: no ``min_depth * r`` floor.
+#: A ratio to the local spacing, not a length: no angle floor (``min_angle``).
 LENGTH_UNITS = False
 
 #: Default number of Laplacian smoothing iterations T.

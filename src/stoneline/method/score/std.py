@@ -96,7 +96,7 @@ from stoneline.errors import InvalidParameterError
 SIGNED = True
 #: delta = k D: a length D (the centroid's offset from the tangent plane)
 #: times a unit-free factor k that is ~1 on a neighbourhood as rough as the
-#: cloud's average, so the ``min_depth * r`` floor applies.
+#: cloud's average, so the angle floor (``min_angle``) applies.
 LENGTH_UNITS = True
 
 #: Default share beta of the still undecided points taken as features per round.
@@ -287,7 +287,7 @@ def score(points: np.ndarray, normals: np.ndarray, idx: np.ndarray, counts: np.n
     (D) times a unit-free factor k in [e^-tau, e^tau] that is 1 where a
     neighbourhood is exactly as rough as the cloud's average, so it is
     treated as a length (``LENGTH_UNITS = True``): on a featureless cloud
-    k ~ 1 and delta ~ D, and the pipeline's ``min_depth * r`` floor works
+    k ~ 1 and delta ~ D, and the pipeline's angle floor (``min_angle``) works
     as for the main method.
 
     Rounds (structure to detail): delta is first computed on the full
