@@ -41,11 +41,12 @@ def test_passes_cut_where_a_summary_is_needed():
 
 
 @pytest.mark.parametrize("lines, expected", [
-    # neighbours, score and the labels' suppression each read r; the robust boundary and its band 2.5 r
-    (LineParams(), 5.5 + 4 + 1),
-    (LineParams(growth_n=8.0), 5.5 + 4 + 1),  # the lines grow on the whole cloud's sparse points
-    (LineParams(refine_radius=4.0), 5.5 + 8 + 1),
-    (LineParams(voxel=2.0), 5.5 + 4 + 2),
+    # neighbours and score each read r, the labels 2 r (the band's neighbours' suppression); the robust
+    # boundary and its band 2.5 r
+    (LineParams(), 6.5 + 4 + 1),
+    (LineParams(growth_n=8.0), 6.5 + 4 + 1),  # the lines grow on the whole cloud's sparse points
+    (LineParams(refine_radius=4.0), 6.5 + 8 + 1),
+    (LineParams(voxel=2.0), 6.5 + 4 + 2),
 ])
 def test_halo_is_the_sum_of_the_reaches(lines, expected):
     ctx = Context(detect=DetectParams(), lines=lines)
