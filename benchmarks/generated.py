@@ -222,9 +222,12 @@ def main(argv=None) -> int:
     params = PRESETS[args.preset]
     for item in args.set:
         name, _, value = item.partition("=")
-        if not hasattr(params, name):
+        spec = type(params).constraints.get(name)
+        if spec is None:
             ap.error(f"--set {item}: no detection parameter {name!r}")
-        params = dataclasses.replace(params, **{name: type(getattr(params, name))(value)})
+        # the option's own conversion (the constraint table's): a field whose default is None still parses
+        value = (spec.argtype or str)(value)
+        params = dataclasses.replace(params, **{name: spec.parse(value) if spec.parse else value})
     rows = []
     for k, f in enumerate(files):
         rows.append(score(f, params, args.lines))

@@ -706,10 +706,11 @@ def final_labels(score, depth, is_boundary, xi: float, radius: float, params: De
     ``nbh`` (the neighbourhoods within r) is needed when ``params.nms`` > 0
     or ``band``.  With ``band``, also return the band the lines grow from:
     the labels, every other point with |s| > ``weak`` (default xi) beside a
-    label of its kind (hysteresis, :func:`threshold.band_labels`), and the rest of ``boundary_band`` (default
-    ``is_boundary``) as boundary.  The suppression keeps the
-    crest of a crease, which on an unevenly sampled edge leaves gaps along
-    it (one point in four on a randomly sampled cube's edges); refinement
+    label of its kind (hysteresis, :func:`threshold.band_labels`), and the
+    rest of ``boundary_band`` (default ``is_boundary``) as boundary.  The
+    suppression keeps the crest of a crease, which on an unevenly sampled
+    edge leaves gaps along it (one point in four on a randomly sampled
+    cube's edges); refinement
     pulls the whole band onto the crest anyway, so the lines stay whole.
     ``rim``: the rims of thin parts (border points facing the far face),
     ridges where the score did not already label them.
@@ -728,8 +729,7 @@ def final_labels(score, depth, is_boundary, xi: float, radius: float, params: De
         threshold.labels_near_maxima(score, xi, nbh.idx, nbh.counts, params.nms)
     if not band:
         return finish(labels, is_boundary)
-    grow = threshold.band_labels(score, labels, xi if weak is None or not np.isfinite(weak) else weak,
-                                 nbh.idx, nbh.counts)
+    grow = threshold.band_labels(score, labels, xi if weak is None else weak, nbh.idx, nbh.counts)
     return finish(labels, is_boundary), finish(grow, is_boundary if boundary_band is None else boundary_band)
 
 
