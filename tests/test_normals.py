@@ -7,7 +7,7 @@ import pytest
 from conftest import cube, plane, pocket_box, sphere
 
 from stoneline.method.neighbors import estimate_radius, radius_neighbors
-from stoneline.method.normals import centroid_cov, orient_normals, pca_normals
+from stoneline.method.normals import FACING_DECISIVE, centroid_cov, orient_normals, pca_normals
 
 
 def _reference_pca(points, idx, counts):
@@ -115,19 +115,35 @@ def _reference_orient(points, normals, idx, graph_neighbors=6, direction=(0.0, 0
     comp = np.array([find(i)[0] for i in range(n)])
     par = np.array([find(i)[1] for i in range(n)])
     d = np.asarray(direction, float) / np.linalg.norm(direction)
-    from stoneline.method.normals import SEED_POINTS
+    from stoneline.method.normals import SEED_DIRECTIONS, SEED_POINTS
 
-    # each component's sign: the majority of its SEED_POINTS highest points (ties: the highest one)
-    vote, first = {}, {}
-    for i in sorted(np.flatnonzero(ok), key=lambda i: (-(points[i] @ d), i)):
-        c = comp[i]
-        if len(vote.setdefault(c, [])) == SEED_POINTS:
-            continue
-        toward = (np.asarray(viewpoint, float) - points[i]) if viewpoint is not None else d
-        f = (-1.0 if normals[i] @ toward < 0 else 1.0) * (-1.0 if par[i] else 1.0)
-        first.setdefault(c, f)
-        vote[c].append(f)
-    root_sign = {c: (1.0 if sum(v) > 0 or (sum(v) == 0 and first[c] > 0) else -1.0) for c, v in vote.items()}
+    # each component's sign: the majority of its SEED_POINTS points highest along each of the SEED_DIRECTIONS
+    # (equal heights: the lower row first), facing the direction or the viewpoint (0 square to it)
+    vote = {c: np.zeros(len(SEED_DIRECTIONS)) for c in np.unique(comp[ok])}
+    for a, u in enumerate(SEED_DIRECTIONS):
+        taken = {}
+        for i in sorted(np.flatnonzero(ok), key=lambda i: (-(points[i] @ u), i)):
+            c = comp[i]
+            if taken.get(c, 0) == SEED_POINTS:
+                continue
+            taken[c] = taken.get(c, 0) + 1
+            toward = (np.asarray(viewpoint, float) - points[i]) if viewpoint is not None else u
+            vote[c][a] += np.sign(normals[i] @ toward) * (-1.0 if par[i] else 1.0)
+    # ... unless the component's normals, summed over its area (the squared distance to the farthest graph
+    # neighbour), clearly face the seed direction or viewpoint one way
+    far = np.where(idx[:, 1:k] >= 0, np.linalg.norm(points[np.maximum(idx[:, 1:k], 0)] - points[:, None], axis=2), 0)
+    far = np.where(idx[:, 1:k].max(axis=1, initial=-1) >= 0, far.max(axis=1, initial=0.0), 1.0)  # alone: 1
+    toward = (viewpoint - points) / np.linalg.norm(viewpoint - points, axis=1)[:, None] if viewpoint is not None else d
+    face = np.where(ok, far ** 2 * np.sum(normals * toward, axis=1), 0.0)
+    face *= np.where(par == 1, -1.0, 1.0)
+    root_sign = {}
+    for c, v in vote.items():
+        total, magnitude = face[comp == c].sum(), np.abs(face[comp == c]).sum()
+        if magnitude > 0 and abs(total) >= FACING_DECISIVE * magnitude:
+            root_sign[c] = 1.0 if total > 0 else -1.0
+        else:  # a tie: the first direction that votes
+            first = v[v != 0][:1]
+            root_sign[c] = 1.0 if v.sum() > 0 or (v.sum() == 0 and (first >= 0).all()) else -1.0
     sign = np.array([root_sign[comp[i]] * (-1.0 if par[i] else 1.0) if ok[i] else 1.0 for i in range(n)])
     return normals * sign[:, None], len(np.unique(comp[ok]))
 
@@ -252,21 +268,61 @@ def test_decisive_side_votes_link_a_patch_to_the_outside_over_the_seed(rng):
     pts = np.vstack([a, a + [5.0, 0, 0]])
     nbh = radius_neighbors(pts, 0.06, 32)
     nrm, _, _ = pca_normals(pts, nbh.idx, nbh.counts)
+    # seen edge on (the seed direction along the planes): their facing decides nothing, the extreme points'
+    # opposite directions cancel and the first direction that votes (+z) is the seed
+    kw = {"direction": (1.0, 0.0, 0.0)}
     side = np.zeros(len(pts), np.int8)
     voters = 2000 + rng.choice(2000, 100, replace=False)
     side[voters] = -np.sign(nrm[voters, 2]).astype(np.int8)  # the second plane's outside is -z
-    out, n_comp = orient_normals(pts, nrm, nbh.idx, side=side)
+    out, n_comp = orient_normals(pts, nrm, nbh.idx, side=side, **kw)
     both = side.copy()
     top = rng.choice(2000, 100, replace=False)
     both[top] = np.sign(nrm[top, 2]).astype(np.int8)  # the first plane's outside is +z
-    out2, n2, comp = orient_normals(pts, nrm, nbh.idx, side=both, return_components=True)
+    out2, n2, comp = orient_normals(pts, nrm, nbh.idx, side=both, return_components=True, **kw)
     assert n2 == 2 and comp[0] != comp[-1]  # the outside node joins no parts
     assert np.all(out2[:2000, 2] > 0) and np.all(out2[2000:, 2] < 0)
     assert np.all(out[:2000, 2] > 0)  # no votes: the seed toward +z
     assert np.all(out[2000:, 2] < 0)  # the votes overrule its seed
     few = np.zeros_like(side)
     few[voters[: rays.MIN_VOTES - 1]] = side[voters[: rays.MIN_VOTES - 1]]
-    assert np.all(orient_normals(pts, nrm, nbh.idx, side=few)[0][:, 2] > 0)  # too few votes: the seed
+    assert np.all(orient_normals(pts, nrm, nbh.idx, side=few, **kw)[0][:, 2] > 0)  # too few votes: the seed
     split = side.copy()
     split[voters[::2]] *= -1  # half for, half against: not decisive
-    assert np.all(orient_normals(pts, nrm, nbh.idx, side=split)[0][:, 2] > 0)
+    assert np.all(orient_normals(pts, nrm, nbh.idx, side=split, **kw)[0][:, 2] > 0)
+    # seen from above, an open sheet faces up whatever the rays say (they meet what hangs over it)
+    assert np.all(orient_normals(pts, nrm, nbh.idx, side=side)[0][:, 2] > 0)
+
+
+def test_extreme_rows_are_each_components_highest_points(rng):
+    from stoneline.method.normals import SEED_DIRECTIONS, extreme_rows
+
+    pts = rng.normal(size=(3000, 3))
+    comp = rng.integers(-1, 5, size=3000)
+    comp[comp == 4] = -1
+    comp[:3] = 4  # a component smaller than k: all its points, in every direction
+    start, rows = extreme_rows(pts, comp, 5, 32)
+    assert np.array_equal(np.diff(start), [32, 32, 32, 32, 3])
+    for a, u in enumerate(SEED_DIRECTIONS):
+        h = pts @ u
+        for c in range(5):
+            mine = np.flatnonzero(comp == c)
+            want = mine[np.lexsort((mine, -h[mine]))][:32]
+            assert np.array_equal(rows[a, start[c]:start[c + 1]], want)
+
+
+def test_facing_weighs_points_by_area(rng):
+    """A closed sphere scanned 4x denser on top faces nowhere; without its underside it faces up."""
+    from stoneline.method.normals import FACING_DECISIVE, facing
+
+    p = rng.normal(size=(40000, 3))
+    p /= np.linalg.norm(p, axis=1, keepdims=True)
+    keep = rng.uniform(size=len(p)) < 0.25 + 0.75 * (p[:, 2] + 1) / 2  # density 4x from bottom to top
+    p = p[keep]
+    nbh = _neighbourhoods(p)
+    face = facing(p, p, nbh.idx)
+    assert p[:, 2].sum() / np.abs(p[:, 2]).sum() > 0.25  # unweighted, the dense top would decide
+    assert abs(face.sum()) / np.abs(face).sum() < 0.1 < FACING_DECISIVE
+    top = p[:, 2] > -0.3  # the underside unscanned
+    nbh = _neighbourhoods(p[top])
+    face = facing(p[top], p[top], nbh.idx)
+    assert face.sum() / np.abs(face).sum() > 0.7

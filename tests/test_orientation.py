@@ -14,8 +14,8 @@ def test_solve_orientation_many_components():
     comp = np.arange(m, dtype=np.int32)
     up = np.tile(np.float32([0, 0, 1]), (m, 1))
     flipped = np.where((np.arange(m) % 3 == 0)[:, None], -up, up)
-    t0 = OrientationPart(components=m, seeds={c: [(1.0, 1.0)] for c in range(m)}, ids=ids, core=np.ones(m, bool),
-                         comp=comp, normals=up)
+    seeds = np.c_[np.arange(m), np.zeros(m), np.ones(m), np.ones(m)]  # each its own seed, along direction 0
+    t0 = OrientationPart(components=m, seeds=seeds, ids=ids, core=np.ones(m, bool), comp=comp, normals=up)
     t1 = OrientationPart(components=m, ids=ids, core=np.zeros(m, bool), comp=comp, normals=flipped)
     flips, n_comp = solve_orientation([t0, t1])
     assert n_comp == m
@@ -36,7 +36,7 @@ def test_two_halves_of_a_sphere_agree_and_face_out(rng):
         core = np.all((p[read] >= lo) & (p[read] < hi), axis=1)
         nrm = p[read] * (-1.0 if t == 1 else 1.0)  # the second tile came out inside out
         parts.append(orientation_part(p[read], nrm, np.zeros(read.sum(), np.int32), core, ids[read], lo, hi,
-                                      radius=0.1, direction=(0, 0, 1)))
+                                      radius=0.1))
     flips, n_comp = solve_orientation(parts)
     assert n_comp == 1
     assert flips[0][0] == 1.0 and flips[1][0] == -1.0

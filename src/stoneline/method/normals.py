@@ -14,13 +14,18 @@ then the patches are joined in order of the summed votes of all the edges
 between them, so that many edges straight across a sheet outvote a few
 along a rim whose normals are poorly defined; a patch that the ray votes
 (:mod:`~stoneline.method.rays`) decide is linked to an "outside" node in the
-same order, by its votes' sum.  Each component not linked so has the sign of
-the majority of its SEED_POINTS extreme points along a direction d, their
-normals pointed along d (near the support point of a closed surface the
-outward normals point along d); or, when the cloud records a sensor
-position, facing it.  One point alone (the plain seed) is not enough on a
-noisy scan: an outlier on top joins the surface only by steep edges, whose
-reflected relation reads "opposite", and the whole cloud came out inside out.
+same order, by its votes' sum.  A component faces the seed direction d (or
+the sensor position the cloud records) where its normals, summed over its
+area, clearly do (a surface seen from one side: FACING_DECISIVE), even
+against the rays (an open relief under clutter: the rays up meet the
+clutter, the rays down escape); otherwise, if the rays linked it to the
+outside, as they say; otherwise it has the sign of the majority of its
+SEED_POINTS extreme points along each of the SEED_DIRECTIONS, their normals
+pointed along the direction (near the support points of a closed surface
+the outward normals point along it), or toward the sensor.  A few points
+alone (the plain seed) are not enough on a noisy scan: an outlier on top
+joins the surface only by steep edges, whose reflected relation reads
+"opposite", and the whole cloud came out inside out.
 """
 
 from __future__ import annotations
@@ -306,6 +311,13 @@ _PATCH_WEIGHT = 0.25
 #: A component's sign is the majority of its this many highest points (along the seed direction) facing
 #: the seed direction or viewpoint: one outlier on top (its few edges all steep) cannot flip a whole cloud.
 SEED_POINTS = 32
+#: ... along each of these 26 directions (the cube's faces, edges and corners): the extreme points of a
+#: closed surface face out along any of them, and where the top is a small feature (a boss, a rib) whose
+#: normals noise turns, the sides and the base still vote (chosen on the generated tune split: 0.965 of the
+#: normals outward with the highest points along the seed direction alone, 0.973 with these).
+SEED_DIRECTIONS = np.array([(x, y, z) for z in (1, -1, 0) for y in (0, 1, -1) for x in (0, 1, -1)
+                            if (x, y, z) != (0, 0, 0)], dtype=np.float64)
+SEED_DIRECTIONS /= np.sqrt((SEED_DIRECTIONS ** 2).sum(axis=1))[:, None]
 #: Weight per unit of max |n . e|: an edge leaving the tangent plane (across a sheet, over an edge) costs more.
 _OFF_PLANE = 1.0
 #: An edge's offsets along the normals count beyond this many sigmas of the cloud's noise.
@@ -314,6 +326,13 @@ NOISE_SHRINK = 2.0
 #: weight per vote, against the summed relations (each in [-1, 1]) of the edges between two patches
 #: (chosen on the generated tune split: 1, 4, 16 gave 0.953, 0.951, 0.951 of the normals outward).
 SIDE_WEIGHT = 1.0
+#: A component's facing, the sum over its points of area x n . t (t the seed direction, or toward the
+#: viewpoint), decides its sign when it is at least this share of the sum of area x |n . t|.  A closed
+#: surface's normals sum to zero over its area, so it falls to its highest points; a surface seen from one
+#: side (a relief, a scan with the underside missing) faces the side it was seen from: a sphere without its
+#: cap below -17 deg gives 0.83, a plane 1.  The highest points alone fail where the top is a feature
+#: narrower than the neighbourhood (a raised band of relief, whose normals noise turns either way).
+FACING_DECISIVE = 0.3
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -458,9 +477,140 @@ def _roots_relation(points, normals, parent, parity, u, v, noise):  # pragma: no
     return ru, rv, pu ^ pv, rel
 
 
+@nb.njit(cache=True)
+def facing_decisive(total, absolute):  # pragma: no cover - numba (also called from Python)
+    """+1 or -1 where a component's summed :func:`facing` (``total``, of ``absolute`` in magnitude) decides
+    its side, else 0."""
+    if absolute > 0.0 and abs(total) >= FACING_DECISIVE * absolute:
+        return 1 if total > 0 else -1
+    return 0
+
+
+@nb.njit(cache=True, parallel=True)
+def _facing_kernel(points, normals, idx, k, d, viewpoint, use_viewpoint, out):  # pragma: no cover - numba
+    for i in nb.prange(len(points)):
+        a2 = 1.0  # a point without neighbours is a component of its own: any area decides it alike
+        for c in range(1, k):
+            j = idx[i, c]
+            if j < 0:
+                break
+            q = 0.0
+            for ax in range(3):
+                q += (points[j, ax] - points[i, ax]) ** 2
+            a2 = q if c == 1 else max(a2, q)
+        if use_viewpoint:
+            t = viewpoint - points[i]
+            t = t / max(np.sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]), 1e-300)
+        else:
+            t = d
+        f = a2 * (normals[i, 0] * t[0] + normals[i, 1] * t[1] + normals[i, 2] * t[2])
+        out[i] = f if np.isfinite(f) else 0.0
+
+
+def facing(points: np.ndarray, normals: np.ndarray, idx: np.ndarray, *, graph_neighbors: int = 6,
+           direction=(0.0, 0.0, 1.0), viewpoint: np.ndarray | None = None) -> np.ndarray:
+    """Per point, its area times its normal along the seed direction (or toward ``viewpoint``); 0 where undefined.
+
+    The area is the squared distance to its farthest graph neighbour (the
+    first ``graph_neighbors`` columns of ``idx``; 1 where it has none): on a
+    part scanned 4x denser a point stands for a quarter of the surface.
+    """
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    out = np.zeros(len(points))
+    if not len(points):
+        return out
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    use_vp = viewpoint is not None
+    vp = np.asarray(viewpoint, dtype=np.float64).reshape(3) if use_vp else np.zeros(3)
+    _facing_kernel(points, np.ascontiguousarray(normals, dtype=np.float64), idx,
+                   min(graph_neighbors + 1, idx.shape[1]), d, vp, use_vp, out)
+    return out
+
+
+@nb.njit(cache=True)
+def extreme_rows(points, comp, n_comp, k):  # pragma: no cover - numba
+    """Per component and SEED_DIRECTIONS direction, its ``k`` extreme points: those highest along it.
+
+    ``comp``: per point its component, -1 for none.  Returns ``start``
+    (n_comp + 1: component c's slots are start[c] .. start[c + 1], as many
+    as its points up to ``k``) and ``rows`` (directions x slots: the points,
+    highest first; equal heights, the lower row first).
+    """
+    n = len(points)
+    size = np.zeros(n_comp, dtype=np.int64)
+    for i in range(n):
+        if comp[i] >= 0:
+            size[comp[i]] += 1
+    start = np.zeros(n_comp + 1, dtype=np.int64)
+    for c in range(n_comp):
+        start[c + 1] = start[c] + min(size[c], k)
+    rows = np.full((len(SEED_DIRECTIONS), start[n_comp]), -1, dtype=np.int64)
+    height = np.empty(start[n_comp])
+    fill = np.zeros(n_comp, dtype=np.int64)
+    for dd in range(len(SEED_DIRECTIONS)):
+        u = SEED_DIRECTIONS[dd]
+        fill[:] = 0
+        for i in range(n):
+            c = comp[i]
+            if c < 0:
+                continue
+            h = points[i, 0] * u[0] + points[i, 1] * u[1] + points[i, 2] * u[2]
+            lo, m = start[c], fill[c]
+            cap = start[c + 1] - lo
+            if m == cap:
+                if not h > height[lo + m - 1]:
+                    continue  # not above the lowest kept (equal: the lower row stays)
+                m -= 1
+            j = lo + m  # insert after every kept point at least as high
+            while j > lo and height[j - 1] < h:
+                height[j] = height[j - 1]
+                rows[dd, j] = rows[dd, j - 1]
+                j -= 1
+            height[j] = h
+            rows[dd, j] = i
+            fill[c] = m + 1
+    return start, rows
+
+
+@nb.njit(cache=True)
+def seed_sign(votes):  # pragma: no cover - numba (also called from Python)
+    """+1 or -1: the sign of a component's summed extreme-point ``votes`` (one per direction); a tie (an
+    open patch, whose opposite directions cancel) is broken by the first direction that votes, else +1."""
+    total = votes.sum()
+    if total != 0.0:
+        return 1.0 if total > 0 else -1.0
+    for v in votes:
+        if v != 0.0:
+            return 1.0 if v > 0 else -1.0
+    return 1.0
+
+
+@nb.njit(cache=True)
+def _extreme_vote(points, normals, sign, comp, n_comp, viewpoint, use_viewpoint):  # pragma: no cover - numba
+    """Per component and direction, the votes of its extreme points (:func:`extreme_rows`): +1 for each
+    whose normal (times ``sign``) faces the direction it is extreme along (or the viewpoint), -1 for each
+    facing away, 0 for one square to it."""
+    start, rows = extreme_rows(points, comp, n_comp, SEED_POINTS)
+    vote = np.zeros((n_comp, rows.shape[0]))
+    for dd in range(rows.shape[0]):
+        u = SEED_DIRECTIONS[dd]
+        for c in range(n_comp):
+            for s in range(start[c], start[c + 1]):
+                i = rows[dd, s]
+                if use_viewpoint:
+                    f = (normals[i, 0] * (viewpoint[0] - points[i, 0]) + normals[i, 1] * (viewpoint[1] - points[i, 1])
+                         + normals[i, 2] * (viewpoint[2] - points[i, 2]))
+                else:
+                    f = normals[i, 0] * u[0] + normals[i, 1] * u[1] + normals[i, 2] * u[2]
+                if f != 0.0:
+                    vote[c, dd] += sign[i] if f > 0 else -sign[i]
+    return vote
+
+
 @nb.njit(cache=True, error_model="numpy")
-def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewpoint, noise,
-                   side, side_weight):  # pragma: no cover
+def _orient_kernel(points, normals, ok, eu, ev, m_patch, viewpoint, use_viewpoint, noise,
+                   side, side_weight, facing):  # pragma: no cover
     """Patches by Kruskal on the reliable edges, then the patches' relative signs and sides by votes.
 
     A union-find whose links also record the relative sign (parity 1 =
@@ -476,8 +626,12 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewp
     maximum spanning tree on agreement), so that many edges straight across
     a sheet outvote a few along a rim whose normals are poorly defined, and
     a patch that the rays clearly see from outside is not turned over by a
-    weak seam to a patch that noise turned.  Returns the sign per point,
-    the number of components with a defined normal and each point's root.
+    weak seam to a patch that noise turned.  A component takes the sign
+    its points' ``facing`` (:func:`facing`) gives where that is decisive
+    (:func:`facing_decisive`), else the outside's if it is linked to it,
+    else its extreme points' (:func:`_extreme_vote`; a tie faces it out).
+    Returns the sign per point, the number of components with a defined
+    normal and each point's root.
     """
     n = len(points)
     out = n  # the outside node
@@ -572,43 +726,32 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewp
             _union(parent, parity, size, ru, rv, pu ^ pv ^ (1 if pv_[t] < 0 else 0))
             joined += 1
     out_root, out_par = _find_parity(parent, parity, out)
-    # per point: root and parity; per component: the vote of its SEED_POINTS highest points
+    # per point: root and parity; per component: its summed facing and the vote of its extreme points
     root = np.empty(n, dtype=np.int64)
     par = np.empty(n, dtype=np.uint8)
-    height = np.empty(n)
     for i in range(n):
         r, p = _find_parity(parent, parity, i)
         root[i] = r
         par[i] = p
-        height[i] = points[i, 0] * d[0] + points[i, 1] * d[1] + points[i, 2] * d[2]
-    order = np.argsort(-height, kind="mergesort")  # highest first; equal heights: the lower index first
-    taken = np.zeros(n + 1, dtype=np.int64)
-    vote = np.zeros(n + 1)
-    first = np.full(n + 1, -1.0)  # the facing of the highest point: breaks a tied vote
+    cid = np.full(n + 1, -1, dtype=np.int64)  # root -> compact component
     n_comp = 0
-    for a in range(n):
-        i = order[a]
-        if not ok[i]:
-            continue
-        r = root[i]
-        if taken[r] == 0:
+    for i in range(n):
+        if ok[i] and cid[root[i]] < 0:
+            cid[root[i]] = n_comp
             n_comp += 1
-        if taken[r] >= SEED_POINTS:
-            continue
-        if use_viewpoint:
-            tx = viewpoint[0] - points[i, 0]
-            ty = viewpoint[1] - points[i, 1]
-            tz = viewpoint[2] - points[i, 2]
-        else:
-            tx, ty, tz = d[0], d[1], d[2]
-        toward = normals[i, 0] * tx + normals[i, 1] * ty + normals[i, 2] * tz
-        f = -1.0 if toward < 0 else 1.0
-        if par[i]:
-            f = -f  # as the root's sign would face
-        if taken[r] == 0:
-            first[r] = f
-        vote[r] += f
-        taken[r] += 1
+    pc = np.full(n, -1, dtype=np.int64)
+    psign = np.zeros(n)  # each point's sign relative to its root's
+    for i in range(n):
+        if ok[i]:
+            pc[i] = cid[root[i]]
+            psign[i] = -1.0 if par[i] else 1.0
+    f_total = np.zeros(n_comp)  # the summed facing, as the root's sign would face
+    f_abs = np.zeros(n_comp)
+    for i in range(n):
+        if ok[i]:
+            f_total[pc[i]] += psign[i] * facing[i]
+            f_abs[pc[i]] += abs(facing[i])
+    vote = _extreme_vote(points, normals, psign, pc, n_comp, viewpoint, use_viewpoint)
     sign = np.ones(n)
     comp = root
     if n_side > 0:
@@ -625,10 +768,14 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, d, viewpoint, use_viewp
         if not ok[i]:
             continue
         r = root[i]
-        if r == out_root:
+        c = pc[i]
+        fs = facing_decisive(f_total[c], f_abs[c])
+        if fs != 0:
+            sg = float(fs)
+        elif r == out_root:
             sg = 1.0 if out_par == 0 else -1.0  # the outside node's sign is +1
         else:
-            sg = 1.0 if vote[r] > 0 or (vote[r] == 0 and first[r] > 0) else -1.0
+            sg = seed_sign(vote[c])
         if par[i]:
             sg = -sg
         sign[i] = sg
@@ -659,7 +806,8 @@ def orient_normals(
         the first ``graph_neighbors`` columns form the Riemannian graph.
     graph_neighbors : int, default=6
     direction : (3,) float, default=(0, 0, 1)
-        Each component's SEED_POINTS extreme points along it vote: their normals along it.
+        A component faces it where its :func:`facing` is decisive; otherwise
+        its SEED_POINTS extreme points along it vote: their normals along it.
     viewpoint : (3,) float ndarray, optional
         If given, those points' normals face it instead.
     return_components : bool, default=False
@@ -705,8 +853,9 @@ def orient_normals(
     use_vp = viewpoint is not None
     vp = np.asarray(viewpoint, dtype=np.float64).reshape(3) if use_vp else np.zeros(3)
     side = np.zeros(n, np.int8) if side is None else np.asarray(side, np.int8)
-    sign, n_comp, root = _orient_kernel(points, normals, ok, eu, ev, m_patch, d, vp, use_vp,
-                                        NOISE_SHRINK * float(noise), side, float(SIDE_WEIGHT))
+    face = facing(points, normals, idx, graph_neighbors=graph_neighbors, direction=d, viewpoint=viewpoint)
+    sign, n_comp, root = _orient_kernel(points, normals, ok, eu, ev, m_patch, vp, use_vp,
+                                        NOISE_SHRINK * float(noise), side, float(SIDE_WEIGHT), face)
     if not return_components:
         return normals * sign[:, None], int(n_comp)
     comp = np.full(n, -1, dtype=np.int32)

@@ -17,8 +17,9 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
+from stoneline.method import normals as _normals
 from stoneline.method import rays as _rays
-from stoneline.method.normals import SEED_POINTS
+from stoneline.method.normals import SEED_DIRECTIONS, SEED_POINTS
 
 #: Points within this many radii either side of a core border vote on orientation.
 ORIENTATION_BAND = 2.0
@@ -28,39 +29,51 @@ ORIENTATION_BAND = 2.0
 class OrientationPart:
     """What one piece tells about its orientation.
 
-    ``components``: the piece's components; ``seeds``: component -> the
-    (height along the seed direction, how the normal faces the seed
-    direction or viewpoint) of its SEED_POINTS highest owned points; ``ids``, ``core``,
+    ``components``: the piece's components; ``seeds``: per row, (component,
+    direction, height along it, +1 or -1 as the normal faces it or the
+    viewpoint, 0 square to it) of each component's SEED_POINTS owned points highest along
+    each of the SEED_DIRECTIONS; ``ids``, ``core``,
     ``comp``, ``normals``: the band records (input row, owned, component,
     float32 normal) of the points near the core's border; ``rays``:
     component -> (sum, count) of its side votes.
     """
 
     components: int
-    seeds: dict = field(default_factory=dict)
+    seeds: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
     ids: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     core: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     comp: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
     normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.float32))
     rays: dict = field(default_factory=dict)
+    facing: dict = field(default_factory=dict)
 
 
-def orientation_part(xyz, normals, comp, core, ids, lo, hi, radius: float, direction,
+def component_facing(face: np.ndarray, comp: np.ndarray, mask: np.ndarray) -> dict:
+    """Per component (``comp`` >= 0, rows of ``mask``): (sum of ``face``, sum of its magnitudes)."""
+    use = mask & (comp >= 0)
+    c = comp[use]
+    if not len(c):
+        return {}
+    top = int(c.max()) + 1
+    total = np.bincount(c, weights=face[use], minlength=top)
+    absolute = np.bincount(c, weights=np.abs(face[use]), minlength=top)
+    return {int(k): (float(total[k]), float(absolute[k])) for k in np.flatnonzero(absolute)}
+
+
+def orientation_part(xyz, normals, comp, core, ids, lo, hi, radius: float,
                      viewpoint=None) -> OrientationPart:
     """The :class:`OrientationPart` of a tile with core box ``[lo, hi]`` (local coordinates)."""
-    d = np.asarray(direction, dtype=np.float64)
-    d = d / np.linalg.norm(d)
-    ok = core & (comp >= 0)
-    height = xyz @ d
-    seeds = {}
-    if ok.any():
-        rows = np.flatnonzero(ok)
-        rows = rows[np.lexsort((-height[rows], comp[rows]))]  # by component, highest first
-        start = np.r_[0, np.flatnonzero(np.diff(comp[rows])) + 1]
-        rank = np.arange(len(rows)) - np.repeat(start, np.diff(np.r_[start, len(rows)]))
-        for i in rows[rank < SEED_POINTS]:
-            toward = d if viewpoint is None else np.asarray(viewpoint, dtype=np.float64) - xyz[i]
-            seeds.setdefault(int(comp[i]), []).append((float(height[i]), float(normals[i] @ toward)))
+    owned = np.where(core & (comp >= 0), comp, -1).astype(np.int64)
+    n_comp = int(comp.max()) + 1 if len(comp) else 0
+    first, rows = _normals.extreme_rows(np.ascontiguousarray(xyz, dtype=np.float64), owned, n_comp, SEED_POINTS)
+    slot_comp = np.repeat(np.arange(n_comp), np.diff(first))
+    seeds = []
+    for dd, u in enumerate(SEED_DIRECTIONS):
+        r = rows[dd]
+        toward = u if viewpoint is None else np.asarray(viewpoint, dtype=np.float64) - xyz[r]
+        f = np.sign(np.einsum("ij,ij->i", normals[r], np.broadcast_to(toward, (len(r), 3))))
+        seeds.append(np.c_[slot_comp, np.full(len(r), dd), xyz[r] @ u, f])
+    seeds = np.concatenate(seeds) if seeds else np.zeros((0, 4))
     # band: owned points near the core's border and read points just outside it
     band = ORIENTATION_BAND * radius
     inside = core & (_distance_inside(xyz, lo, hi) <= band)
@@ -82,15 +95,23 @@ def _distance_inside(xyz, lo, hi):
 
 
 def ray_flips(part: OrientationPart, report: dict | None = None) -> list:
-    """The flips of a cloud oriented as one piece: its components whose ray votes say they face inward."""
+    """The flips of a cloud oriented as one piece: its components whose ray votes say they face inward.
+
+    A component whose summed facing is decisive keeps it (the spanning tree
+    gave it that sign); ``report`` (a dict) receives how many components
+    faced so, and how many the votes decided and turned.
+    """
     flips, decided = {}, 0
+    faced = {c for c, v in part.facing.items() if _normals.facing_decisive(*v) != 0}
     for c, (total, count) in sorted(part.rays.items()):
+        if c in faced:
+            continue
         side = _rays.decisive(total, count)
         decided += side != 0
         if side < 0:
             flips[c] = -1.0
     if report is not None:
-        report.update(decided=decided, turned=len(flips))
+        report.update(faced=len(faced), decided=decided, turned=len(flips))
     return [flips]
 
 
@@ -101,13 +122,16 @@ def solve_orientation(parts: list, report: dict | None = None) -> tuple[list, in
     whether their components agree.  Components linked by votes form the
     cloud's components; the flips spread along a maximum-agreement spanning
     tree from each one's highest point, and, as untiled, a component whose
-    SEED_POINTS highest points mostly face away from the seed direction is
-    turned over.
+    summed facing (:func:`~stoneline.method.normals.facing_decisive`) or,
+    where that does not decide, whose extreme points along the
+    SEED_DIRECTIONS (each tile's SEED_POINTS, merged) mostly face inward
+    (:func:`~stoneline.method.normals.seed_sign`) is turned over.
 
     Then, as untiled, a component whose ray votes (:mod:`~stoneline.method.rays`,
     summed over its tile components as the flips turn them) are decisive is
-    turned to face the way they say; ``report`` (a dict) receives how many
-    components the votes decided and turned.
+    turned to face the way they say, unless its facing decided it;
+    ``report`` (a dict) receives how many components the facing decided,
+    and how many the votes decided and turned.
 
     Returns
     -------
@@ -129,36 +153,48 @@ def solve_orientation(parts: list, report: dict | None = None) -> tuple[list, in
     mst = minimum_spanning_tree(g)
     mst = mst + mst.T
     _, label = connected_components(mst, directed=False)
-    best, candidates = _cloud_seeds(parts, base, label)
+    best, vote = _cloud_seeds(parts, base, label, n_nodes)
     flip = _spread(mst, ea, eb, np.where(votes >= 0, 1.0, -1.0), best, n_nodes)
-    for k, cand in candidates.items():
-        # as untiled: the majority of the component's SEED_POINTS highest points (a tie: the highest's facing)
-        if sum((-1.0 if f < 0 else 1.0) * flip[node] for _, node, f in cand[:SEED_POINTS]) < 0:
-            flip[:n_nodes][label == k] *= -1.0
-    total = np.zeros(n_nodes)
-    count = np.zeros(n_nodes, np.int64)
-    for t, s in enumerate(parts):
-        for c, (v, m) in s.rays.items():
-            total[base[t] + c] += v * flip[base[t] + c]
-            count[base[t] + c] += m
-    decided = turned = 0
     lab = label[:n_nodes]
-    top = int(lab.max()) + 1
-    ray_total = np.bincount(lab, weights=total, minlength=top)
-    ray_count = np.bincount(lab, weights=count, minlength=top)
+    f_total, f_abs = _summed(parts, base, flip, lab, "facing")
+    # as untiled: the summed facing where it decides, else the extreme points' votes
+    seed_vote = np.zeros((int(lab.max()) + 1, len(SEED_DIRECTIONS)))
+    np.add.at(seed_vote, lab, vote * flip[:n_nodes, None])
+    faced = 0
+    for k in best:
+        side = _normals.facing_decisive(f_total[k], f_abs[k])
+        faced += side != 0
+        if (side < 0) if side != 0 else (_normals.seed_sign(seed_vote[k]) < 0):
+            flip[:n_nodes][lab == k] *= -1.0
+    decided = turned = 0
+    ray_total, ray_count = _summed(parts, base, flip, lab, "rays")
     for k in np.flatnonzero(ray_count):
+        if _normals.facing_decisive(f_total[k], f_abs[k]) != 0:
+            continue
         side = _rays.decisive(int(round(ray_total[k])), int(ray_count[k]))
         decided += side != 0
         if side < 0:
             flip[:n_nodes][lab == k] *= -1.0
             turned += 1
     if report is not None:
-        report.update(decided=decided, turned=turned)
+        report.update(faced=faced, decided=decided, turned=turned)
     out = []
     for t, s in enumerate(parts):
         top = (base[t + 1] if t + 1 < len(base) else n_nodes) - base[t]
         out.append({c: float(flip[base[t] + c]) for c in range(top)})
     return out, len(best)
+
+
+def _summed(parts: list, base: list, flip: np.ndarray, lab: np.ndarray, attr: str):
+    """Per cloud component (``lab`` per node): the parts' ``attr`` pairs (a sum, turned as the flips turn
+    its tile component; a count or magnitude) summed."""
+    signed, magnitude = np.zeros(len(lab)), np.zeros(len(lab))
+    for t, s in enumerate(parts):
+        for c, (v, m) in getattr(s, attr).items():
+            signed[base[t] + c] += v * flip[base[t] + c]
+            magnitude[base[t] + c] += m
+    top = int(lab.max()) + 1
+    return np.bincount(lab, signed, top), np.bincount(lab, magnitude, top)
 
 
 def _votes(parts: list, base: list, n_nodes: int):
@@ -188,16 +224,26 @@ def _votes(parts: list, base: list, n_nodes: int):
     return ea[keep], eb[keep], votes[keep]
 
 
-def _cloud_seeds(parts: list, base: list, label: np.ndarray) -> tuple[dict, dict]:
-    """Per cloud component: its candidates (height, node, facing), highest first, and the highest of them."""
-    candidates: dict = {}
-    for t, s in enumerate(parts):
-        for c, points in s.seeds.items():
-            k = int(label[base[t] + c])
-            candidates.setdefault(k, []).extend((height, base[t] + c, facing) for height, facing in points)
-    for cand in candidates.values():
-        cand.sort(key=lambda c: -c[0])  # stable: equal heights keep the tile order
-    return {k: cand[0] for k, cand in candidates.items()}, candidates
+def _cloud_seeds(parts: list, base: list, label: np.ndarray, n_nodes: int) -> tuple[dict, np.ndarray]:
+    """Per cloud component, its seed: (height, node, facing) of its point highest along the first of the
+    SEED_DIRECTIONS; and per node and direction, the votes of its points among the cloud component's
+    SEED_POINTS highest along it (as the node's normals face now)."""
+    rows = [np.c_[label[base[t] + s.seeds[:, 0].astype(np.int64)], base[t] + s.seeds[:, 0], s.seeds[:, 1:]]
+            for t, s in enumerate(parts) if len(s.seeds)]
+    vote = np.zeros((n_nodes, len(SEED_DIRECTIONS)))
+    if not rows:
+        return {}, vote
+    cand = np.concatenate(rows)  # cloud component, node, direction, height, facing; in tile order
+    order = np.lexsort((-cand[:, 3], cand[:, 2], cand[:, 0]))  # stable: equal heights keep the tile order
+    cand = cand[order]
+    key = cand[:, 0] * len(SEED_DIRECTIONS) + cand[:, 2]
+    start = np.r_[0, np.flatnonzero(np.diff(key)) + 1]
+    rank = np.arange(len(cand)) - np.repeat(start, np.diff(np.r_[start, len(cand)]))
+    top = cand[rank < SEED_POINTS]
+    np.add.at(vote, (top[:, 1].astype(np.int64), top[:, 2].astype(np.int64)), top[:, 4])
+    firsts = cand[start][cand[start][:, 2] == 0]
+    best = {int(c[0]): (float(c[3]), int(c[1]), float(c[4])) for c in firsts}
+    return best, vote
 
 
 def _spread(mst, ea, eb, agree, best: dict, n_nodes: int) -> np.ndarray:

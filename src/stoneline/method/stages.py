@@ -461,7 +461,7 @@ def _normals(state: dict, ctx: Context) -> dict:
     """
     p = ctx.detect
     nrm, centroids, variation = unoriented_normals(state["xyz"], state["nbh"], p, state.get("input_normals"))
-    comp, n_comp, votes = None, None, {}
+    comp, n_comp, votes, facing = None, None, {}, {}
     if not p.use_normals:
         occ = ctx.summaries.get("occupancy") if ctx.summaries else None
         side = voter = None
@@ -477,8 +477,11 @@ def _normals(state: dict, ctx: Context) -> dict:
         if side is not None:
             turned = np.einsum("ij,ij->i", given, nrm) < 0  # the votes as the oriented normals face
             votes = rays.component_votes(np.where(turned, -side, side).astype(np.int8), comp, voter)
+        if True:  # the owned points' facing per component, for the merge
+            face = normals.facing(state["xyz"], nrm, state["nbh"].idx, direction=p.toward, viewpoint=ctx.viewpoint)
+            facing = orientation.component_facing(face, comp, state["core"])
     return {"normals": nrm, "centroids": centroids, "components": comp, "n_components": n_comp,
-            "ray_votes": votes}
+            "ray_votes": votes, "facing": facing}
 
 
 @dataclass(frozen=True)
@@ -500,11 +503,12 @@ def _orientation_rule(ctx: Context) -> str:
 
 def _orientation_part(state: dict, ctx: Context):
     if ctx.piece.whole or ctx.detect.use_normals:
-        return orientation.OrientationPart(components=state["n_components"] or 0, rays=state.get("ray_votes") or {})
+        return orientation.OrientationPart(components=state["n_components"] or 0, rays=state.get("ray_votes") or {},
+                                           facing=state.get("facing") or {})
     part = orientation.orientation_part(state["xyz"], state["normals"], state["components"], state["core"],
                                         state["ids"], ctx.piece.lo, ctx.piece.hi, state["radius"],
-                                        ctx.detect.toward, ctx.viewpoint)
-    return replace(part, rays=state.get("ray_votes") or {})
+                                        ctx.viewpoint)
+    return replace(part, rays=state.get("ray_votes") or {}, facing=state.get("facing") or {})
 
 
 def _orientation_merge(parts: list, ctx: Context) -> Orientation:
@@ -516,6 +520,8 @@ def _orientation_merge(parts: list, ctx: Context) -> Orientation:
         flips, n_comp = orientation.ray_flips(parts[0], report), parts[0].components
     else:
         flips, n_comp = orientation.solve_orientation(parts, report=report)
+    if report.get("faced"):
+        rule += f"; {report['faced']} of {n_comp} components face it as seen from one side"
     if report.get("decided"):
         rule += f"; ray votes decided {report['decided']} of {n_comp} components, turned {report['turned']}"
     return Orientation(rule, n_comp, tuple(flips))
@@ -525,7 +531,8 @@ def _undefined_part(state: dict, ctx: Context) -> int:
     return int(np.count_nonzero(state["core"] & ~np.isfinite(state["normals"][:, 0])))
 
 
-ORIENTATION = Summary("orientation", ("xyz", "normals", "components", "core", "ids", "radius", "ray_votes"),
+ORIENTATION = Summary("orientation", ("xyz", "normals", "components", "core", "ids", "radius", "ray_votes",
+                                     "facing"),
                       _orientation_part, _orientation_merge, lambda ctx: orientation.OrientationPart(components=0))
 UNDEFINED_NORMALS = Summary("undefined_normals", ("normals", "core"), _undefined_part, lambda parts, ctx: sum(parts),
                             lambda ctx: 0)
@@ -884,7 +891,7 @@ DETECT_STAGES = (
           params=("neighbors", "radius", "noise_tolerance", "noise_floor", "max_neighbors"),
           reach=lambda ctx, r: r),  # normals and roughness read the points within r
     Stage("normals", ("xyz", "nbh", "input_normals", "radius", "radius_scale", "core"),
-          ("normals", "centroids", "components", "n_components", "ray_votes"),
+          ("normals", "centroids", "components", "n_components", "ray_votes", "facing"),
           _normals, needs=("occupancy",), feeds=(ORIENTATION, UNDEFINED_NORMALS), params=("use_normals", "toward")),
     Stage("roughness", ("xyz", "normals", "centroids", "nbh"), ("terms",), _roughness, feeds=(SCALES,),
           params=("method", "weights", "mu_r", "mu_theta")),
