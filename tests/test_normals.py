@@ -112,6 +112,25 @@ def _reference_orient(points, normals, idx, graph_neighbors=6, direction=(0.0, 0
         (a, pa), (b, pb) = find(key[0]), find(key[1])
         if a != b:
             parent[b], parity[b] = a, pa ^ pb ^ int(votes[key] < 0)
+    # stage 3: components still apart, joined by the votes of the neighbours past the graph's columns
+    comp = np.array([find(i)[0] for i in range(n)])
+    par = np.array([find(i)[1] for i in range(n)])
+    if len(np.unique(comp[ok])) > 1:
+        votes = {}
+        for i in np.flatnonzero(ok):
+            for j in idx[i, k:]:
+                if j < 0:
+                    break
+                if ok[j] and comp[j] != comp[i]:
+                    e = points[j] - points[i]
+                    length = np.sqrt(e @ e)
+                    r = normals[i] @ normals[j] - 2.0 * (normals[i] @ e / length) * (normals[j] @ e / length)
+                    key = (min(comp[i], comp[j]), max(comp[i], comp[j]))
+                    votes[key] = votes.get(key, 0.0) + (-r if par[i] ^ par[j] else r)
+        for key in sorted(sorted(votes), key=lambda q: -abs(votes[q])):
+            (a, pa), (b, pb) = find(key[0]), find(key[1])
+            if a != b:
+                parent[b], parity[b] = a, pa ^ pb ^ int(votes[key] < 0)
     comp = np.array([find(i)[0] for i in range(n)])
     par = np.array([find(i)[1] for i in range(n)])
     d = np.asarray(direction, float) / np.linalg.norm(direction)

@@ -14,9 +14,10 @@ then the patches are joined in order of the summed votes of all the edges
 between them, so that many edges straight across a sheet outvote a few
 along a rim whose normals are poorly defined; a patch that the ray votes
 (:mod:`~stoneline.method.rays`) decide is linked to an "outside" node in the
-same order, by its votes' sum.  A component faces the seed direction d (or
-the sensor position the cloud records) where its normals, summed over its
-area, clearly do (a surface seen from one side: FACING_DECISIVE), even
+same order, by its votes' sum; components still apart are joined by the
+votes of their neighbours within r past the graph's.  A component faces
+the seed direction d (or the sensor position the cloud records) where its
+normals, summed over its area, clearly do (a surface seen from one side: FACING_DECISIVE), even
 against the rays (an open relief under clutter: the rays up meet the
 clutter, the rays down escape); otherwise, if the rays linked it to the
 outside, as they say; otherwise it has the sign of the majority of its
@@ -609,8 +610,101 @@ def _extreme_vote(points, normals, sign, comp, n_comp, viewpoint, use_viewpoint)
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _join_beyond_graph(points, normals, ok, idx, kg, noise, parent, parity, size, conn, use_conn):  # pragma: no cover
+    """Stage 3: join the components the graph left apart by the votes of the neighbours beyond it.
+
+    A fragment the graph's few nearest neighbours leave apart (the underside
+    of an arm, a fold's far lip, a torch on a thin stem) took its sign from
+    its own facing or extreme points, which read a patch of the object as a
+    surface of its own.  The neighbours within r past the graph's columns
+    (``idx`` columns ``kg`` on) between two components vote on their
+    relative sign as stage 2's edges do, summed per pair of components, and
+    join them in decreasing |vote|.  Parts farther apart than r stay apart.
+    (Sculpture scans, 0.5 / 1 spacing of noise, outward: igea 0.995 / 0.996
+    -> 0.997 / 0.999, bunny 0.994 / 0.997 -> 0.997 / 0.999, Lucy 0.978 /
+    0.973 -> 0.980 / 0.975; the generated tune sample 0.9728 -> 0.9731.)
+    """
+    n = len(points)
+    root = np.empty(n, dtype=np.int64)
+    par = np.empty(n, dtype=np.uint8)
+    first = -1
+    several = False
+    for i in range(n):
+        r, p = _find_parity(parent, parity, i)
+        root[i] = r
+        par[i] = p
+        if ok[i]:
+            if first < 0:
+                first = r
+            elif r != first:
+                several = True
+    if not several:
+        return
+    m = 0
+    for i in range(n):
+        if not ok[i]:
+            continue
+        for a in range(kg, idx.shape[1]):
+            j = idx[i, a]
+            if j < 0:
+                break
+            if ok[j] and root[j] != root[i]:
+                m += 1
+    if m == 0:
+        return
+    key = np.empty(m, dtype=np.int64)
+    vote = np.empty(m)
+    q = 0
+    for i in range(n):
+        if not ok[i]:
+            continue
+        for a in range(kg, idx.shape[1]):
+            j = idx[i, a]
+            if j < 0:
+                break
+            if ok[j] and root[j] != root[i]:
+                rel, _ = _edge_relation(points, normals, i, j, noise)
+                if par[i] ^ par[j]:
+                    rel = -rel
+                u, v = root[i], root[j]
+                if u > v:
+                    u, v = v, u
+                key[q] = u * (n + 1) + v
+                vote[q] = rel
+                q += 1
+    order = np.argsort(key, kind="mergesort")
+    pk = np.empty(q, dtype=np.int64)
+    pv = np.empty(q)
+    npair = 0
+    for a in range(q):
+        t = order[a]
+        if npair > 0 and pk[npair - 1] == key[t]:
+            pv[npair - 1] += vote[t]
+        else:
+            pk[npair] = key[t]
+            pv[npair] = vote[t]
+            npair += 1
+    pk = pk[:npair]
+    pv = pv[:npair]
+    order = np.argsort(-np.abs(pv), kind="mergesort")
+    for a in range(npair):
+        t = order[a]
+        u = np.int32(pk[t] // (n + 1))
+        v = np.int32(pk[t] % (n + 1))
+        ru, pu = _find_parity(parent, parity, u)
+        rv, pv_ = _find_parity(parent, parity, v)
+        if ru == rv:
+            continue
+        _union(parent, parity, size, ru, rv, pu ^ pv_ ^ (1 if pv[t] < 0 else 0))
+        if use_conn:
+            cu, cv = _find(conn, u), _find(conn, v)
+            if cu != cv:
+                conn[cv] = cu
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _orient_kernel(points, normals, ok, eu, ev, m_patch, viewpoint, use_viewpoint, noise,
-                   side, side_weight, facing):  # pragma: no cover
+                   side, side_weight, facing, idx, kg):  # pragma: no cover
     """Patches by Kruskal on the reliable edges, then the patches' relative signs and sides by votes.
 
     A union-find whose links also record the relative sign (parity 1 =
@@ -626,10 +720,12 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, viewpoint, use_viewpoin
     maximum spanning tree on agreement), so that many edges straight across
     a sheet outvote a few along a rim whose normals are poorly defined, and
     a patch that the rays clearly see from outside is not turned over by a
-    weak seam to a patch that noise turned.  A component takes the sign
+    weak seam to a patch that noise turned.  Stage 3
+    (:func:`_join_beyond_graph`) joins the components still apart by the
+    neighbours past the graph's columns.  A component takes the sign
     its points' ``facing`` (:func:`facing`) gives where that is decisive
     (:func:`facing_decisive`), else the outside's if it is linked to it,
-    else its extreme points' (:func:`_extreme_vote`; a tie faces it out).
+    else its extreme points' (:func:`seed_sign`).
     Returns the sign per point, the number of components with a defined
     normal and each point's root.
     """
@@ -725,6 +821,8 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, viewpoint, use_viewpoin
                 continue
             _union(parent, parity, size, ru, rv, pu ^ pv ^ (1 if pv_[t] < 0 else 0))
             joined += 1
+    if idx.shape[1] > kg:
+        _join_beyond_graph(points, normals, ok, idx, kg, noise, parent, parity, size, conn, n_side > 0)
     out_root, out_par = _find_parity(parent, parity, out)
     # per point: root and parity; per component: its summed facing and the vote of its extreme points
     root = np.empty(n, dtype=np.int64)
@@ -805,6 +903,7 @@ def orient_normals(
         Neighbour indices sorted by distance, column 0 the point, -1 padding;
         the first ``graph_neighbors`` columns form the Riemannian graph.
     graph_neighbors : int, default=6
+        The columns past these join only components the graph left apart.
     direction : (3,) float, default=(0, 0, 1)
         A component faces it where its :func:`facing` is decisive; otherwise
         its SEED_POINTS extreme points along it vote: their normals along it.
@@ -855,7 +954,7 @@ def orient_normals(
     side = np.zeros(n, np.int8) if side is None else np.asarray(side, np.int8)
     face = facing(points, normals, idx, graph_neighbors=graph_neighbors, direction=d, viewpoint=viewpoint)
     sign, n_comp, root = _orient_kernel(points, normals, ok, eu, ev, m_patch, vp, use_vp,
-                                        NOISE_SHRINK * float(noise), side, float(SIDE_WEIGHT), face)
+                                        NOISE_SHRINK * float(noise), side, float(SIDE_WEIGHT), face, idx, k)
     if not return_components:
         return normals * sign[:, None], int(n_comp)
     comp = np.full(n, -1, dtype=np.int32)
