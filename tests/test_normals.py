@@ -7,7 +7,7 @@ import pytest
 from conftest import cube, plane, pocket_box, sphere
 
 from stoneline.method.neighbors import estimate_radius, radius_neighbors
-from stoneline.method.normals import FACING_DECISIVE, centroid_cov, orient_normals, pca_normals
+from stoneline.method.normals import FACING_DECISIVE, JOIN_AGREEMENT, centroid_cov, orient_normals, pca_normals
 
 
 def _reference_pca(points, idx, counts):
@@ -116,7 +116,7 @@ def _reference_orient(points, normals, idx, graph_neighbors=6, direction=(0.0, 0
     comp = np.array([find(i)[0] for i in range(n)])
     par = np.array([find(i)[1] for i in range(n)])
     if len(np.unique(comp[ok])) > 1:
-        votes = {}
+        votes, edges = {}, {}
         for i in np.flatnonzero(ok):
             for j in idx[i, k:]:
                 if j < 0:
@@ -127,9 +127,10 @@ def _reference_orient(points, normals, idx, graph_neighbors=6, direction=(0.0, 0
                     r = normals[i] @ normals[j] - 2.0 * (normals[i] @ e / length) * (normals[j] @ e / length)
                     key = (min(comp[i], comp[j]), max(comp[i], comp[j]))
                     votes[key] = votes.get(key, 0.0) + (-r if par[i] ^ par[j] else r)
+                    edges[key] = edges.get(key, 0) + 1
         for key in sorted(sorted(votes), key=lambda q: -abs(votes[q])):
             (a, pa), (b, pb) = find(key[0]), find(key[1])
-            if a != b:
+            if a != b and abs(votes[key]) >= JOIN_AGREEMENT * edges[key]:
                 parent[b], parity[b] = a, pa ^ pb ^ int(votes[key] < 0)
     comp = np.array([find(i)[0] for i in range(n)])
     par = np.array([find(i)[1] for i in range(n)])
@@ -345,3 +346,26 @@ def test_facing_weighs_points_by_area(rng):
     nbh = _neighbourhoods(p[top])
     face = facing(p[top], p[top], nbh.idx)
     assert face.sum() / np.abs(face).sum() > 0.7
+
+
+def test_stage_three_joins_fragments_that_agree_and_not_clutter(rng):
+    """Two pieces of a plane a gap apart (past the 6 nearest, within r) join and face alike; a shrub of
+    scattered normals beside the plane stays apart: its edges relate to the plane every which way."""
+    from stoneline.method.neighbors import radius_neighbors
+
+    a = np.c_[rng.uniform(0, 1, (3000, 2)), np.zeros(3000)]
+    b = a[a[:, 0] < 0.3] + [1.05, 0.0, 0.0]  # a fragment 0.05 off the plane's edge (spacing ~0.018)
+    nrm = np.tile([0.0, 0.0, 1.0], (len(a) + len(b), 1))
+    nrm[len(a):] *= -1.0  # the fragment's normals as given face down
+    pts = np.vstack([a, b])
+    nbh = radius_neighbors(pts, 0.08, 64)
+    out, n_comp = orient_normals(pts, nrm, nbh.idx, direction=(1.0, 0.0, 0.0))
+    assert n_comp == 1 and np.all(out[:, 2] == out[0, 2])
+    shrub = rng.normal(size=(400, 3)) * 0.01 + [1.065, 0.5, 0.0]  # 0.035 off the edge: past the graph
+    noisy = rng.normal(size=(400, 3))
+    noisy /= np.linalg.norm(noisy, axis=1, keepdims=True)
+    pts = np.vstack([a, shrub])
+    nbh = radius_neighbors(pts, 0.08, 64)
+    _, n_comp, comp = orient_normals(pts, np.vstack([nrm[:len(a)], noisy]), nbh.idx, return_components=True)
+    assert np.all(comp[:len(a)] == comp[0])  # the plane one component, not joined through the shrub
+    assert not np.isin(comp[len(a):], comp[0]).any()

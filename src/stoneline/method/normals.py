@@ -327,6 +327,11 @@ NOISE_SHRINK = 2.0
 #: weight per vote, against the summed relations (each in [-1, 1]) of the edges between two patches
 #: (chosen on the generated tune split: 1, 4, 16 gave 0.953, 0.951, 0.951 of the normals outward).
 SIDE_WEIGHT = 1.0
+#: Stage 3 joins two components only where their edges' relations (each in [-1, 1]) sum to at least this
+#: share of their number: a shrub touching the object relates to it every which way, and joined it carried
+#: its seed votes into the object's (a part of the check split came out inside out: 0.996 -> 0.004 outward).
+#: The tune sample does not tell 0.3, 0.5 and 0.8 apart (0.9728 outward each).
+JOIN_AGREEMENT = 0.5
 #: A component's facing, the sum over its points of area x n . t (t the seed direction, or toward the
 #: viewpoint), decides its sign when it is at least this share of the sum of area x |n . t|.  A closed
 #: surface's normals sum to zero over its area, so it falls to its highest points; a surface seen from one
@@ -619,7 +624,8 @@ def _join_beyond_graph(points, normals, ok, idx, kg, noise, parent, parity, size
     surface of its own.  The neighbours within r past the graph's columns
     (``idx`` columns ``kg`` on) between two components vote on their
     relative sign as stage 2's edges do, summed per pair of components, and
-    join them in decreasing |vote|.  Parts farther apart than r stay apart.
+    join them in decreasing |vote| where the sum is at least JOIN_AGREEMENT
+    of their number.  Parts farther apart than r stay apart.
     (Sculpture scans, 0.5 / 1 spacing of noise, outward: igea 0.995 / 0.996
     -> 0.997 / 0.999, bunny 0.994 / 0.997 -> 0.997 / 0.999, Lucy 0.978 /
     0.973 -> 0.980 / 0.975; the generated tune sample 0.9728 -> 0.9731.)
@@ -675,20 +681,25 @@ def _join_beyond_graph(points, normals, ok, idx, kg, noise, parent, parity, size
     order = np.argsort(key, kind="mergesort")
     pk = np.empty(q, dtype=np.int64)
     pv = np.empty(q)
+    pn = np.zeros(q, dtype=np.int64)
     npair = 0
     for a in range(q):
         t = order[a]
         if npair > 0 and pk[npair - 1] == key[t]:
             pv[npair - 1] += vote[t]
+            pn[npair - 1] += 1
         else:
             pk[npair] = key[t]
             pv[npair] = vote[t]
+            pn[npair] = 1
             npair += 1
     pk = pk[:npair]
     pv = pv[:npair]
     order = np.argsort(-np.abs(pv), kind="mergesort")
     for a in range(npair):
         t = order[a]
+        if abs(pv[t]) < JOIN_AGREEMENT * pn[t]:
+            continue  # the edges disagree (a shrub against the object): no sign to carry over
         u = np.int32(pk[t] // (n + 1))
         v = np.int32(pk[t] % (n + 1))
         ru, pu = _find_parity(parent, parity, u)
