@@ -310,3 +310,13 @@ def test_large_clutter_beside_a_statue_is_removed(rng):
     det = detect_points(pts, DetectParams())
     assert np.mean(det.labels[clutter] == REMOVED) >= 0.95
     assert np.mean(det.labels[~clutter] == REMOVED) <= 0.01
+
+
+def test_the_report_names_the_weakest_crease_the_lines_run_on(rng):
+    """report.json's threshold decision gives the band's bound too: band_share x xi (or the noise floor)."""
+    det = detect_points(cube(rng, 20000), DetectParams())
+    text = det.info.decisions["threshold"]
+    weak = float(text.split("down to ")[1].split()[0])
+    assert weak >= 0.5 * det.threshold * (1 - 1e-3) and weak < det.threshold
+    assert text.rstrip(")").endswith("deg")  # and as an angle, for the crease score
+    assert "down to" not in detect_points(cube(rng, 20000), DetectParams(band_share=1.0)).info.decisions["threshold"]

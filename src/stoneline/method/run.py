@@ -195,6 +195,12 @@ def decisions(ctx: Context) -> dict:
             angle = d.crease_angle(r)
             text += (f": creases turning {angle:.0f} deg or more reach it" if np.isfinite(angle)
                      else ": no crease's apex reaches it")
+        if np.isfinite(d.weak) and d.weak < d.xi:
+            text += f"; lines run on along them down to {d.weak:.4g}"
+            if t.is_length and ctx.detect.method == "wcp":
+                weak_angle = d.crease_angle(r, d.weak)
+                if np.isfinite(weak_angle):
+                    text += f" ({weak_angle:.0f} deg)"
         out["threshold"] = text
     out["orientation"] = s["orientation"].rule
     return out

@@ -139,9 +139,11 @@ class Decision:
     sigmas: float
     weak: float = float("nan")
 
-    def crease_angle(self, radius: float) -> float:
-        """The turning angle (degrees) of the weakest crease whose apex reaches xi at radius r (NaN: none does)."""
-        x = self.xi / (CREASE_DEPTH * radius) if radius > 0 else float("nan")
+    def crease_angle(self, radius: float, value: float | None = None) -> float:
+        """The turning angle (degrees) of the weakest crease whose apex reaches xi (or ``value``) at radius r
+        (NaN: none does)."""
+        v = self.xi if value is None else value
+        x = v / (CREASE_DEPTH * radius) if radius > 0 else float("nan")
         return float(np.degrees(2 * np.arcsin(x))) if 0 <= x <= 1 else float("nan")
 
 
