@@ -615,6 +615,51 @@ def _extreme_vote(points, normals, sign, comp, n_comp, viewpoint, use_viewpoint)
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _sum_by_key(key, vote):  # pragma: no cover - numba
+    """The distinct keys in increasing order, the sum of each one's votes and their number."""
+    q = len(key)
+    order = np.argsort(key, kind="mergesort")
+    pk = np.empty(q, dtype=np.int64)
+    pv = np.empty(q)
+    pn = np.zeros(q, dtype=np.int64)
+    npair = 0
+    for a in range(q):
+        t = order[a]
+        if npair > 0 and pk[npair - 1] == key[t]:
+            pv[npair - 1] += vote[t]
+            pn[npair - 1] += 1
+        else:
+            pk[npair] = key[t]
+            pv[npair] = vote[t]
+            pn[npair] = 1
+            npair += 1
+    return pk[:npair], pv[:npair], pn[:npair]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _beyond_edges(points, normals, ok, idx, kg, noise, root, par, key, vote):  # pragma: no cover - numba
+    """The edges past the graph's columns between two components: how many; with room in ``key``, also
+    their component pairs and votes on the components' relative sign."""
+    n = len(points)
+    q = 0
+    for i in range(n):
+        if not ok[i]:
+            continue
+        for a in range(kg, idx.shape[1]):
+            j = idx[i, a]
+            if j < 0:
+                break
+            if ok[j] and root[j] != root[i]:
+                if len(key):
+                    rel, _ = _edge_relation(points, normals, i, j, noise)
+                    u, v = root[i], root[j]
+                    key[q] = min(u, v) * (n + 1) + max(u, v)
+                    vote[q] = -rel if par[i] ^ par[j] else rel
+                q += 1
+    return q
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _join_beyond_graph(points, normals, ok, idx, kg, noise, parent, parity, size, conn, use_conn):  # pragma: no cover
     """Stage 3: join the components the graph left apart by the votes of the neighbours beyond it.
 
@@ -646,55 +691,14 @@ def _join_beyond_graph(points, normals, ok, idx, kg, noise, parent, parity, size
                 several = True
     if not several:
         return
-    m = 0
-    for i in range(n):
-        if not ok[i]:
-            continue
-        for a in range(kg, idx.shape[1]):
-            j = idx[i, a]
-            if j < 0:
-                break
-            if ok[j] and root[j] != root[i]:
-                m += 1
+    m = _beyond_edges(points, normals, ok, idx, kg, noise, root, par, np.empty(0, np.int64), np.empty(0))
     if m == 0:
         return
     key = np.empty(m, dtype=np.int64)
     vote = np.empty(m)
-    q = 0
-    for i in range(n):
-        if not ok[i]:
-            continue
-        for a in range(kg, idx.shape[1]):
-            j = idx[i, a]
-            if j < 0:
-                break
-            if ok[j] and root[j] != root[i]:
-                rel, _ = _edge_relation(points, normals, i, j, noise)
-                if par[i] ^ par[j]:
-                    rel = -rel
-                u, v = root[i], root[j]
-                if u > v:
-                    u, v = v, u
-                key[q] = u * (n + 1) + v
-                vote[q] = rel
-                q += 1
-    order = np.argsort(key, kind="mergesort")
-    pk = np.empty(q, dtype=np.int64)
-    pv = np.empty(q)
-    pn = np.zeros(q, dtype=np.int64)
-    npair = 0
-    for a in range(q):
-        t = order[a]
-        if npair > 0 and pk[npair - 1] == key[t]:
-            pv[npair - 1] += vote[t]
-            pn[npair - 1] += 1
-        else:
-            pk[npair] = key[t]
-            pv[npair] = vote[t]
-            pn[npair] = 1
-            npair += 1
-    pk = pk[:npair]
-    pv = pv[:npair]
+    _beyond_edges(points, normals, ok, idx, kg, noise, root, par, key, vote)
+    pk, pv, pn = _sum_by_key(key, vote)
+    npair = len(pk)
     order = np.argsort(-np.abs(pv), kind="mergesort")
     for a in range(npair):
         t = order[a]
@@ -795,22 +799,8 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, viewpoint, use_viewpoin
                 key[q] = np.int64(r) * (n + 1) + out
                 vote[q] = side_weight * total[r]
                 q += 1
-        key = key[:q]
-        vote = vote[:q]
-        order = np.argsort(key, kind="mergesort")
-        pk = np.empty(q, dtype=np.int64)
-        pv_ = np.empty(q)
-        npair = 0
-        for a in range(q):
-            t = order[a]
-            if npair > 0 and pk[npair - 1] == key[t]:
-                pv_[npair - 1] += vote[t]
-            else:
-                pk[npair] = key[t]
-                pv_[npair] = vote[t]
-                npair += 1
-        pk = pk[:npair]
-        pv_ = pv_[:npair]
+        pk, pv_, _ = _sum_by_key(key[:q], vote[:q])
+        npair = len(pk)
         order = np.argsort(-np.abs(pv_), kind="mergesort")
         if n_side > 0:
             # the components are what the edges join, not the outside: separate parts stay separate
