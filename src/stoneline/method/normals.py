@@ -17,8 +17,8 @@ along a rim whose normals are poorly defined; a patch that the ray votes
 same order, by its votes' sum; components still apart are joined by the
 votes of their neighbours within r past the graph's.  A component faces
 the seed direction d (or the sensor position the cloud records) where its
-normals, summed over its area, clearly do (a surface seen from one side: FACING_DECISIVE), even
-against the rays (an open relief under clutter: the rays up meet the
+normals, summed over its area, clearly do (a surface seen from one side:
+FACING_DECISIVE), even against the rays (an open relief under clutter: the rays up meet the
 clutter, the rays down escape); otherwise, if the rays linked it to the
 outside, as they say; otherwise it has the sign of the majority of its
 SEED_POINTS extreme points along each of the SEED_DIRECTIONS, their normals
@@ -504,12 +504,12 @@ def _facing_kernel(points, normals, idx, k, d, viewpoint, use_viewpoint, out):  
             for ax in range(3):
                 q += (points[j, ax] - points[i, ax]) ** 2
             a2 = q if c == 1 else max(a2, q)
+        tx, ty, tz = d[0], d[1], d[2]
         if use_viewpoint:
-            t = viewpoint - points[i]
-            t = t / max(np.sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]), 1e-300)
-        else:
-            t = d
-        f = a2 * (normals[i, 0] * t[0] + normals[i, 1] * t[1] + normals[i, 2] * t[2])
+            tx, ty, tz = viewpoint[0] - points[i, 0], viewpoint[1] - points[i, 1], viewpoint[2] - points[i, 2]
+            length = max(np.sqrt(tx * tx + ty * ty + tz * tz), 1e-300)
+            tx, ty, tz = tx / length, ty / length, tz / length
+        f = a2 * (normals[i, 0] * tx + normals[i, 1] * ty + normals[i, 2] * tz)
         out[i] = f if np.isfinite(f) else 0.0
 
 
@@ -719,7 +719,7 @@ def _join_beyond_graph(points, normals, ok, idx, kg, noise, parent, parity, size
 
 @nb.njit(cache=True, error_model="numpy")
 def _orient_kernel(points, normals, ok, eu, ev, m_patch, viewpoint, use_viewpoint, noise,
-                   side, side_weight, facing, idx, kg):  # pragma: no cover
+                   side, side_weight, face, idx, kg):  # pragma: no cover
     """Patches by Kruskal on the reliable edges, then the patches' relative signs and sides by votes.
 
     A union-find whose links also record the relative sign (parity 1 =
@@ -738,7 +738,7 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, viewpoint, use_viewpoin
     weak seam to a patch that noise turned.  Stage 3
     (:func:`_join_beyond_graph`) joins the components still apart by the
     neighbours past the graph's columns.  A component takes the sign
-    its points' ``facing`` (:func:`facing`) gives where that is decisive
+    its points' ``face`` (:func:`facing`) gives where that is decisive
     (:func:`facing_decisive`), else the outside's if it is linked to it,
     else its extreme points' (:func:`seed_sign`).
     Returns the sign per point, the number of components with a defined
@@ -848,8 +848,8 @@ def _orient_kernel(points, normals, ok, eu, ev, m_patch, viewpoint, use_viewpoin
     f_abs = np.zeros(n_comp)
     for i in range(n):
         if ok[i]:
-            f_total[pc[i]] += psign[i] * facing[i]
-            f_abs[pc[i]] += abs(facing[i])
+            f_total[pc[i]] += psign[i] * face[i]
+            f_abs[pc[i]] += abs(face[i])
     vote = _extreme_vote(points, normals, psign, pc, n_comp, viewpoint, use_viewpoint)
     sign = np.ones(n)
     comp = root

@@ -477,9 +477,9 @@ def _normals(state: dict, ctx: Context) -> dict:
         if side is not None:
             turned = np.einsum("ij,ij->i", given, nrm) < 0  # the votes as the oriented normals face
             votes = rays.component_votes(np.where(turned, -side, side).astype(np.int8), comp, voter)
-        if True:  # the owned points' facing per component, for the merge
-            face = normals.facing(state["xyz"], nrm, state["nbh"].idx, direction=p.toward, viewpoint=ctx.viewpoint)
-            facing = orientation.component_facing(face, comp, state["core"])
+        # the owned points' facing per component, for the merge
+        face = normals.facing(state["xyz"], nrm, state["nbh"].idx, direction=p.toward, viewpoint=ctx.viewpoint)
+        facing = orientation.component_facing(face, comp, state["core"])
     return {"normals": nrm, "centroids": centroids, "components": comp, "n_components": n_comp,
             "ray_votes": votes, "facing": facing}
 
