@@ -16,7 +16,7 @@ from stoneline.drawing.views import VIEW_NAMES, object_frame, parse_axis, parse_
 from stoneline.drawing.visibility import depth_buffer, split_visible
 from stoneline.errors import InvalidParameterError
 from stoneline.labels import RIDGE
-from stoneline.method.curves import Polyline
+from stoneline.geometry.lines import Polyline
 from stoneline.method.neighbors import mean_spacing
 
 SVG = "{http://www.w3.org/2000/svg}"

@@ -11,7 +11,7 @@ import trimesh
 from stoneline.errors import InvalidParameterError
 from stoneline.evaluate import curve_scores, filter_curves, mesh_sharp_edges, truth_curves_from_mesh
 from stoneline.evaluate.truth import _chain_edges
-from stoneline.method.curves import Polyline
+from stoneline.geometry.lines import Polyline
 
 pytestmark = pytest.mark.filterwarnings("error")
 

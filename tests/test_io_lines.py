@@ -11,7 +11,7 @@ import pytest
 
 from stoneline.errors import InvalidInputError, InvalidParameterError
 from stoneline.io import read_lines_ply, write_lines_dxf3d, write_lines_obj, write_lines_ply
-from stoneline.method.curves import Polyline
+from stoneline.geometry.lines import Polyline
 
 OFFSET = np.array([5.0e6, 4.2e6, 310.0])  # a georeferenced origin
 
@@ -328,7 +328,7 @@ def test_dxf_files_are_the_same_in_every_process(tmp_path):
 
     script = (
         "import sys, numpy as np\n"
-        "from stoneline.method.curves import Polyline\n"
+        "from stoneline.geometry.lines import Polyline\n"
         "from stoneline.io import write_lines_dxf3d\n"
         "from stoneline.drawing.render import write_dxf\n"
         "from stoneline.drawing.sheet import Label, Sheet, Stroke\n"
@@ -423,7 +423,7 @@ def test_plot_lines_does_not_need_pyplot(tmp_path):
 
     script = (
         "import sys, numpy as np\n"
-        "from stoneline.method.curves import Polyline\n"
+        "from stoneline.geometry.lines import Polyline\n"
         "from stoneline.drawing.preview import plot_lines\n"
         "plot_lines(np.random.default_rng(0).random((500, 3)), [Polyline(np.eye(3), 1)], sys.argv[1])\n"
         "assert 'matplotlib.pyplot' not in sys.modules\n"

@@ -9,7 +9,7 @@ from conftest import cube, open_square, v_groove
 from stoneline.errors import InvalidParameterError
 from stoneline.evaluate import curve_scores
 from stoneline.labels import BOUNDARY, RIDGE, VALLEY
-from stoneline.method.curves import Polyline
+from stoneline.geometry.lines import Polyline
 from stoneline.method.params import LINE_PRESETS, DetectParams, LineParams
 from stoneline.method.run import detect_points, lines_from_detection
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from stoneline import __version__
 from stoneline.drawing.params import DrawingParams
-from stoneline.method.curves import Polyline
+from stoneline.geometry.lines import Polyline
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.results import Detection, DetectionInfo, DrawPoints, Lines, LinesInfo, Result, TilingInfo
 from stoneline.report import ascii_text, draw_report, jsonable, line_comments, provenance, versions

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from stoneline.labels import LINE_KINDS
-from stoneline.method.curves import Polyline
+from stoneline.geometry.lines import Polyline
 
 __all__ = ["Edits", "apply_edits", "line_id", "line_ids"]
 

@@ -24,7 +24,8 @@ from stoneline.drawing.views import Frame
 from stoneline.drawing.visibility import depth_buffer, outline_contours, shade_map, split_visible_lines
 from stoneline.errors import InvalidParameterError
 from stoneline.labels import KIND_LAYERS, RIDGE, VALLEY
-from stoneline.method.curves import Polyline, simplify_polyline, smooth_polyline
+from stoneline.geometry.lines import Polyline
+from stoneline.method.curves import simplify_polyline, smooth_polyline
 
 #: Millimetres per input unit.
 UNITS_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}

@@ -164,7 +164,7 @@ def _check_views(views) -> tuple:
 def _finite_segments(polylines) -> tuple[np.ndarray, np.ndarray]:
     """The segments ((s, 2, 3) float64) of the polylines and their kinds ((s,) int64), finite ones only."""
     from stoneline.errors import InvalidParameterError
-    from stoneline.method.curves import Polyline
+    from stoneline.geometry.lines import Polyline
 
     starts, ends, kinds = [], [], []
     for i, pl in enumerate(polylines):

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from stoneline.errors import InvalidParameterError
-from stoneline.method.curves import Polyline, voxel_downsample
+from stoneline.geometry.lines import Polyline
+from stoneline.method.curves import voxel_downsample
 
 __all__ = ["Cut", "cut_profiles", "hatch", "parse_sections"]
 

@@ -532,7 +532,8 @@ def _inner_contours(buf: DepthBuffer, cov: np.ndarray, jump: float, min_cells: i
     edge = _depth_steps(buf.depth, cov, jump)
     if not edge.any():
         return []
-    from stoneline.method.curves import Polyline, grow_curves, link_ends
+    from stoneline.geometry.lines import Polyline
+    from stoneline.method.curves import grow_curves, link_ends
 
     ii, jj = np.nonzero(edge)
     # grown in cell units, where distances are exact: the chains do not depend on the units

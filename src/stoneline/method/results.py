@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from stoneline.labels import LABEL_NAMES, LINE_KINDS
-from stoneline.method.curves import Polyline
+from stoneline.geometry.lines import Polyline
 from stoneline.method.params import DetectParams, LineParams
 
 

@@ -47,7 +47,7 @@ import numpy as np
 from stoneline.errors import InvalidInputError
 from stoneline.labels import BOUNDARY, LINE_KINDS, NONE, RIDGE, VALLEY
 from stoneline.method import boundary, isolate, neighbors, normals, orientation, rays, threshold
-from stoneline.method.curves import Polyline
+from stoneline.geometry.lines import Polyline
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.score import wcp
 
