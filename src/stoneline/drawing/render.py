@@ -1,10 +1,13 @@
 """Writing a :class:`~stoneline.drawing.sheet.Sheet` as SVG, PDF, PNG and DXF.
 
-The writers only translate the sheet; none of them decides geometry.  All
-four validate the sheet first (:class:`InvalidParameterError`, one line,
-naming the writer), write atomically (:func:`~stoneline.io.writers.atomic_output`)
-and are deterministic: the same sheet gives byte-identical SVG, DXF, PDF and
-PNG files (for the same versions of matplotlib and ezdxf).
+The writers only translate the sheet; none of them decides geometry.
+Each format has one function that makes the file in memory
+(:func:`sheet_svg` str, :func:`sheet_pdf`, :func:`sheet_png` and
+:func:`sheet_dxf` bytes) and a ``write_*`` that writes it to a path
+atomically (:func:`~stoneline.io.writers.write_output`).  All validate the
+sheet first (:class:`InvalidParameterError`, one line, naming the
+function) and are deterministic: the same sheet gives byte-identical SVG,
+DXF, PDF and PNG (for the same versions of matplotlib and ezdxf).
 
 * SVG: user unit = 1 mm (``width="{W}mm"``, ``viewBox="0 0 W H"``), one
   Inkscape layer per :data:`~stoneline.drawing.sheet.LAYERS` entry, real
@@ -31,9 +34,9 @@ import numpy as np
 
 from stoneline.drawing.sheet import DASHES, LAYER_ACI, LAYER_COLORS, LAYERS, Label, Sheet, Stroke, scale_text
 from stoneline.errors import InvalidParameterError
-from stoneline.io.writers import atomic_output
+from stoneline.io.writers import write_output
 
-__all__ = ["write_dxf", "write_pdf", "write_png", "write_svg"]
+__all__ = ["sheet_dxf", "sheet_pdf", "sheet_png", "sheet_svg", "write_dxf", "write_pdf", "write_png", "write_svg"]
 
 #: Cap height / font size of the fonts we draw with (font-size = size / CAP_RATIO).
 CAP_RATIO = 0.7
@@ -186,10 +189,6 @@ def _check_path(func: str, path) -> Path:
     return Path(path)
 
 
-def _write_error(path: Path, exc: OSError) -> InvalidParameterError:
-    return InvalidParameterError(f"{path}: cannot write output ({exc.strerror or exc})")
-
-
 # --------------------------------------------------------------------- SVG
 
 _TRIM_FRAC = re.compile(r"(\.\d*[1-9])0+(?=\D|$)")
@@ -214,8 +213,8 @@ def _path_d(p: np.ndarray, closed: bool) -> str:
     return d + " Z" if closed else d
 
 
-def write_svg(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = False) -> None:
-    """Write a sheet as an SVG drawing (Inkscape layers, 1 user unit = 1 mm).
+def sheet_svg(sheet: Sheet, *, show_hidden: bool = False) -> str:
+    """A sheet as an SVG drawing (Inkscape layers, 1 user unit = 1 mm): the file's text.
 
     Layout::
 
@@ -244,8 +243,6 @@ def write_svg(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
     Parameters
     ----------
     sheet : Sheet
-    path : str or path-like
-        Output file (UTF-8, replaced atomically if it exists).
     show_hidden : bool, default=False
         Show the ``HIDDEN`` layer; by default its group has
         ``style="display:none"`` (a hidden layer in Inkscape).
@@ -255,11 +252,13 @@ def write_svg(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
     InvalidParameterError
         An invalid sheet (unknown layer, stroke of < 2 points, non-finite
         coordinates, width/height/scale <= 0, bad label or weights,
-        metadata that is not JSON serialisable) or an unwritable path.
+        metadata that is not JSON serialisable).
     """
-    func = "write_svg"
+    return _svg("sheet_svg", sheet, show_hidden)
+
+
+def _svg(func: str, sheet: Sheet, show_hidden: bool) -> str:
     strokes, meta = _check_sheet(func, sheet)
-    path = _check_path(func, path)
     W, H = _num(sheet.width), _num(sheet.height)
     out = [
         '<?xml version="1.0" encoding="UTF-8" standalone="no"?>\n',
@@ -277,12 +276,19 @@ def write_svg(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
     for layer in LAYERS:
         out.extend(_svg_layer(sheet, layer, by_layer[layer], show_hidden))
     out.append("</svg>\n")
-    try:
-        with atomic_output(path) as tmp:
-            with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
-                fh.write("".join(out))
-    except OSError as exc:
-        raise _write_error(path, exc) from None
+    return "".join(out)
+
+
+def write_svg(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = False) -> None:
+    """Write :func:`sheet_svg` to ``path`` (UTF-8, replaced atomically if it exists).
+
+    Raises
+    ------
+    InvalidParameterError
+        An invalid sheet (see :func:`sheet_svg`) or an unwritable path.
+    """
+    path = _check_path("write_svg", path)
+    write_output(path, _svg("write_svg", sheet, show_hidden))
 
 
 def png_bytes(rgba: np.ndarray) -> bytes:
@@ -353,10 +359,11 @@ _RC = {
 }
 
 
-def _render(func: str, sheet: Sheet, path, fmt: str, dpi: float, show_hidden: bool) -> None:
-    """Draw the sheet with matplotlib and save it as ``fmt`` ('pdf' or 'png')."""
+def _render(func: str, sheet: Sheet, fmt: str, dpi: float, show_hidden: bool) -> bytes:
+    """Draw the sheet with matplotlib: the bytes of a ``fmt`` ('pdf' or 'png') file."""
+    import io
+
     strokes, meta = _check_sheet(func, sheet)
-    path = _check_path(func, path)
     if not _finite(dpi) or float(dpi) <= 0:
         raise InvalidParameterError(f"{func}: dpi must be a finite number > 0, found {dpi!r}")
     dpi = float(dpi)
@@ -385,47 +392,44 @@ def _render(func: str, sheet: Sheet, path, fmt: str, dpi: float, show_hidden: bo
                     **({"Author": block["author"]} if "author" in block else {}),
                     **({"Description": keywords} if keywords else {})}
     ha = {"start": "left", "middle": "center", "end": "right"}
-    try:
-        with _MPL_LOCK, matplotlib.style.context(["default", _RC]):
-            fig = Figure(figsize=(W / 25.4, H / 25.4), dpi=dpi, facecolor="white")
-            ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
-            ax.set_axis_off()
-            ax.set_xlim(0.0, W)
-            ax.set_ylim(H, 0.0)
-            for im in sheet.images:  # the renders, under every line
-                x0, y0, x1, y1 = im.box
-                ax.imshow(im.rgba, extent=(x0, x1, y1, y0), interpolation="bilinear", zorder=0.5)
-            z = 1
-            for layer in LAYERS:
-                if layer == "HIDDEN" and not show_hidden:
-                    continue
-                lw = float(sheet.weights[layer]) * PT_PER_MM
-                segs = [np.vstack([p, p[:1]]) if closed else p for p, lay, closed in strokes if lay == layer]
-                if segs:
-                    style = "solid"
-                    if layer in DASHES:
-                        style = (0.0, tuple(float(d) * PT_PER_MM for d in DASHES[layer]))
-                    lc = LineCollection(segs, colors=LAYER_COLORS[layer], linewidths=lw,
-                                        linestyles=style, capstyle="round", joinstyle="round",
-                                        antialiaseds=True, zorder=z)
-                    ax.add_collection(lc, autolim=False)
-                for lab in sheet.labels:
-                    if lab.layer == layer:
-                        ax.text(float(lab.x), float(lab.y), lab.text,
-                                fontsize=float(lab.size) / CAP_RATIO * PT_PER_MM,
-                                ha=ha[lab.anchor], va="baseline", color=LAYER_COLORS[layer],
-                                family="sans-serif", parse_math=False, usetex=False,
-                                zorder=z + 0.5)
-                z += 1
-            with atomic_output(path) as tmp:
-                fig.savefig(tmp, format=fmt, dpi=dpi, facecolor="white", transparent=False,
-                            metadata=metadata)
-    except OSError as exc:
-        raise _write_error(path, exc) from None
+    with _MPL_LOCK, matplotlib.style.context(["default", _RC]):
+        fig = Figure(figsize=(W / 25.4, H / 25.4), dpi=dpi, facecolor="white")
+        ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
+        ax.set_axis_off()
+        ax.set_xlim(0.0, W)
+        ax.set_ylim(H, 0.0)
+        for im in sheet.images:  # the renders, under every line
+            x0, y0, x1, y1 = im.box
+            ax.imshow(im.rgba, extent=(x0, x1, y1, y0), interpolation="bilinear", zorder=0.5)
+        z = 1
+        for layer in LAYERS:
+            if layer == "HIDDEN" and not show_hidden:
+                continue
+            lw = float(sheet.weights[layer]) * PT_PER_MM
+            segs = [np.vstack([p, p[:1]]) if closed else p for p, lay, closed in strokes if lay == layer]
+            if segs:
+                style = "solid"
+                if layer in DASHES:
+                    style = (0.0, tuple(float(d) * PT_PER_MM for d in DASHES[layer]))
+                lc = LineCollection(segs, colors=LAYER_COLORS[layer], linewidths=lw,
+                                    linestyles=style, capstyle="round", joinstyle="round",
+                                    antialiaseds=True, zorder=z)
+                ax.add_collection(lc, autolim=False)
+            for lab in sheet.labels:
+                if lab.layer == layer:
+                    ax.text(float(lab.x), float(lab.y), lab.text,
+                            fontsize=float(lab.size) / CAP_RATIO * PT_PER_MM,
+                            ha=ha[lab.anchor], va="baseline", color=LAYER_COLORS[layer],
+                            family="sans-serif", parse_math=False, usetex=False,
+                            zorder=z + 0.5)
+            z += 1
+        buf = io.BytesIO()
+        fig.savefig(buf, format=fmt, dpi=dpi, facecolor="white", transparent=False, metadata=metadata)
+    return buf.getvalue()
 
 
-def write_pdf(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = False) -> None:
-    """Write a sheet as a vector PDF page of the sheet's size.
+def sheet_pdf(sheet: Sheet, *, show_hidden: bool = False) -> bytes:
+    """A sheet as a vector PDF page of the sheet's size: the file's bytes.
 
     Drawn with matplotlib (a ``Figure``, no pyplot state): an axes filling
     the page with x in 0..width and y in height..0 (y down), one
@@ -442,22 +446,31 @@ def write_pdf(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
     Parameters
     ----------
     sheet : Sheet
-    path : str or path-like
-        Output file (replaced atomically if it exists).
     show_hidden : bool, default=False
         Draw the ``HIDDEN`` layer (off by default, as in the SVG).
 
     Raises
     ------
     InvalidParameterError
-        An invalid sheet (see :func:`write_svg`) or an unwritable path.
+        An invalid sheet (see :func:`sheet_svg`).
     """
-    _render("write_pdf", sheet, path, "pdf", 72.0, show_hidden)
+    return _render("sheet_pdf", sheet, "pdf", 72.0, show_hidden)
 
 
-def write_png(sheet: Sheet, path: str | os.PathLike, dpi: float = 300, *,
-              show_hidden: bool = False) -> None:
-    """Write a sheet as a PNG raster of the sheet's size at ``dpi``.
+def write_pdf(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = False) -> None:
+    """Write :func:`sheet_pdf` to ``path`` (replaced atomically if it exists).
+
+    Raises
+    ------
+    InvalidParameterError
+        An invalid sheet (see :func:`sheet_svg`) or an unwritable path.
+    """
+    path = _check_path("write_pdf", path)
+    write_output(path, _render("write_pdf", sheet, "pdf", 72.0, show_hidden))
+
+
+def sheet_png(sheet: Sheet, dpi: float = 300, *, show_hidden: bool = False) -> bytes:
+    """A sheet as a PNG raster of the sheet's size at ``dpi``: the file's bytes.
 
     The same renderer as :func:`write_pdf` (Agg, antialiased, white
     background); the image is ``width / 25.4 * dpi`` by
@@ -470,8 +483,6 @@ def write_png(sheet: Sheet, path: str | os.PathLike, dpi: float = 300, *,
     Parameters
     ----------
     sheet : Sheet
-    path : str or path-like
-        Output file (replaced atomically if it exists).
     dpi : float, default=300
         Pixels per inch of paper.
     show_hidden : bool, default=False
@@ -480,10 +491,22 @@ def write_png(sheet: Sheet, path: str | os.PathLike, dpi: float = 300, *,
     Raises
     ------
     InvalidParameterError
-        An invalid sheet (see :func:`write_svg`), dpi <= 0 or too large, or
-        an unwritable path.
+        An invalid sheet (see :func:`sheet_svg`), or dpi <= 0 or too large.
     """
-    _render("write_png", sheet, path, "png", dpi, show_hidden)
+    return _render("sheet_png", sheet, "png", dpi, show_hidden)
+
+
+def write_png(sheet: Sheet, path: str | os.PathLike, dpi: float = 300, *,
+              show_hidden: bool = False) -> None:
+    """Write :func:`sheet_png` to ``path`` (replaced atomically if it exists).
+
+    Raises
+    ------
+    InvalidParameterError
+        As :func:`sheet_png`, or an unwritable path.
+    """
+    path = _check_path("write_png", path)
+    write_output(path, _render("write_png", sheet, "png", dpi, show_hidden))
 
 
 # --------------------------------------------------------------------- DXF
@@ -535,9 +558,8 @@ def _add_lwpolyline(msp, x: np.ndarray, y: np.ndarray, closed: bool, layer: str)
     return e
 
 
-def write_dxf(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = False,
-              reproducible: bool = True) -> None:
-    """Write a sheet as a 2D DXF R2010 drawing in the object's real millimetres.
+def sheet_dxf(sheet: Sheet, *, show_hidden: bool = False, reproducible: bool = True) -> bytes:
+    """A sheet as a 2D DXF R2010 drawing in the object's real millimetres: the file's bytes.
 
     Model space is 1:1 in mm of the object: a sheet point ``(x, y)`` (mm on
     paper, y down) is at ``(x * scale, (height - y) * scale)``; ``$INSUNITS``
@@ -561,8 +583,6 @@ def write_dxf(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
     Parameters
     ----------
     sheet : Sheet
-    path : str or path-like
-        Output file (replaced atomically if it exists).
     show_hidden : bool, default=False
         Leave the ``HIDDEN`` layer on; by default it is switched off (it is
         still there, and can be switched on in the CAD program).
@@ -574,27 +594,32 @@ def write_dxf(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = Fals
     Raises
     ------
     InvalidParameterError
-        An invalid sheet (see :func:`write_svg`) or an unwritable path.
+        An invalid sheet (see :func:`sheet_svg`).
     """
-    import ezdxf
+    return _dxf("sheet_dxf", sheet, show_hidden, reproducible)
 
-    from stoneline.io.lines import _EZDXF_LOCK, _save_dxf  # shared: the fixed-metadata switch is process-global
 
-    func = "write_dxf"
+def _dxf(func: str, sheet: Sheet, show_hidden: bool, reproducible: bool) -> bytes:
+    from stoneline.io.lines import dxf_bytes, fixed_dxf_metadata  # shared: the fixed-metadata switch is global
+
     strokes, meta = _check_sheet(func, sheet)
-    path = _check_path(func, path)
-    try:
-        with _EZDXF_LOCK, atomic_output(path) as tmp:
-            saved = ezdxf.options.write_fixed_meta_data_for_testing
-            ezdxf.options.write_fixed_meta_data_for_testing = bool(reproducible)
-            try:
-                doc = _dxf_document(func, sheet, meta, show_hidden)
-                _dxf_entities(doc.modelspace(), sheet, strokes)
-                _save_dxf(doc, tmp)
-            finally:
-                ezdxf.options.write_fixed_meta_data_for_testing = saved
-    except OSError as exc:
-        raise _write_error(path, exc) from None
+    with fixed_dxf_metadata(reproducible):
+        doc = _dxf_document(func, sheet, meta, show_hidden)
+        _dxf_entities(doc.modelspace(), sheet, strokes)
+        return dxf_bytes(doc)
+
+
+def write_dxf(sheet: Sheet, path: str | os.PathLike, *, show_hidden: bool = False,
+              reproducible: bool = True) -> None:
+    """Write :func:`sheet_dxf` to ``path`` (replaced atomically if it exists).
+
+    Raises
+    ------
+    InvalidParameterError
+        An invalid sheet (see :func:`sheet_svg`) or an unwritable path.
+    """
+    path = _check_path("write_dxf", path)
+    write_output(path, _dxf("write_dxf", sheet, show_hidden, reproducible))
 
 
 def _dxf_document(func: str, sheet: Sheet, meta: str, show_hidden: bool):

@@ -8,6 +8,7 @@ comment lines.  Files are written atomically (:func:`atomic_output`).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 from collections.abc import Iterable, Sequence
@@ -18,11 +19,11 @@ import numpy as np
 from stoneline.errors import InvalidParameterError
 from stoneline.geometry.chains import chain_edges
 from stoneline.io._registry import _check_path, fail
-from stoneline.io.writers import atomic_output, write_ply
+from stoneline.io.writers import atomic_output, write_error, write_output, write_ply
 from stoneline.labels import KIND_ACI, KIND_LAYERS, KIND_NAMES
-from stoneline.method.curves import Polyline
+from stoneline.geometry.lines import Polyline
 
-__all__ = ["read_lines_ply", "write_lines_dxf3d", "write_lines_obj", "write_lines_ply"]
+__all__ = ["lines_dxf3d", "read_lines_ply", "write_lines_dxf3d", "write_lines_obj", "write_lines_ply"]
 
 _KIND_CHOICES = [f"{k} ({name})" for k, name in KIND_NAMES.items()]
 #: "1 (ridge), 2 (valley) or 3 (boundary)", for messages.
@@ -35,15 +36,37 @@ DXF_UNITS = {"mm": 4, "cm": 5, "m": 6}
 _EZDXF_LOCK = threading.Lock()
 
 
-def _save_dxf(doc, path) -> None:
-    """``doc.saveas(path)``, with the CLASSES section in a fixed order.
+@contextlib.contextmanager
+def fixed_dxf_metadata(reproducible: bool = True):
+    """Build and save DXF documents with fixed timestamps and GUIDs (or, False, the current ones).
+
+    ezdxf stamps the time and fresh GUIDs both when it creates and when it
+    saves a document; its switch is process-global, hence the lock.
+    """
+    import ezdxf
+
+    with _EZDXF_LOCK:
+        saved = ezdxf.options.write_fixed_meta_data_for_testing
+        ezdxf.options.write_fixed_meta_data_for_testing = bool(reproducible)
+        try:
+            yield
+        finally:
+            ezdxf.options.write_fixed_meta_data_for_testing = saved
+
+
+def dxf_bytes(doc) -> bytes:
+    """The bytes ``doc.saveas`` would write, with the CLASSES section in a fixed order.
 
     When it saves, ezdxf registers the CLASS entries its DXF version
     requires, then one for each entity type in use by iterating a set,
     whose order changes with Python's string hashing from one process to
     the next.  Registered here first, in ezdxf's order and then sorted,
     they come out the same in every process (a class is registered once).
+    The text is encoded as ``saveas`` encodes it (the document's output
+    encoding, unknown characters escaped).
     """
+    import io
+
     try:
         from ezdxf.sections.classes import REQ_R2004, REQUIRED_CLASSES
 
@@ -52,7 +75,9 @@ def _save_dxf(doc, path) -> None:
         first = []
     for name in first + sorted(doc.entitydb.dxf_types_in_use()):
         doc.classes.add_class(name)
-    doc.saveas(path)
+    buf = io.StringIO(newline="")
+    doc.write(buf)
+    return buf.getvalue().replace("\n", os.linesep).encode(doc.output_encoding, errors="dxfreplace")
 
 
 # --------------------------------------------------------------- validation
@@ -118,10 +143,6 @@ def _check_comments(func: str, comments) -> list[str]:
         if "\n" in c or "\r" in c:
             raise InvalidParameterError(f"{func}: comment {c[:40]!r} holds a line break")
     return comments
-
-
-def _write_error(path: Path, exc: OSError) -> InvalidParameterError:
-    return InvalidParameterError(f"{path}: cannot write output ({exc.strerror or exc})")
 
 
 # --------------------------------------------------------------------- PLY
@@ -370,16 +391,16 @@ def write_lines_obj(path: str | os.PathLike, polylines: Sequence[Polyline],
                         fh.write(f"l {line} {base}\n" if closed else f"l {line}\n")
                         base += len(p)
     except OSError as exc:
-        raise _write_error(path, exc) from None
+        raise write_error(path, exc) from None
 
 
 # --------------------------------------------------------------------- DXF
 
 
-def write_lines_dxf3d(path: str | os.PathLike, polylines: Sequence[Polyline],
-                      offset=(0.0, 0.0, 0.0), comments: Sequence[str] = (), *,
-                      units: str | None = None, reproducible: bool = True) -> None:
-    """Write polylines as 3D POLYLINE entities of a DXF R2010 drawing (ezdxf).
+def lines_dxf3d(polylines: Sequence[Polyline],
+                offset=(0.0, 0.0, 0.0), comments: Sequence[str] = (), *,
+                units: str | None = None, reproducible: bool = True) -> bytes:
+    """Polylines as 3D POLYLINE entities of a DXF R2010 drawing (ezdxf): the file's bytes.
 
     Layers ``RIDGE`` (red, ACI 1), ``VALLEY`` (blue, ACI 5) and ``BOUNDARY``
     (green, ACI 3) always exist; each polyline becomes one 3D POLYLINE on
@@ -388,8 +409,6 @@ def write_lines_dxf3d(path: str | os.PathLike, polylines: Sequence[Polyline],
 
     Parameters
     ----------
-    path : str or path-like
-        Output file (replaced atomically if it exists).
     polylines : sequence of Polyline
         Each with >= 2 finite points (local coordinates) and kind 1, 2 or 3.
         An empty list writes a drawing with the three empty layers.
@@ -409,11 +428,12 @@ def write_lines_dxf3d(path: str | os.PathLike, polylines: Sequence[Polyline],
     Raises
     ------
     InvalidParameterError
-        Invalid polylines, offset, comments or units, or an unwritable path.
+        Invalid polylines, offset, comments or units.
     """
-    import ezdxf
+    return _lines_dxf3d("lines_dxf3d", polylines, offset, comments, units, reproducible)
 
-    func = "write_lines_dxf3d"
+
+def _lines_dxf3d(func, polylines, offset, comments, units, reproducible) -> bytes:
     items = _check_polylines(func, polylines)
     off = _check_offset(func, offset)
     comments = _check_comments(func, comments)
@@ -421,27 +441,29 @@ def write_lines_dxf3d(path: str | os.PathLike, polylines: Sequence[Polyline],
         raise InvalidParameterError(
             f"{func}: units must be one of {', '.join(map(repr, DXF_UNITS))} or None, found {units!r}"
         )
-    path = Path(path)
-    try:
-        # ezdxf stamps the time and fresh GUIDs both when it creates and
-        # when it saves a document: build and save under the fixed-metadata
-        # option (process-global, hence the lock).
-        with _EZDXF_LOCK, atomic_output(path) as tmp:
-            saved = ezdxf.options.write_fixed_meta_data_for_testing
-            ezdxf.options.write_fixed_meta_data_for_testing = bool(reproducible)
-            try:
-                code = DXF_UNITS[units] if units is not None else 0
-                doc = ezdxf.new("R2010", setup=False, units=code)
-                for kind, layer in KIND_LAYERS.items():
-                    doc.layers.add(layer, color=KIND_ACI[kind])
-                for i, c in enumerate(comments, start=1):
-                    doc.header.custom_vars.append(f"comment{i}", c)
-                msp = doc.modelspace()
-                for p, kind, closed in items:
-                    msp.add_polyline3d((p + off).tolist(), close=closed,
-                                       dxfattribs={"layer": KIND_LAYERS[kind]})
-                _save_dxf(doc, tmp)
-            finally:
-                ezdxf.options.write_fixed_meta_data_for_testing = saved
-    except OSError as exc:
-        raise _write_error(path, exc) from None
+    with fixed_dxf_metadata(reproducible):
+        import ezdxf
+
+        code = DXF_UNITS[units] if units is not None else 0
+        doc = ezdxf.new("R2010", setup=False, units=code)
+        for kind, layer in KIND_LAYERS.items():
+            doc.layers.add(layer, color=KIND_ACI[kind])
+        for i, c in enumerate(comments, start=1):
+            doc.header.custom_vars.append(f"comment{i}", c)
+        msp = doc.modelspace()
+        for p, kind, closed in items:
+            msp.add_polyline3d((p + off).tolist(), close=closed, dxfattribs={"layer": KIND_LAYERS[kind]})
+        return dxf_bytes(doc)
+
+
+def write_lines_dxf3d(path: str | os.PathLike, polylines: Sequence[Polyline],
+                      offset=(0.0, 0.0, 0.0), comments: Sequence[str] = (), *,
+                      units: str | None = None, reproducible: bool = True) -> None:
+    """Write :func:`lines_dxf3d` of the polylines to ``path`` (replaced atomically if it exists).
+
+    Raises
+    ------
+    InvalidParameterError
+        As :func:`lines_dxf3d`, or an unwritable path.
+    """
+    write_output(path, _lines_dxf3d("write_lines_dxf3d", polylines, offset, comments, units, reproducible))

@@ -1,4 +1,4 @@
-"""PLY writer and the atomic-output helpers (one file, or a set of files)."""
+"""PLY writer and the atomic-output helpers (one file, or a set of files, or bytes made in memory)."""
 
 from __future__ import annotations
 
@@ -52,6 +52,31 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
         except FileNotFoundError:
             pass
         raise
+
+
+def write_error(path: Path, exc: OSError) -> InvalidParameterError:
+    """The one-line error for an output that cannot be written: it names the file."""
+    return InvalidParameterError(f"{path}: cannot write output ({exc.strerror or exc})")
+
+
+def write_output(path: str | os.PathLike, data: bytes | str) -> None:
+    """Write ``data`` (str as UTF-8, newlines as they are) to ``path`` atomically (:func:`atomic_output`).
+
+    The file writers of the drawing, the viewer and the DXF lines are this
+    over the function that makes their bytes in memory.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``path`` cannot be written (the message names it).
+    """
+    path = Path(path)
+    raw = data.encode("utf-8") if isinstance(data, str) else data
+    try:
+        with atomic_output(path) as tmp:
+            tmp.write_bytes(raw)
+    except OSError as exc:
+        raise write_error(path, exc) from None
 
 
 def mapped_array(path: str | os.PathLike, shape: tuple, dtype) -> np.ndarray:
