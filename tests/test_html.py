@@ -1,20 +1,25 @@
-"""The self-contained HTML viewer (stoneline.drawing.html.write_viewer)."""
+"""The self-contained HTML viewer (stoneline.drawing.html.viewer_html / write_viewer) and its assets."""
 
 from __future__ import annotations
 
 import base64
+import fnmatch
 import json
 import re
 import shutil
 import subprocess
+from importlib.resources import files
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from stoneline.drawing.html import write_viewer
+from stoneline.drawing import html as html_mod
+from stoneline.drawing import viewer_assets
+from stoneline.drawing.html import viewer_html, write_viewer
 from stoneline.errors import InvalidParameterError
 from stoneline.labels import LABEL_COLORS
-from stoneline.method.curves import Polyline
+from stoneline.geometry.lines import Polyline
 
 GEO = np.array([512_345.0, 4_212_345.0, 312.0])  # a georeferenced origin (UTM-like metres)
 
@@ -317,3 +322,105 @@ def test_browser_without_webgl_shows_a_message(tmp_path, browser):
     html_tag = re.search(r"<html[^>]*>", r.stdout)
     assert html_tag is not None and "data-stoneline-error" in html_tag.group(0)
     assert 'id="message">WebGL is not available' in r.stdout  # shown, not hidden
+
+
+# ------------------------------------------------------------ the page's assets (docs/viewer.md)
+
+STATIC_DIR = Path(__file__).resolve().parents[1] / "src" / "stoneline" / "studio" / "static"
+
+
+def _package_data_globs():
+    tomllib = pytest.importorskip("tomllib")
+    pyproject = Path(__file__).resolve().parents[1] / "pyproject.toml"
+    return tomllib.loads(pyproject.read_text(encoding="utf-8"))["tool"]["setuptools"]["package-data"]["stoneline"]
+
+
+def test_viewer_html_is_the_page_write_viewer_writes(tmp_path):
+    pts, lines = _scene(n=700)
+    out = tmp_path / "v.html"
+    write_viewer(out, pts, lines, title="t", metadata={"k": 1})
+    text = viewer_html(pts, lines, title="t", metadata={"k": 1})
+    assert out.read_bytes() == text.encode("utf-8")
+    with pytest.raises(InvalidParameterError, match="write_viewer: seed"):
+        viewer_html(pts, lines, seed=-1)
+
+
+def test_assets_are_package_data_inlined_verbatim_and_free_of_closing_tags(tmp_path):
+    globs = _package_data_globs()
+    text = viewer_html(*_scene(n=300))
+    for name, forbidden in viewer_assets.ASSETS.items():
+        res = files("stoneline.drawing") / "viewer" / name
+        assert res.is_file(), name
+        assert any(fnmatch.fnmatch(f"drawing/viewer/{name}", g) for g in globs), (name, globs)
+        body = res.read_text(encoding="utf-8")
+        assert body == viewer_assets.asset(name) and body.endswith("\n") and "\r" not in body
+        assert "</script" not in body.lower() and "</style" not in body.lower() and "<!--" not in body, name
+        assert {"</script", "<!--"} <= set(forbidden) or {"</style", "<!--"} <= set(forbidden)
+        tag = "script" if name.endswith(".js") else "style"
+        assert text.count(f"<{tag}>\n{body}</{tag}>\n") == 1, name  # inlined as is, once
+    assert viewer_assets.script() in text and html_mod._JS == viewer_assets.script()
+
+
+@pytest.mark.parametrize("bad", ["var s = '</script>';", "var s = '</SCRIPT >';", "// <!-- old browsers"])
+def test_an_asset_that_would_break_the_page_is_refused(bad):
+    with pytest.raises(viewer_assets.AssetError, match=r"viewer asset viewer.js: holds .* on line 2"):
+        viewer_assets.check_inline("viewer.js", "var ok = 1;\n" + bad + "\n", viewer_assets.ASSETS["viewer.js"])
+    with pytest.raises(viewer_assets.AssetError, match="unknown"):
+        viewer_assets.asset("other.js")
+
+
+def _imports(text):
+    """``[(names, alias, module)]`` of a module's ``import {a, b} from "./m.js"`` and ``import * as m``."""
+    out = []
+    for names, alias, mod in re.findall(r'^import\s+(?:\{([^}]*)\}|\*\s+as\s+(\w+))\s+from\s+"([^"]+)";', text, re.M):
+        out.append(([n.strip() for n in names.split(",") if n.strip()], alias or None, mod))
+    return out
+
+
+def _exports(text):
+    return set(re.findall(r"^export\s+(?:function|const|let|var)\s+([\w$]+)", text, re.M))
+
+
+def test_studio_modules_import_files_of_static_and_names_they_export():
+    index = (STATIC_DIR / "index.html").read_text(encoding="utf-8")
+    entries = re.findall(r'<script type="module" src="/static/([\w.-]+)"></script>', index)
+    assert entries == ["studio.js"] and "<script>" not in index and "<script src" not in index
+    globs = _package_data_globs()
+    reached, todo = set(), list(entries)
+    while todo:
+        name = todo.pop()
+        if name in reached:
+            continue
+        reached.add(name)
+        assert (STATIC_DIR / name).is_file(), name
+        assert any(fnmatch.fnmatch(f"studio/static/{name}", g) for g in globs), name
+        text = (STATIC_DIR / name).read_text(encoding="utf-8")
+        for names, alias, mod in _imports(text):
+            assert re.fullmatch(r"\./[\w-]+\.js", mod), (name, mod)  # flat: the server serves /static/NAME only
+            target = mod[2:]
+            exported = _exports((STATIC_DIR / target).read_text(encoding="utf-8"))
+            used = names if alias is None else set(re.findall(rf"\b{alias}\.(\w+)\(", text))  # m.f(...)
+            assert set(used) <= exported, (name, target, set(used) - exported)
+            todo.append(target)
+    assert reached == {p.name for p in STATIC_DIR.glob("*.js")}  # no module left out, none unused
+
+
+def test_every_static_file_is_served():
+    from stoneline.studio import server
+
+    names = {p.name for p in STATIC_DIR.iterdir() if p.is_file()}
+    assert names <= set(server.STATIC)
+    assert all(Path(n).suffix in server._TYPES for n in names)
+
+
+def test_javascript_parses_with_node():
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip("no node on this machine")
+    viewer_js = files("stoneline.drawing") / "viewer" / "viewer.js"
+    r = subprocess.run([node, "--check", str(viewer_js)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    for path in sorted(STATIC_DIR.glob("*.js")):
+        r = subprocess.run([node, "--input-type=module", "--check"], input=path.read_text(encoding="utf-8"),
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, (path.name, r.stderr)

@@ -18,8 +18,10 @@ from stoneline.studio.jobs import Refused, Studio
 
 __all__ = ["make_app", "serve"]
 
-STATIC = ("index.html", "studio.js", "studio.css")
 _TYPES = {".html": "text/html", ".js": "text/javascript", ".css": "text/css"}
+#: The page's files (``static/``: the page, its style, its ES modules), the only ones ``/static/`` serves.
+STATIC = tuple(sorted(p.name for p in (files("stoneline.studio") / "static").iterdir()
+                      if p.is_file() and Path(p.name).suffix in _TYPES))
 _FILE_TYPES = {".svg": "image/svg+xml", ".pdf": "application/pdf", ".png": "image/png", ".json": "application/json",
                ".dxf": "application/dxf", ".ply": "application/octet-stream", ".obj": "text/plain"}
 STUDIO_KEY = web.AppKey("studio", Studio)
