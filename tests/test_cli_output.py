@@ -277,7 +277,7 @@ def test_an_interrupted_draw_leaves_the_directory_as_it_was(scan, tmp_path, caps
     def interrupt(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(render, "write_pdf", interrupt)
+    monkeypatch.setattr(render, "sheet_pdf", interrupt)
     code, _, err = run(capsys, ["draw", str(scan), "-o", str(out), "--units", "m"])
     assert code == 130 and "interrupted" in err
     assert [p.name for p in out.iterdir()] == ["drawing.svg"] and (out / "drawing.svg").read_text() == "old"

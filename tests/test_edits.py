@@ -14,7 +14,7 @@ from stoneline.errors import InvalidInputError
 from stoneline.io import read_lines_ply
 from stoneline.io.edits import edits_from_json, edits_json, read_edits, write_edits
 from stoneline.labels import BOUNDARY, RIDGE, VALLEY
-from stoneline.method.curves import Polyline
+from stoneline.geometry.lines import Polyline
 
 
 def lines(rng, n=5):
@@ -84,7 +84,7 @@ def drawn(tmp_path_factory):
 
 
 def test_draw_with_edits_drops_and_retypes_lines(drawn, tmp_path, capsys):
-    from stoneline.cli.common import load
+    from stoneline.app import load
     from stoneline.method.run import draw_cloud
 
     scan, out = drawn

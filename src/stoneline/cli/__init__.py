@@ -5,9 +5,9 @@ One module per command (:mod:`~stoneline.cli.detect`, :mod:`~stoneline.cli.draw`
 :mod:`~stoneline.cli.demo`), each with its ``HELP``, ``add_arguments`` and ``command``;
 :mod:`~stoneline.cli.main` holds the parser, :func:`main`, the exit codes and
 the error mapping; :mod:`~stoneline.cli.options` generates the parameter
-options from the dataclasses' constraint tables.  What the commands write
-lives outside: :mod:`stoneline.report`, :mod:`stoneline.io.features`,
-:mod:`stoneline.drawing.png`, :mod:`stoneline.evaluate.benchmark`.
+options from the dataclasses' constraint tables.  What the commands run and
+write lives below, in the application layer (:mod:`stoneline.app`: draw,
+detect, the output checks, the demo scan) and what it calls.
 
 Exit codes: 0 ok, 1 internal error, 2 bad usage or parameter, 3 unreadable or
 invalid input, 4 not enough memory (the message says what to change).  A
@@ -25,7 +25,7 @@ __all__ = ["BENCHMARK_FILES", "DRAW_FILES", "EXIT_INPUT", "EXIT_INTERNAL", "EXIT
 
 #: Names importable from here, from the module that defines them (read on first use: ``stoneline --help``
 #: imports no method code).  MAX_PNG_PIXELS and png_dpi: tests/test_drawing.py imports them from here.
-_FROM = {"BENCHMARK_FILES": "stoneline.evaluate.benchmark", "DRAW_FILES": "stoneline.cli.draw",
+_FROM = {"BENCHMARK_FILES": "stoneline.evaluate.benchmark", "DRAW_FILES": "stoneline.app",
          "run_draw": "stoneline.cli.draw", "run_detect": "stoneline.cli.detect",
          "MAX_PNG_PIXELS": "stoneline.drawing.png", "png_dpi": "stoneline.drawing.png"}
 

@@ -6,7 +6,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from stoneline.cli.common import check_sample, same_file
+from stoneline.app import check_sample, same_file
 from stoneline.cli.main import EXIT_OK
 from stoneline.errors import InvalidInputError, InvalidParameterError
 

@@ -6,12 +6,9 @@ from pathlib import Path
 
 from stoneline.cli.main import EXIT_OK
 
-__all__ = ["HELP", "SCAN", "add_arguments", "command"]
+__all__ = ["HELP", "add_arguments", "command"]
 
 HELP = "run draw on the bundled lion scan"
-
-#: The bundled scan (package data) and its unit (NOTICE.md).
-SCAN, SCAN_UNITS = "lion_takanawa_94k.ply", "m"
 
 
 def add_arguments(m) -> None:
@@ -27,20 +24,17 @@ def add_arguments(m) -> None:
 
 
 def command(args) -> int:
-    from importlib.resources import as_file, files
-
-    from stoneline.cli.common import check_outdir
-    from stoneline.cli.draw import draw_files, rendered_views, run_draw
+    from stoneline.app import DEMO_UNITS, check_outdir, demo_path, draw_files, rendered_views
+    from stoneline.cli.draw import run_draw
     from stoneline.cli.options import detect_params, drawing_params, line_params
 
     if args.units is None:
-        args.units = SCAN_UNITS
+        args.units = DEMO_UNITS
     if getattr(args, "shading", None) is None:  # the demo shows every element: isolated, a section, shading
         args.shading = "stipple"
     if getattr(args, "title", None) is None:
         args.title = "Stone guardian lion (stoneline demo scan)"
     dparams, lparams, gparams = detect_params(args), line_params(args), drawing_params(args)
     check_outdir(args.output, [], draw_files(rendered_views(gparams)))
-    with as_file(files("stoneline") / "data" / SCAN) as scan:
-        run_draw(Path(scan), args.output, dparams, lparams, None, quiet=args.quiet, gparams=gparams)
+    run_draw(demo_path(), args.output, dparams, lparams, None, quiet=args.quiet, gparams=gparams)
     return EXIT_OK

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stoneline.cli.common import check_output, load, naming, no_glyph_warnings
+from stoneline.app import check_output, load, naming, no_glyph_warnings
 from stoneline.cli.main import EXIT_OK
 from stoneline.cli.progress import stage_progress
 

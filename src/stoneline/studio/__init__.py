@@ -2,5 +2,5 @@
 
 :mod:`~stoneline.studio.jobs` holds the jobs (the method in the background,
 its cache, the edits, the files), :mod:`~stoneline.studio.server` the HTTP
-API and the page, :mod:`~stoneline.studio.options` the settings.
+API and the page; the settings are :func:`stoneline.app.settings_from`'s.
 """

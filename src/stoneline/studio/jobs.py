@@ -3,10 +3,10 @@
 A :class:`Studio` confines every path to its root, bounds how many jobs
 run at once, and keeps each job's stage cache
 (:class:`~stoneline.method.run.DrawCache`), so that a change of settings
-reruns only the stages after it.  The drawing files of a job are written
-by the same function as ``stoneline draw`` (:func:`stoneline.cli.draw.write_outputs`),
-from the same lines with the same edits: ``draw INPUT --edits edits.json``
-gives the same bytes.
+reruns only the stages after it.  A job's run is :func:`stoneline.app.draw`
+and its files are written by :meth:`stoneline.app.Drawing.write`, as
+``stoneline draw`` does, from the same lines with the same edits:
+``draw INPUT --edits edits.json`` gives the same bytes.
 """
 
 from __future__ import annotations
@@ -22,12 +22,16 @@ from pathlib import Path
 
 import numpy as np
 
-from stoneline.edits import Edits, line_ids
+from stoneline import app
+from stoneline.edits import Edits
 from stoneline.errors import InvalidInputError, InvalidParameterError, StonelineError
 from stoneline.io.edits import edits_from_json
 from stoneline.labels import KIND_NAMES
 
-__all__ = ["DEMO", "Job", "Refused", "Studio"]
+__all__ = ["DEMO", "STUDIO_PARTS", "Job", "Refused", "Studio"]
+
+#: The parts of :class:`~stoneline.app.Settings` the studio's settings set (it does not tile).
+STUDIO_PARTS = ("detect", "lines", "drawing")
 
 #: The path that names the bundled demo scan (its unit, metres, is set for it).
 DEMO = "@demo"
@@ -58,7 +62,7 @@ class Job:
     id: str
     path: Path
     name: str
-    base: tuple  # the settings the options start from (the demo's unit)
+    base: app.Settings  # the settings the options start from (the demo's unit)
     options: dict = field(default_factory=dict)
     state: str = "running"  # running, done, error
     stage: str = "queued"
@@ -71,10 +75,8 @@ class Job:
     # private
     cache: object = None
     cloud: object = None
-    params: tuple | None = None
-    result: object = None  # the method's result, unedited
-    edited: tuple | None = None  # (result, (sheet, info, provenance)) with the edits
-    ids: list = field(default_factory=list)
+    params: app.Settings | None = None
+    drawing: app.Drawing | None = None  # the run's drawing, with the edits (its base: the result unedited)
     cancel: threading.Event = field(default_factory=threading.Event)
     running: threading.Lock = field(default_factory=threading.Lock)
     files_version: int = -1
@@ -177,20 +179,14 @@ class Studio:
 
     def open(self, path, options: dict | None = None, *, uploaded: Path | None = None) -> Job:
         """A new job on ``path`` (under the root, or :data:`DEMO`) or an ``uploaded`` file; its run starts."""
-        from stoneline.drawing.params import DrawingParams
-        from stoneline.method.params import DetectParams, LineParams
         from stoneline.method.run import DrawCache
 
-        base = (DetectParams(), LineParams(), DrawingParams())
+        base = app.Settings()
         if uploaded is not None:
             p, name = uploaded, uploaded.name
         elif path == DEMO:
-            from importlib.resources import files
-
-            from stoneline.cli.demo import SCAN, SCAN_UNITS
-
-            p, name = Path(str(files("stoneline") / "data" / SCAN)), SCAN
-            base = (base[0], base[1], DrawingParams(units=SCAN_UNITS))
+            p, name = app.demo_path(), app.DEMO_SCAN
+            base = app.settings_from({"units": app.DEMO_UNITS}, base)
         else:
             p = self.resolve(path)
             if not p.is_file():
@@ -229,20 +225,16 @@ class Studio:
         return job
 
     @staticmethod
-    def _params(job: Job, options: dict) -> tuple:
-        from stoneline.studio.options import params_from_options
-
+    def _params(job: Job, options: dict) -> app.Settings:
         try:
-            return params_from_options(options, job.base)
+            return app.settings_from(options, job.base, parts=STUDIO_PARTS)
         except InvalidParameterError as exc:
             raise Refused(400, str(exc)) from None
 
     def _start(self, job: Job) -> None:
         self.pool.submit(self._run, job, job.params, job.cancel)
 
-    def _run(self, job: Job, params: tuple, cancel: threading.Event) -> None:
-        from stoneline.cli.common import load, naming
-        from stoneline.method.run import draw_cloud
+    def _run(self, job: Job, params: app.Settings, cancel: threading.Event) -> None:
         from stoneline.method.stages import STAGES
 
         with job.running:  # one run of a job at a time: a later one waits for the last to stop
@@ -261,14 +253,14 @@ class Studio:
 
             t = time.perf_counter()
             try:
-                with naming(job.path):
+                with app.naming(job.path):
                     if job.cloud is None:
                         job.stage = "read"
-                        job.cloud = load(job.path, None)
-                    result = draw_cloud(job.cloud, params[0], params[1], on_stage=on_stage, cache=job.cache)
-                    on_stage("drawing")
-                    job.result, job.ids = result, line_ids(result.lines.polylines)
-                    self._redraw(job)
+                        job.cloud = app.load(job.path, None)
+                drawing = app.draw(job.cloud, settings=params, name=job.path, edits=job.edits, on_stage=on_stage,
+                                   cache=job.cache)
+                job.drawing = drawing
+                job.version += 1
             except Cancelled:
                 if params is job.params:  # cancelled, not superseded
                     job.state, job.stage, job.error = "error", "cancelled", "cancelled"
@@ -286,14 +278,12 @@ class Studio:
             job.stage, job.progress, job.state = "done", 1.0, "done"
 
     def _redraw(self, job: Job) -> None:
-        """The sheet of the job's result with its edits (the same function as ``draw --edits``)."""
-        from stoneline.cli.draw import edited_sheet
-
-        job.edited = edited_sheet(job.path, job.result, job.params[2], {}, job.edits, job.ids)
+        """The job's drawing with its edits now (the same function as ``draw --edits``)."""
+        job.drawing = job.drawing.edit(job.edits)
         job.version += 1
 
     def _ready(self, job: Job) -> None:
-        if job.state != "done" or job.result is None:
+        if job.state != "done" or job.drawing is None:
             raise Refused(409, f"job {job.id} is {job.state}" + (f": {job.error}" if job.error else ""))
 
     # ------------------------------------------------------------ what a job shows
@@ -301,9 +291,10 @@ class Studio:
     def lines(self, job: Job) -> list:
         """Every line of the run (removed ones too, flagged), in file coordinates, with its id and kind now."""
         self._ready(job)
-        off = np.asarray(job.result.offset, dtype=np.float64)
+        base = job.drawing.base
+        off = np.asarray(base.offset, dtype=np.float64)
         out = []
-        for i, pl in zip(job.ids, job.result.lines.polylines):
+        for i, pl in zip(job.drawing.base_ids, base.lines.polylines):
             pts = pl.points + off
             if pl.closed:
                 pts = np.vstack([pts, pts[:1]])
@@ -314,10 +305,10 @@ class Studio:
     def points(self, job: Job, max_points: int = 200_000) -> tuple[bytes, dict]:
         """A random sample of the drawn points (float32 x y z, relative to ``center``) for the 3D view."""
         self._ready(job)
-        xyz = job.result.points.xyz
+        xyz = job.drawing.base.points.xyz
         if len(xyz) > max_points:
             xyz = xyz[np.sort(np.random.default_rng(0).choice(len(xyz), max_points, replace=False))]
-        off = np.asarray(job.result.offset, dtype=np.float64)
+        off = np.asarray(job.drawing.base.offset, dtype=np.float64)
         lo, hi = xyz.min(axis=0), xyz.max(axis=0)
         centre = (lo + hi) / 2
         data = np.ascontiguousarray(xyz - centre, dtype="<f4").tobytes()
@@ -332,7 +323,7 @@ class Studio:
             restore = (payload or {}).get("restore", [])
         except InvalidInputError as exc:
             raise Refused(400, str(exc)) from None
-        known = set(job.ids)
+        known = set(job.drawing.base_ids)
         named = change.remove | set(change.kind) | set(restore)
         unknown = sorted(named - known)
         if unknown:
@@ -344,28 +335,13 @@ class Studio:
 
     def sheet_svg(self, job: Job) -> bytes:
         """The edited sheet as SVG (its strokes name their lines)."""
-        from stoneline.drawing.render import write_svg
-
         self._ready(job)
-        path = self._folder(job) / f"sheet-{uuid.uuid4().hex[:8]}.svg"
-        try:
-            write_svg(job.edited[1][0], path)
-            return path.read_bytes()
-        finally:
-            path.unlink(missing_ok=True)
+        return job.drawing.svg().encode("utf-8")
 
     def viewer_html(self, job: Job) -> bytes:
         """viewer.html of the run (points and every line, unedited: the page hides and re-colours them)."""
-        from stoneline.drawing.html import write_viewer
-
         self._ready(job)
-        path = self._folder(job) / f"viewer-{uuid.uuid4().hex[:8]}.html"
-        try:
-            write_viewer(path, job.result.points.xyz, job.result.lines.polylines, colors=job.result.points.colors,
-                         title=job.name)
-            return path.read_bytes()
-        finally:
-            path.unlink(missing_ok=True)
+        return job.drawing.viewer(edited=False, title=job.name).encode("utf-8")
 
     def _folder(self, job: Job) -> Path:
         if job.folder is None:
@@ -386,25 +362,15 @@ class Studio:
 
     def export(self, job: Job, folder: str) -> list[str]:
         """Write the job's files into ``folder`` under the root, as ``draw --edits`` would; return their names."""
-        from stoneline.cli.common import check_outdir
-        from stoneline.cli.draw import draw_files
-
         self._ready(job)
         target = self.resolve(folder)
-        names = draw_files([im.name for im in job.edited[1][0].images], True)
+        names = job.drawing.files()
         try:
-            check_outdir(target, [job.path], names)
+            app.check_outdir(target, [job.path], names)
         except StonelineError as exc:
             raise Refused(409, str(exc)) from None
         self._write(job, target)
         return list(names)
 
     def _write(self, job: Job, outdir: Path) -> dict:
-        from stoneline.cli.draw import DrawRun, write_outputs
-        from stoneline.io.features import write_features
-
-        result, (sheet, info, meta) = job.edited
-        cloud, detection, path = job.cloud, result.detection, job.path
-        run = DrawRun(result, {}, sheet, dict(info), meta,
-                      lambda p: write_features(p, cloud, detection, path), job.edits)
-        return write_outputs(outdir, job.path, run, time.perf_counter())
+        return job.drawing.write(outdir)
