@@ -73,7 +73,8 @@ def main() -> None:
     detect_points(sets[0][1][:2000], DetectParams())  # numba compilation, not timed
 
     print("## Default detect, per file\n")
-    print("| file | points | precision | recall | F1 | ridge/valley agreement | floor F1 (surface variation, 80th) | seconds |")
+    print("| file | points | precision | recall | F1 | ridge/valley agreement "
+          "| floor F1 (surface variation, 80th) | seconds |")
     print("|---|---|---|---|---|---|---|---|")
     f1s, floors = [], []
     for name, pts, truth in sets:
@@ -83,7 +84,8 @@ def main() -> None:
         s = crease_scores(det.labels, truth)
         fl = crease_scores(surface_variation_labels(pts), truth)["f1"]
         agree = "" if s["kind_agreement"] is None else f"{s['kind_agreement']:.3f}"
-        print(f"| {name} | {len(pts)} | {s['precision']:.3f} | {s['recall']:.3f} | {s['f1']:.3f} | {agree} | {fl:.3f} | {sec:.2f} |")
+        print(f"| {name} | {len(pts)} | {s['precision']:.3f} | {s['recall']:.3f} | {s['f1']:.3f} | {agree} "
+              f"| {fl:.3f} | {sec:.2f} |")
         if not name.startswith("fandisk"):
             f1s.append(s["f1"])
             floors.append(fl)

@@ -150,7 +150,8 @@ def table(rows: list) -> str:
         groups[(r["family"], "all")].append(r)
         groups[("all", r["noise"])].append(r)
         groups[("all", "all")].append(r)
-    out = ["| family | noise | files | F1 mean | F1 worst | flagged (smooth) | lines (smooth, max) | on the object (max) | line recall | line precision | outward | "
+    out = ["| family | noise | files | F1 mean | F1 worst | flagged (smooth) | lines (smooth, max) "
+           "| on the object (max) | line recall | line precision | outward | "
            "boundary precision | clutter removed | object removed |", "|---" * 14 + "|"]
     fams = sorted({r["family"] for r in rows}) + ["all"]
     for f in fams:
@@ -159,13 +160,16 @@ def table(rows: list) -> str:
             if not g:
                 continue
             smooth = [r for r in g if r["family"] == "smooth"]
-            out.append(f"| {f} | {nz} | {len(g)} | {_mean([r['f1'] for r in g]):.3f} | {_min([r['f1'] for r in g]):.3f} | "
+            out.append(f"| {f} | {nz} | {len(g)} | {_mean([r['f1'] for r in g]):.3f} "
+                       f"| {_min([r['f1'] for r in g]):.3f} | "
                        f"{_mean([r['flagged'] for r in smooth]):.4f} | "
                        f"{max([r.get('lines', 0) for r in smooth], default=0)} | "
                        f"{max([r.get('object_lines', r.get('lines', 0)) for r in smooth], default=0)} | "
-                       f"{_mean([r.get('line_recall') for r in g]):.3f} | {_mean([r.get('line_precision') for r in g]):.3f} | "
+                       f"{_mean([r.get('line_recall') for r in g]):.3f} "
+                       f"| {_mean([r.get('line_precision') for r in g]):.3f} | "
                        f"{_mean([r['outward'] for r in g]):.4f} | {_pooled(g):.3f} | "
-                       f"{_mean([r['clutter_removed'] for r in g]):.3f} | {_mean([r['object_removed'] for r in g]):.4f} |")
+                       f"{_mean([r['clutter_removed'] for r in g]):.3f} "
+                       f"| {_mean([r['object_removed'] for r in g]):.4f} |")
     by_variant = defaultdict(list)
     for r in rows:
         if np.isfinite(r["f1"]):
@@ -190,7 +194,8 @@ def band_stats(files: list) -> str:
         d, _ = cKDTree(a["xyz"][~t]).query(a["xyz"][t])
         med.append(np.median(d) / meta["spacing"])
         top.append(np.max(d) / meta["spacing"])
-    return f"clean CAD files: {len(med)}; median {np.median(med):.2f}, max (median over files) {np.median(top):.2f} spacings"
+    return (f"clean CAD files: {len(med)}; median {np.median(med):.2f}, "
+            f"max (median over files) {np.median(top):.2f} spacings")
 
 
 def main(argv=None) -> int:

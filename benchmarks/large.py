@@ -99,7 +99,8 @@ def main() -> None:
     print(f"| peak RSS, whole process tree | {peak / 2**30:.2f} GiB ({peak / n:.0f} B/point) |")
     print(f"| tiles, workers | {report['tiles']['count']}, {report['tiles']['workers']} |")
     print(f"| largest tile | {report['tiles']['largest_tile']:,} points |")
-    print(f"| points read (halo included) | {report['tiles']['points_read']:,} ({report['tiles']['points_read'] / n:.3f} x) |")
+    read = report["tiles"]["points_read"]
+    print(f"| points read (halo included) | {read:,} ({read / n:.3f} x) |")
     for k in ("scan", "tiles", "grow", "join", "drawing", "write"):
         print(f"| {k} | {report['seconds'].get(k, 0):.1f} s |")
     print(f"| reference k=16 pass, 1M points of the file | {ref:.2f} s (x{n / 1e6:.0f} = {ref * n / 1e6:.1f} s) |")

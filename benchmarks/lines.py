@@ -32,9 +32,9 @@ from pathlib import Path
 import numpy as np
 
 from stoneline.evaluate import curve_scores, filter_curves, truth_curves_from_mesh, truth_from_colors
+from stoneline.geometry.lines import Polyline
 from stoneline.io import read_cloud, sample_surface
 from stoneline.labels import RIDGE
-from stoneline.geometry.lines import Polyline
 from stoneline.method.neighbors import mean_spacing
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.run import detect_points, lines_from_detection

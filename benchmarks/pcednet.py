@@ -114,7 +114,8 @@ def table(data: Path, params: DetectParams = DetectParams()) -> tuple[list, list
         t_key, t_f1 = best({k: v["mean_F1"] for k, v in tables.items()}) if tables else ("-", float("nan"))
         t_method = tables[t_key]["method"] if tables else "-"
         f1s = np.array(mine, dtype=float).reshape(-1, 2)
-        sets.append({"set": set_name, "files": len(mine), "stoneline": float(f1s[:, 0].mean()) if mine else float("nan"),
+        sets.append({"set": set_name, "files": len(mine),
+                     "stoneline": float(f1s[:, 0].mean()) if mine else float("nan"),
                      "ceiling": float(f1s[:, 1].mean()) if mine else float("nan"),
                      "anchor_mean_here": float(np.mean([best(anchors["files"][f"{n}.ply"])[1] for n in names
                                                         if f"{n}.ply" in anchors["files"]])),

@@ -154,9 +154,11 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             np.save(f"{tmp}/p.npy", pts)
             np.save(f"{tmp}/n.npy", nrm)
-            out = subprocess.run([args.open3d_python, "-c", OPEN3D_PEER, tmp], capture_output=True, text=True, check=True)
+            out = subprocess.run([args.open3d_python, "-c", OPEN3D_PEER, tmp], capture_output=True, text=True,
+                                 check=True)
         t_o3d = float(out.stdout.strip().splitlines()[-1])
-        print(f"Open3D orient_normals_consistent_tangent_plane(16): {t_o3d:.3f} s; stoneline is {t_o3d / t_orient:.1f}x faster")
+        print(f"Open3D orient_normals_consistent_tangent_plane(16): {t_o3d:.3f} s; "
+              f"stoneline is {t_o3d / t_orient:.1f}x faster")
     else:
         print("no --open3d-python given: orientation peer not timed")
 

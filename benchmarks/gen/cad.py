@@ -74,9 +74,11 @@ def _ocp():
     return dict(bd=bd, BRep_Tool=BRep_Tool, BRepAdaptor_Curve=BRepAdaptor_Curve,
                 BRepAdaptor_Curve2d=BRepAdaptor_Curve2d,
                 BRepAdaptor_Surface=BRepAdaptor_Surface, BRepMesh_IncrementalMesh=BRepMesh_IncrementalMesh,
-                BRepTools=BRepTools, BRepGProp=BRepGProp, GProp_GProps=GProp_GProps, GCPnts_AbscissaPoint=GCPnts_AbscissaPoint, GeomAbs_Line=GeomAbs_Line,
+                BRepTools=BRepTools, BRepGProp=BRepGProp, GProp_GProps=GProp_GProps,
+                GCPnts_AbscissaPoint=GCPnts_AbscissaPoint, GeomAbs_Line=GeomAbs_Line,
                 GeomAbs_Plane=GeomAbs_Plane, GeomAbs_Cylinder=GeomAbs_Cylinder, GeomAbs_Cone=GeomAbs_Cone,
-                GeomAbs_Sphere=GeomAbs_Sphere, GeomAbs_Torus=GeomAbs_Torus, gp_Pnt=gp_Pnt, gp_Pnt2d=gp_Pnt2d, gp_Vec=gp_Vec,
+                GeomAbs_Sphere=GeomAbs_Sphere, GeomAbs_Torus=GeomAbs_Torus, gp_Pnt=gp_Pnt, gp_Pnt2d=gp_Pnt2d,
+                gp_Vec=gp_Vec,
                 TopAbs_EDGE=TopAbs_EDGE, TopAbs_FACE=TopAbs_FACE, TopAbs_REVERSED=TopAbs_REVERSED,
                 TopExp=TopExp, TopExp_Explorer=TopExp_Explorer, TopLoc_Location=TopLoc_Location,
                 TopoDS=TopoDS, IndexedDataMap=IndexedDataMap_TopoDS_Shape_List_TopoDS_Shape_TopTools_ShapeMapHasher,
@@ -714,7 +716,8 @@ def _notch(rng, part, n: int, attempt: int, used: list, at=(0.0, 0.0), most: flo
         used.append("notch:hole")
     else:
         a = 1.6 * rho
-        tool = bd.Pos(_f(at[0]), _f(at[1]), _f(top - depth)) * bd.Box(_f(a), _f(a * rng.uniform(0.4, 1.0)), _f(depth + 1.0), align=mn)
+        tool = bd.Pos(_f(at[0]), _f(at[1]), _f(top - depth)) * bd.Box(_f(a), _f(a * rng.uniform(0.4, 1.0)),
+                                                                       _f(depth + 1.0), align=mn)
         used.append("notch:pocket")
     return _solid(part - tool)
 

@@ -159,5 +159,6 @@ def scan(surface: Surface, rng: np.random.Generator, n: int, *, noise: float = 0
     meta.update(points=len(xyz), object_points=take, spacing=spacing,
                 truth_share=float(np.mean(truth[:take] > 0)), clutter_points=len(extra))
     return Scan(xyz=xyz, normals=np.concatenate([normals, nan3]), truth=np.r_[truth, np.zeros(len(extra), np.uint8)],
-                edge_dist=np.r_[edge, np.full(len(extra), np.inf)], border_dist=np.r_[border, np.full(len(extra), np.inf)],
+                edge_dist=np.r_[edge, np.full(len(extra), np.inf)],
+                border_dist=np.r_[border, np.full(len(extra), np.inf)],
                 clutter=is_clutter, spacing=spacing, meta=meta)

@@ -502,6 +502,8 @@ class Drawing:
 
         ``started`` (a :func:`time.perf_counter` value) is when the run began, for the report's total.
         """
+        import json
+
         from stoneline.drawing.png import png_dpi
         from stoneline.drawing.preview import plot_lines
         from stoneline.drawing.render import png_bytes, sheet_dxf, sheet_pdf, sheet_png, sheet_svg
@@ -510,8 +512,6 @@ class Drawing:
         from stoneline.io.features import write_features, write_features_streamed
         from stoneline.io.lines import lines_dxf3d
         from stoneline.report import draw_report, line_comments
-
-        import json
 
         outdir = Path(outdir)
         t = time.perf_counter()

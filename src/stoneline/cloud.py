@@ -128,7 +128,7 @@ class PointCloud:
                 )
 
     @classmethod
-    def from_global(cls, xyz: np.ndarray, **kwargs) -> "PointCloud":
+    def from_global(cls, xyz: np.ndarray, **kwargs) -> PointCloud:
         """Build a cloud from global coordinates, choosing the offset.
 
         ``viewpoint``, if given, is in global coordinates too.
@@ -147,7 +147,7 @@ class PointCloud:
         """Coordinates in the input's frame, (n, 3) float64."""
         return self.xyz + self.offset
 
-    def subset(self, mask: np.ndarray) -> "PointCloud":
+    def subset(self, mask: np.ndarray) -> PointCloud:
         """The cloud restricted to ``mask`` (bool (n,) or index array); faces dropped."""
         return PointCloud(
             xyz=self.xyz[mask],

@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from stoneline.labels import LINE_KINDS
 from stoneline.geometry.lines import Polyline
+from stoneline.labels import LINE_KINDS
 
 __all__ = ["Edits", "apply_edits", "line_id", "line_ids"]
 

@@ -39,7 +39,6 @@ def add_arguments(w) -> None:
 
 def command(args) -> int:
     from stoneline.cli.options import detect_params, drawing_params, line_params, tile_params
-
     from stoneline.io.edits import read_edits
 
     dparams, lparams, gparams, tparams = detect_params(args), line_params(args), drawing_params(args), tile_params(args)

@@ -87,7 +87,8 @@ def add_detect_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--preset", choices=tuple(PRESETS), default="default",
                    help="starting values: 'paper' = the paper's exact settings")
     add_options(g, DetectParams, PRESETS)
-    g.add_argument("--sample", type=int, metavar="N", help="sample N points on a mesh's surface instead of its vertices")
+    g.add_argument("--sample", type=int, metavar="N",
+                   help="sample N points on a mesh's surface instead of its vertices")
 
 
 def add_line_options(p: argparse.ArgumentParser) -> None:

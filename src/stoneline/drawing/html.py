@@ -329,7 +329,8 @@ def _page(title: str, rows: list[str], point_size: float, meta, header: dict, da
     meta_html = ""
     if meta is not None:
         pretty = json.dumps(meta, indent=2, ensure_ascii=False)
-        meta_html = f'<details id="meta"><summary>metadata</summary><pre>{html.escape(pretty, quote=False)}</pre></details>\n'
+        meta_html = (f'<details id="meta"><summary>metadata</summary><pre>{html.escape(pretty, quote=False)}'
+                     '</pre></details>\n')
     parts = [
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n",
         "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; script-src 'unsafe-inline'; "

@@ -17,14 +17,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from stoneline.drawing.sheet import DEFAULT_WEIGHTS, Label, Sheet, SheetImage, Stroke, ViewBox, scale_text
 from stoneline.drawing.relief import demarcating_curves
 from stoneline.drawing.section import hatch
+from stoneline.drawing.sheet import DEFAULT_WEIGHTS, Label, Sheet, SheetImage, Stroke, ViewBox, scale_text
 from stoneline.drawing.views import Frame
 from stoneline.drawing.visibility import depth_buffer, outline_contours, shade_map, split_visible_lines
 from stoneline.errors import InvalidParameterError
-from stoneline.labels import KIND_LAYERS, RIDGE, VALLEY
 from stoneline.geometry.lines import Polyline
+from stoneline.labels import KIND_LAYERS, RIDGE, VALLEY
 from stoneline.method.curves import simplify_polyline, smooth_polyline
 
 #: Millimetres per input unit.
@@ -469,7 +469,9 @@ def _render(g: ViewGeometry, to_sheet, box: tuple, n: float) -> SheetImage:
 
 
 def _darkness(lit: np.ndarray) -> np.ndarray:
-    """(STIPPLE_WHITE - light) / STIPPLE_WHITE in [0, 1]: 0 on a surface facing the viewer or brighter (NaN stays NaN)."""
+    """(STIPPLE_WHITE - light) / STIPPLE_WHITE in [0, 1]: 0 on a surface facing the viewer or brighter.
+
+    NaN stays NaN."""
     return np.clip((STIPPLE_WHITE - lit) / STIPPLE_WHITE, 0.0, 1.0)
 
 

@@ -209,7 +209,7 @@ def _path_d(p: np.ndarray, closed: bool) -> str:
     """SVG path data ``M x,y L x,y x,y ...`` (``Z`` when closed), 0.001 mm."""
     q = np.round(p, 3) + 0.0  # + 0.0 turns -0.0 into 0.0
     flat = tuple(q.ravel().tolist())
-    d = ("M %.3f,%.3f L" % flat[:2]) + (" %.3f,%.3f" * (len(q) - 1)) % flat[2:]
+    d = ("M %.3f,%.3f L" % flat[:2]) + (" %.3f,%.3f" * (len(q) - 1)) % flat[2:]  # noqa: UP031 - one format call
     return d + " Z" if closed else d
 
 

@@ -46,8 +46,8 @@ LAYER_COLORS = {
 }
 
 #: AutoCAD colour index per layer for the DXF (the line kinds' from :data:`stoneline.labels.KIND_ACI`).
-LAYER_ACI = {"OUTLINE": 7, **{KIND_LAYERS[k]: KIND_ACI[k] for k in LINE_KINDS}, "HIDDEN": 8, "SHADING": 7, "CONTOUR": 7, "SECTION": 7,
-             "ANNOTATION": 7}
+LAYER_ACI = {"OUTLINE": 7, **{KIND_LAYERS[k]: KIND_ACI[k] for k in LINE_KINDS}, "HIDDEN": 8, "SHADING": 7,
+             "CONTOUR": 7, "SECTION": 7, "ANNOTATION": 7}
 
 #: Dash pattern (mm on paper) of layers drawn dashed; others are continuous.
 DASHES = {"HIDDEN": (1.5, 1.0)}

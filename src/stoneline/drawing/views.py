@@ -328,7 +328,9 @@ def _default_front(sample: np.ndarray, up: np.ndarray, normals, spacing, rules: 
 
 
 def _plan_axes(sample: np.ndarray, up: np.ndarray, rules: list) -> tuple[np.ndarray, np.ndarray]:
-    """The principal axes of the plan (perpendicular to ``up``), the largest extent first; the file's when near-square."""
+    """The principal axes of the plan (perpendicular to ``up``), the largest extent first.
+
+    The file's axes when the plan is near-square."""
     # principal axes of the plan, in a basis (e1, e2) of the plane perpendicular to up
     e1 = np.cross(up, [1.0, 0.0, 0.0] if abs(up[0]) < 0.9 else [0.0, 1.0, 0.0])
     e1 /= np.linalg.norm(e1)

@@ -50,8 +50,8 @@ from scipy.spatial import cKDTree
 from stoneline.errors import InvalidParameterError
 from stoneline.evaluate._checks import as_points, check_positive, check_tol
 from stoneline.evaluate._nearest import MAX_SEGMENT_SAMPLES, exact_nearest
-from stoneline.labels import CREASES, KIND_NAMES
 from stoneline.geometry.lines import Polyline
+from stoneline.labels import CREASES, KIND_NAMES
 
 __all__ = ["PIECE_MIN_FACTOR", "curve_scores", "filter_curves"]
 

@@ -21,8 +21,8 @@ from stoneline.errors import InvalidInputError, InvalidParameterError
 from stoneline.evaluate._checks import as_1d, as_points, check_angle, check_same_length, check_tol, rows_of_three
 from stoneline.evaluate._nearest import MAX_SEGMENT_SAMPLES, exact_nearest
 from stoneline.geometry.chains import chain_edges
-from stoneline.labels import RIDGE, VALLEY
 from stoneline.geometry.lines import Polyline
+from stoneline.labels import RIDGE, VALLEY
 from stoneline.method.neighbors import mean_spacing as _mean_spacing
 
 __all__ = [

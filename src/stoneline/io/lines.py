@@ -18,10 +18,10 @@ import numpy as np
 
 from stoneline.errors import InvalidParameterError
 from stoneline.geometry.chains import chain_edges
+from stoneline.geometry.lines import Polyline
 from stoneline.io._registry import _check_path, fail
 from stoneline.io.writers import atomic_output, write_error, write_output, write_ply
 from stoneline.labels import KIND_ACI, KIND_LAYERS, KIND_NAMES
-from stoneline.geometry.lines import Polyline
 
 __all__ = ["lines_dxf3d", "read_lines_ply", "write_lines_dxf3d", "write_lines_obj", "write_lines_ply"]
 

@@ -118,7 +118,8 @@ def staged_outputs(outdir: str | os.PathLike, names: Sequence[str]) -> Iterator[
         outdir.mkdir(parents=True, exist_ok=True)
         stage = Path(tempfile.mkdtemp(prefix=".stoneline-", dir=outdir))
     except OSError as exc:
-        raise InvalidParameterError(f"-o/--output {str(outdir)!r}: cannot write there ({exc.strerror or exc})") from None
+        raise InvalidParameterError(
+            f"-o/--output {str(outdir)!r}: cannot write there ({exc.strerror or exc})") from None
     try:
         try:
             yield stage

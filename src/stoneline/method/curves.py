@@ -352,13 +352,14 @@ def link_ends(polylines: list[Polyline], max_gap: float, max_angle: float = 30.0
     """Join line ends of the same kind across small gaps; close loops.
 
     Two open ends (of different lines, or the two ends of one line with at
-    least 4 vertices; lines shorter than half ``tangent_span`` take no part) are joined when they lie within ``max_gap`` and the gap
-    continues both lines: the angle between each end's outward tangent and
-    the gap is below ``max_angle``; a gap no longer than ``tangent_span`` (one
-    growth step) needs only a turn angle above 90° at both ends, as growth;
-    ends at the very same position are joined whatever their angle.  Pairs are taken nearest first, each end
-    at most once; chains that come back to themselves become closed loops.
-    Deterministic for a given input order.
+    least 4 vertices; lines shorter than half ``tangent_span`` take no part)
+    are joined when they lie within ``max_gap`` and the gap continues both
+    lines: the angle between each end's outward tangent and the gap is
+    below ``max_angle``; a gap no longer than ``tangent_span`` (one growth
+    step) needs only a turn angle above 90° at both ends, as growth; ends at
+    the very same position are joined whatever their angle.  Pairs are taken
+    nearest first, each end at most once; chains that come back to
+    themselves become closed loops.  Deterministic for a given input order.
 
     Parameters
     ----------

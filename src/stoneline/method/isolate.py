@@ -273,7 +273,8 @@ def _components(st: VoxelStats, codes: np.ndarray, keep: np.ndarray) -> np.ndarr
     _, comp = connected_components(coo_matrix((np.ones(len(r), np.int8), (r, c)), shape=(m, m)), directed=False)
     size = np.bincount(comp, weights=st.count[idx])
     small = np.zeros(len(codes), dtype=bool)
-    small[idx] = (size[comp] < MIN_COMPONENT_SHARE * size.max()) | _beside(st.keys[idx], st.count[idx], comp, size)[comp]
+    beside = _beside(st.keys[idx], st.count[idx], comp, size)
+    small[idx] = (size[comp] < MIN_COMPONENT_SHARE * size.max()) | beside[comp]
     return small
 
 

@@ -371,9 +371,9 @@ def _edge_relation(points, normals, i, j, cut):  # pragma: no cover - numba
     # the shrunk edge's length: its part along the normals shrunk as they are
     big = max(abs(ai), abs(aj))
     small = max(abs(si), abs(sj))
-    l = np.sqrt(max(ll - big * big + small * small, 1e-300 * ll))
-    ci = si / l
-    cj = sj / l
+    length = np.sqrt(max(ll - big * big + small * small, 1e-300 * ll))
+    ci = si / length
+    cj = sj / length
     return dot - 2.0 * ci * cj, max(abs(ci), abs(cj))
 
 

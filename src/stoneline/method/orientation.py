@@ -179,7 +179,7 @@ def solve_orientation(parts: list, report: dict | None = None) -> tuple[list, in
     if report is not None:
         report.update(faced=faced, decided=decided, turned=turned)
     out = []
-    for t, s in enumerate(parts):
+    for t in range(len(parts)):
         top = (base[t + 1] if t + 1 < len(base) else n_nodes) - base[t]
         out.append({c: float(flip[base[t] + c]) for c in range(top)})
     return out, len(best)

@@ -77,7 +77,8 @@ def refine_points(points: np.ndarray, radius: float, iterations: int = 4, *, max
     """
     if not (isinstance(iterations, (int, np.integer)) and not isinstance(iterations, bool)
             and 1 <= iterations <= MAX_ITERATIONS):
-        raise InvalidParameterError(f"--refine-iterations must be an integer in [1, {MAX_ITERATIONS}], got {iterations!r}")
+        raise InvalidParameterError(
+            f"--refine-iterations must be an integer in [1, {MAX_ITERATIONS}], got {iterations!r}")
     if not (np.isfinite(radius) and radius > 0):
         raise InvalidParameterError(f"--refine-radius must be > 0, got {radius!r}")
     cur = np.ascontiguousarray(points, dtype=np.float64)

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from stoneline.labels import LABEL_NAMES, LINE_KINDS
 from stoneline.geometry.lines import Polyline
+from stoneline.labels import LABEL_NAMES, LINE_KINDS
 from stoneline.method.params import DetectParams, LineParams
 
 

@@ -39,15 +39,15 @@ lines          polylines grown in the piece
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Callable
 
 import numpy as np
 
 from stoneline.errors import InvalidInputError
+from stoneline.geometry.lines import Polyline
 from stoneline.labels import BOUNDARY, LINE_KINDS, NONE, RIDGE, VALLEY
 from stoneline.method import boundary, isolate, neighbors, normals, orientation, rays, threshold
-from stoneline.geometry.lines import Polyline
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.score import wcp
 
@@ -92,7 +92,7 @@ class Context:
     piece: Piece = Piece()
     radius: float | None = None
     offset: np.ndarray | None = None
-    scale: "RadiusScale | None" = None
+    scale: RadiusScale | None = None
     viewpoint: np.ndarray | None = None
     summaries: dict | None = None
 
@@ -279,7 +279,8 @@ def automatic_radius(points: np.ndarray, params: DetectParams, *, tree=None,
         return r, RadiusScale(float("nan"), 1.0)
     if expected is None or expected >= params.neighbors:
         nu, sigma = neighbors.noise_levels(points, r, tree=tree)
-    else:  # measured where the sample has ``neighbors`` neighbours; sigma / r_cloud = (sigma / r_sample) r_sample / r_cloud
+    else:  # measured where the sample has ``neighbors`` neighbours:
+        # sigma / r_cloud = (sigma / r_sample) r_sample / r_cloud
         widen = float(np.sqrt(params.neighbors / expected))
         nu, sigma = neighbors.noise_levels(points, r * widen, tree=tree)
         nu *= widen
@@ -444,7 +445,7 @@ def unoriented_normals(points: np.ndarray, nbh, params: DetectParams, input_norm
 NOISE_GATE = 0.15
 
 
-def noise_sigma(radius: float, scale: "RadiusScale | None") -> float:
+def noise_sigma(radius: float, scale: RadiusScale | None) -> float:
     """The cloud's noise sigma as a length, for the orientation; 0 below NOISE_GATE or not measured."""
     if scale is None or not np.isfinite(scale.sigma) or scale.sigma < NOISE_GATE * radius / scale.factor:
         return 0.0

@@ -163,7 +163,8 @@ def make_app(studio: Studio) -> web.Application:
         job = s.job(request.match_info["id"])
         name = request.match_info["name"]
         path = await _in_thread(s.file, job, name)
-        return web.Response(body=path.read_bytes(), content_type=_FILE_TYPES.get(path.suffix, "application/octet-stream"),
+        return web.Response(body=path.read_bytes(),
+                            content_type=_FILE_TYPES.get(path.suffix, "application/octet-stream"),
                             headers={"Content-Disposition": f'attachment; filename="{name}"'})
 
     @r.post("/api/jobs/{id}/export")

@@ -19,18 +19,18 @@ from __future__ import annotations
 
 import os
 import shutil
-from dataclasses import replace
 import tempfile
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from stoneline.errors import InvalidParameterError, ResourceError
 from stoneline.io.writers import mapped_array
+from stoneline.labels import REMOVED
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.results import Detection, DrawPoints, Lines, Result, TilingInfo
 from stoneline.method.run import detection_info, lines_info, merge_summaries, run_cloud
-from stoneline.labels import REMOVED
 from stoneline.method.stages import STAGES, Context, halo_width, passes
 from stoneline.tiling import memory
 from stoneline.tiling import plan as tplan
@@ -53,7 +53,9 @@ def density(sample: np.ndarray, keep: float, origin, cell, dims) -> np.ndarray:
 
 
 def sample_radius(sample: np.ndarray, n_finite: int, params: DetectParams):
-    """The automatic radius and its noise scale: exactly as untiled when the sample is the whole cloud, else scaled to the sample."""
+    """The automatic radius and its noise scale: exactly as untiled when the sample is the whole cloud.
+
+    Otherwise, scaled to the sample."""
     from stoneline.method.stages import automatic_radius, cloud_radius
 
     if len(sample) == n_finite:  # the whole cloud: its radius, as untiled

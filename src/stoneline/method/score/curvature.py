@@ -413,11 +413,11 @@ def _tet_moments(pts, simp, cc, t0, t1, R, gx, gw, edges):  # pragma: no cover -
 @nb.njit(cache=True)
 def _scatter(cov, simp, t0, part, n):  # pragma: no cover - numba
     for tt in range(part.shape[0]):
-        for l in range(4):
-            v = simp[t0 + tt, l]
+        for corner in range(4):
+            v = simp[t0 + tt, corner]
             if v < n:
                 for c in range(6):
-                    cov[v, c] += part[tt, l, c]
+                    cov[v, c] += part[tt, corner, c]
 
 
 @nb.njit(cache=True, parallel=True)

@@ -162,7 +162,8 @@ def _full_stats(points, normals, idx, counts, min_points):  # pragma: no cover -
 
 
 @nb.njit(cache=True, parallel=True)
-def _split(points, normals, idx, counts, member, rows, nd_mean, ds_mean, scale, min_points, tol):  # pragma: no cover - numba
+def _split(points, normals, idx, counts, member, rows, nd_mean, ds_mean, scale, min_points,
+           tol):  # pragma: no cover - numba
     """Split the current sub-neighbourhood S of each ``rows`` point; keep the best side.
 
     Candidate planes pass through p_i, the centroid c_S and one member p_j of
