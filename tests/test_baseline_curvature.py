@@ -1,4 +1,4 @@
-"""Baseline "Curvature" (Voronoi covariance measure, paper ref. 50; DESIGN §6)."""
+"""Baseline "Curvature" (Voronoi covariance measure, paper ref. 50; docs/method.md, The comparison methods)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Detection on synthetic shapes with analytic answers (DESIGN §2 steps 1-7)."""
+"""Detection on synthetic shapes with analytic answers (docs/method.md steps 1-7)."""
 
 from __future__ import annotations
 

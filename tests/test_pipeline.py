@@ -1,4 +1,4 @@
-"""The whole method on synthetic shapes with known lines (DESIGN §2 steps 8-11)."""
+"""The whole method on synthetic shapes with known lines (docs/method.md steps 8-11)."""
 
 import itertools
 

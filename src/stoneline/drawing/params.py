@@ -1,4 +1,4 @@
-"""Parameters of the published drawing (DESIGN §3)."""
+"""Parameters of the published drawing (docs/method.md, The drawing)."""
 
 from __future__ import annotations
 
@@ -154,7 +154,7 @@ _TEXT = Satisfies(_a_text, "printable text of 1-200 characters")
 
 @dataclass(frozen=True)
 class DrawingParams:
-    """Parameters of the published drawing (DESIGN §3).
+    """Parameters of the published drawing (docs/method.md, The drawing).
 
     Parameters
     ----------

@@ -18,7 +18,7 @@ from stoneline.labels import KIND_ACI, KIND_LAYERS, LINE_KINDS
 #: Layers, bottom to top, as they are stacked in the SVG and listed in the DXF.
 LAYERS = ("SHADING", "HIDDEN", "CONTOUR", "VALLEY", "BOUNDARY", "RIDGE", "OUTLINE", "SECTION", "ANNOTATION")
 
-#: Printed line widths in mm per layer (DESIGN §3; the issue's defaults).
+#: Printed line widths in mm per layer (docs/method.md, The drawing; the issue's defaults).
 DEFAULT_WEIGHTS = {
     "OUTLINE": 0.35,
     "RIDGE": 0.25,

@@ -1,4 +1,4 @@
-"""Boundary points, DESIGN §2.7: the angle criterion (Bendels et al. 2006) and a robust test.
+"""Boundary points, docs/method.md step 7: the angle criterion (Bendels et al. 2006) and a robust test.
 
 The angle criterion (``boundary_test="angle"``, the paper's): the neighbours
 of p are projected onto its tangent plane; the angles of the projections

@@ -1,6 +1,6 @@
 """Feature lines from feature points: sparse points, curve growing, junctions.
 
-The second half of the paper's "Feature line construction" (DESIGN §2 steps
+The second half of the paper's "Feature line construction" (docs/method.md steps
 9–11).  Kernels take arrays and return arrays or :class:`Polyline` lists.
 """
 

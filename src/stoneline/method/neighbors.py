@@ -1,6 +1,6 @@
 """Neighbourhoods: automatic radius, fixed-radius search, fixed-width neighbour arrays.
 
-DESIGN §2.1 and the paper's "Parameter sensitivity analysis": the radius r of
+docs/method.md step 1 and the paper's "Parameter sensitivity analysis": the radius r of
 Eq. (1) is chosen so that the mean neighbour count is close to an expected
 value (default 16, the paper's best).  Neighbourhoods are stored as a
 fixed-width ``(n, k)`` int32 index array, sorted by distance, padded with -1;

@@ -1,6 +1,6 @@
 """Normals: PCA of the neighbourhood (Eq. 2) and MST orientation.
 
-DESIGN §2.2.  The normal of p_i is the eigenvector of the smallest eigenvalue
+docs/method.md step 2.  The normal of p_i is the eigenvector of the smallest eigenvalue
 of the neighbourhood covariance M_i.  Orientation: a spanning tree over the
 k-nearest-neighbour graph (Hoppe et al. 1992), the sign propagated from one
 seed per connected component.  Two changes from Hoppe's, for thin parts

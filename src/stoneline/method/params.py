@@ -96,7 +96,7 @@ _ANGLE = Interval(0, 90, closed="right", unit="degrees")
 
 @dataclass(frozen=True)
 class DetectParams:
-    """Parameters of feature-point detection (DESIGN §2 steps 1-7).
+    """Parameters of feature-point detection (docs/method.md steps 1-7).
 
     Parameters
     ----------
@@ -116,7 +116,7 @@ class DetectParams:
         How the centroid is weighted (see docs/accuracy.md for the measurements):
         "robust": each neighbour j weighted by the roughness weight of Eq. (6)
         (sign as its text demands) of its own roughness, W_j = exp(-R_j/mu_r);
-        "paper": W_j = 1/(W_r,j W_n,j) of Eqs. (6)-(11) (DESIGN §2.5);
+        "paper": W_j = 1/(W_r,j W_n,j) of Eqs. (6)-(11) (docs/method.md step 5);
         "none": the plain centroid of Eq. (3).
     mu_r, mu_theta : float or None, default=None
         Scale factors of the weights in the input's units; None = unit-free:
@@ -163,7 +163,7 @@ class DetectParams:
         lines.  1 = the points above xi only (the paper).  Chosen on the
         generated set's tune split (docs/accuracy.md).
     boundary_angle : float, default=90.0
-        Angle criterion epsilon in degrees (DESIGN §2.7).
+        Angle criterion epsilon in degrees (docs/method.md step 7).
     boundary_test : {"robust", "angle"}, default="robust"
         "angle": the paper's angle criterion alone (theta_max > epsilon);
         "robust": the angle criterion (at least 120 deg), the half-disc
@@ -272,7 +272,7 @@ class DetectParams:
 #: analysis"): 16 neighbours, the 80th percentile, the weighted centroid of
 #: Eqs. (6)-(12), mu_r = 1e-3 in the data's units, the angle criterion alone
 #: for the boundary.  The boundary angle stays 90 deg: the paper's 20 deg flags
-#: every point (DESIGN §2.7).
+#: every point (docs/method.md step 7).
 PRESETS = {
     "default": DetectParams(),
     "paper": DetectParams(neighbors=16, percentile=80.0, weights="paper", mu_r=1e-3, min_angle=0.0, band_share=1.0,
@@ -283,7 +283,7 @@ PRESETS = {
 
 @dataclass(frozen=True)
 class LineParams:
-    """Parameters of the feature-line stages (DESIGN §2 steps 8-11).
+    """Parameters of the feature-line stages (docs/method.md steps 8-11).
 
     Lengths are relative, so a drawing does not change with the units.
 

@@ -1,6 +1,6 @@
 """Refinement of feature points onto their feature line (Eqs. 13–14).
 
-DESIGN §2 step 8.  Detected feature points form a band a few spacings wide
+docs/method.md step 8.  Detected feature points form a band a few spacings wide
 along each crease.  Each point is projected onto the line through the
 centroid of its same-class feature neighbourhood Ω'(p) (Eq. 13) along the
 neighbourhood's principal direction (largest eigenvector of Eq. 14).  The

@@ -227,7 +227,7 @@ def detection_info(ctx: Context, params: DetectParams, seconds: dict, **extra) -
 def detect_points(points: np.ndarray, params: DetectParams = DetectParams(), *, input_normals: np.ndarray | None = None,
                   viewpoint: np.ndarray | None = None, offset: np.ndarray | None = None,
                   on_stage=None, cache: StageCache | None = None) -> Detection:
-    """Label the feature points of a cloud (DESIGN §2 steps 1-7): the detection stages in memory.
+    """Label the feature points of a cloud (docs/method.md steps 1-7): the detection stages in memory.
 
     The stages run on the points in :func:`~stoneline.method.neighbors.spatial_order`; the results are
     returned in the order given.  Exact duplicates are merged: the method
@@ -353,7 +353,7 @@ def lines_info(ctx: Context, params: LineParams, junctions: int, seconds: dict, 
 def lines_from_detection(points: np.ndarray, labels: np.ndarray, radius: float, spacing: float,
                          params: LineParams = LineParams(), *, on_stage=None,
                          cache: StageCache | None = None) -> Lines:
-    """Feature lines from labelled points (DESIGN §2 steps 8-11): the line stages in memory.
+    """Feature lines from labelled points (docs/method.md steps 8-11): the line stages in memory.
 
     Parameters
     ----------

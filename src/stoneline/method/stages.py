@@ -1,4 +1,4 @@
-"""The method as one declared list of stages (DESIGN §2), run by both runners.
+"""The method as one declared list of stages (docs/method.md), run by both runners.
 
 Each :class:`Stage` names the per-point arrays it requires and provides,
 the cloud-wide summaries it needs, the summaries its results feed, and its
@@ -51,7 +51,7 @@ from stoneline.method import boundary, isolate, neighbors, normals, orientation,
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.score import wcp
 
-#: The angle criterion looks this many radii far (DESIGN §2.7): 16 neighbours leave > 90 deg
+#: The angle criterion looks this many radii far (docs/method.md step 7): 16 neighbours leave > 90 deg
 #: gaps on ~30 % of randomly sampled interior points; the ~30 within 1.5 r on ~1 %.
 BOUNDARY_REACH = 1.5
 
@@ -453,7 +453,7 @@ def noise_sigma(radius: float, scale: RadiusScale | None) -> float:
 
 
 def _normals(state: dict, ctx: Context) -> dict:
-    """PCA normals (Eq. 2), oriented by one spanning tree over the piece (DESIGN §2.2).
+    """PCA normals (Eq. 2), oriented by one spanning tree over the piece (docs/method.md step 2).
 
     The ray votes (:mod:`~stoneline.method.rays`), cast on the unoriented
     normals, link each patch they decide to the outside inside the tree
@@ -643,7 +643,7 @@ def _flipped(nrm: np.ndarray, comp, flips: dict) -> np.ndarray:
 
 
 def _score(state: dict, ctx: Context) -> dict:
-    """The weighted centroid projection s_i = (c_i^w - p_i) . n_i (Eqs. 6-12, DESIGN §2.5-2.6)."""
+    """The weighted centroid projection s_i = (c_i^w - p_i) . n_i (Eqs. 6-12, docs/method.md steps 5-6)."""
     nrm = _flipped(state["normals"], state["components"], ctx.summary("orientation").flips[ctx.piece.index])
     score, is_length, depth = feature_score(state["xyz"], nrm, state["nbh"], state["terms"], ctx.summary("scales"),
                                             ctx.detect)
@@ -688,7 +688,7 @@ THRESHOLD = Summary("threshold", ("score", "core", "is_length", "score_units"), 
 
 
 def _boundary(state: dict, ctx: Context) -> dict:
-    """The boundary test (DESIGN §2.7) on the neighbours within 1.5 r: robust, or the angle criterion alone."""
+    """The boundary test (docs/method.md step 7) within 1.5 r: robust, or the angle criterion alone."""
     nbh, p = state["nbh"], ctx.detect
     if p.boundary_test == "angle":
         gap = boundary.max_angle_gap(state["xyz"], state["normals"], nbh.idx, nbh.counts_reach)
@@ -877,7 +877,7 @@ def _halo_sparse(ctx: Context, r: float) -> float:
     return ctx.lines.voxel * r
 
 
-#: Detection, in order (DESIGN §2 steps 1-7): labelled points.
+#: Detection, in order (docs/method.md steps 1-7): labelled points.
 DETECT_STAGES = (
     # the object alone: the voxels of the whole cloud decide, so the stage reads nothing beyond a point
     Stage("voxels", ("xyz", "core"), (), lambda state, ctx: {}, feeds=(ISOLATION, OCCUPANCY),
@@ -912,7 +912,7 @@ DETECT_STAGES = (
           # the band reads the labels within r, and each label the scores within r of it when suppressing
           reach=lambda ctx, r: 2.0 * r if ctx.detect.nms > 0 else r),
 )
-#: The feature lines, in order (DESIGN §2 steps 8-11): from labelled points to polylines.
+#: The feature lines, in order (docs/method.md steps 8-11): from labelled points to polylines.
 LINE_STAGES = (
     Stage("refine", ("xyz", "band", "radius"), ("refined", "refine_truncated"), _refine, feeds=(REFINE_TRUNCATED,),
           reach=_halo_refine, params=("refine_iterations", "refine_radius", "refine_boundary")),

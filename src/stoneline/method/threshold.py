@@ -1,4 +1,4 @@
-"""The feature threshold xi on |s|: the one place it is computed (DESIGN §2.6).
+"""The feature threshold xi on |s|: the one place it is computed (docs/method.md step 6).
 
 The rule needs cloud-wide statistics of |s|.  :func:`score_stats` takes
 them from the scores of one piece of the cloud, :func:`merge_stats` adds

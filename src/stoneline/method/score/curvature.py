@@ -3,7 +3,7 @@
 Re-implemented from the published description of Mérigot, Ovsjanikov and
 Guibas, "Voronoi-based curvature and feature estimation from point clouds",
 IEEE TVCG 17(6), 2011, as CGAL exposes it (``compute_vcm`` followed by
-``vcm_is_on_feature_edge``).  DESIGN §6.
+``vcm_is_on_feature_edge``).  docs/method.md, The comparison methods.
 
 For every point p_i the *Voronoi covariance* is the second moment about p_i
 of its Voronoi cell clipped to the offset ball B(p_i, R),

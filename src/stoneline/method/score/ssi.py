@@ -4,7 +4,7 @@ Re-implemented from the published description of J. Nie, "Extracting feature
 lines from point clouds based on smooth shrink and iterative thinning",
 *Graphical Models* 84 (2016) — the paper's Table 1 method "SSI" (its ref. 57).
 No code of the publication was available; this module follows what is known
-of it (DESIGN §6) and fills in the rest as stated below (*Filled in*).
+of it (docs/method.md, The comparison methods) and fills in the rest as stated below (*Filled in*).
 
 The idea: Laplacian smoothing shrinks a point cloud most where the surface
 bends sharply.  A point on a flat or gently curved patch hardly moves along its
@@ -14,7 +14,7 @@ local point spacing.
 
 Filled in
 ---------
-The publication's description as available here (DESIGN §6) names
+The publication's description as available here (docs/method.md, The comparison methods) names
 Laplacian smoothing, a shrink normalised by the local spacing, and a
 thinning step; the following was left open and is chosen here:
 
@@ -178,7 +178,7 @@ def score(points: np.ndarray, normals: np.ndarray, idx: np.ndarray, counts: np.n
 
     With outward normals a convex crease shrinks inward (SSI < 0, ridge) and a
     concave one outward (SSI > 0, valley), the convention of
-    s_i = (c_i - p_i) . n_i (DESIGN §2.6).
+    s_i = (c_i - p_i) . n_i (docs/method.md step 6).
 
     See the module docstring (*Filled in*) for what the publication leaves
     open and what is chosen here.

@@ -5,7 +5,7 @@ W. Zhou, C. Wang, R. Chen and Y. He, "Robust and accurate feature detection on
 point clouds", *Computer-Aided Design* 164 (2023) 103592 — the paper's Table 1
 method "StD" (cited there as ref. 72; its introduction describes the
 "structure-to-detail" algorithm under ref. 71).  No code of the publication was available; this
-module follows what is known of it (its abstract and DESIGN §6) and fills in
+module follows what is known of it (its abstract and docs/method.md, The comparison methods) and fills in
 the rest as stated below (*Filled in*).
 
 The idea: a point's neighbourhood centroid falls off its tangent plane where
@@ -21,7 +21,7 @@ Filled in
 What the publication's description, as available here, gives: its
 abstract (a "bilateral weighted centroid projection-based metric" and a
 "structure-to-detail feature perception" locating features of varying
-sizes; boundaries by tensor analysis) and DESIGN §6 (delta = k D, k an
+sizes; boundaries by tensor analysis) and docs/method.md, The comparison methods (delta = k D, k an
 increasing exponential of the neighbourhood's normal deviation and
 distance spread; per round the top beta become features, the bottom
 gamma non-features, the rest have their neighbourhood split by planes
@@ -284,7 +284,7 @@ def score(points: np.ndarray, normals: np.ndarray, idx: np.ndarray, counts: np.n
 
     mean ND and mean DS are the cloud's means over the full r-neighbourhoods.
     Convex creases give delta < 0 (ridge), concave ones delta > 0 (valley), the
-    convention of the main method's s_i (DESIGN §2.6).  delta is a length
+    convention of the main method's s_i (docs/method.md step 6).  delta is a length
     (D) times a unit-free factor k in [e^-tau, e^tau] that is 1 where a
     neighbourhood is exactly as rough as the cloud's average, so it is
     treated as a length (``LENGTH_UNITS = True``): on a featureless cloud

@@ -1,6 +1,6 @@
 """Weighted centroid projection: the paper's feature-point score (the labels above a threshold: method.threshold).
 
-DESIGN §2.3-2.6, Eqs. (3)-(12), (15)-(16).  With outward normals n_i and a
+docs/method.md steps 3-6, Eqs. (3)-(12), (15)-(16).  With outward normals n_i and a
 (weighted) neighbourhood centroid c_i, the score is s_i = (c_i - p_i) . n_i:
 s_i < 0 on convex creases (ridges), s_i > 0 on concave ones (valleys).
 """
@@ -126,7 +126,7 @@ def weighted_projection(points, normals, log_weights, idx, counts) -> np.ndarray
     """Signed projection s_i = (c_i^w - p_i) . n_i of the weighted centroid (Eq. 12).
 
     c_i^w = sum_j W_j p_j / sum_j W_j over j in Omega(p_i): the neighbours carry
-    the weights (DESIGN §2.5), which keeps s_i independent of the origin.
+    the weights (docs/method.md step 5), which keeps s_i independent of the origin.
 
     Parameters
     ----------
