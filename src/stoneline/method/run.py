@@ -17,9 +17,10 @@ from stoneline.cloud import PointCloud, check_extent
 from stoneline.errors import InvalidInputError, InvalidParameterError
 from stoneline.labels import LABEL_NAMES, REMOVED
 from stoneline.method import neighbors
+from stoneline.method.framework import Context, passes
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.results import Detection, DetectionInfo, DrawPoints, Lines, LinesInfo, Result
-from stoneline.method.stages import DETECT_STAGES, LINE_STAGES, Context, cloud_radius, passes
+from stoneline.method.stages import DETECT_STAGES, LINE_STAGES, cloud_radius
 
 #: What detection hands on, per point, in the piece's order (and the input rows removed as not the object).
 DETECT_OUTPUTS = ("ids", "labels", "band", "score", "normals", "local", "removed")

@@ -28,10 +28,11 @@ import numpy as np
 from stoneline.errors import InvalidParameterError, ResourceError
 from stoneline.io.writers import mapped_array
 from stoneline.labels import REMOVED
+from stoneline.method.framework import Context, halo_width, passes
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.results import Detection, DrawPoints, Lines, Result, TilingInfo
 from stoneline.method.run import detection_info, lines_info, merge_summaries, run_cloud
-from stoneline.method.stages import STAGES, Context, halo_width, passes
+from stoneline.method.stages import STAGES
 from stoneline.tiling import memory
 from stoneline.tiling import plan as tplan
 from stoneline.tiling.executors import DaskExecutor, InlineExecutor, collect

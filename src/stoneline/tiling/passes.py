@@ -1,7 +1,7 @@
 """The per-tile work: reading a tile, and one pass of the declared stages on it as a pure task.
 
 A task ``tile_pass(job, k, summaries)`` runs pass ``k`` of
-:func:`stoneline.method.stages.passes` on tile ``job.tile`` with the cloud-wide
+:func:`stoneline.method.framework.passes` on tile ``job.tile`` with the cloud-wide
 summaries merged so far, and returns the parts of the summaries that pass
 feeds (and, after the last pass, the tile's per-point results).  The state a
 pass leaves for the next (neighbourhoods, normals, scores ...) is written to
@@ -25,9 +25,10 @@ import numpy as np
 from stoneline.errors import InvalidInputError, ResourceError, StonelineError
 from stoneline.io.writers import mapped_array
 from stoneline.method import neighbors
+from stoneline.method.framework import Context, Piece, Summary, passes
 from stoneline.method.params import DetectParams, LineParams
 from stoneline.method.run import DETECT_OUTPUTS, live_keys, run_pass
-from stoneline.method.stages import STAGES, Context, Piece, Summary, passes
+from stoneline.method.stages import STAGES
 from stoneline.tiling.plan import TilePlan, row_sample
 
 #: Points read per chunk while scanning and reading tiles.

@@ -2,7 +2,7 @@
 
 A tile also reads a *halo*: every point within ``halo`` of its core, as
 wide as the reaches of the method's stages add up to
-(:func:`stoneline.method.stages.halo_width`), so that every owned point's
+(:func:`stoneline.method.framework.halo_width`), so that every owned point's
 neighbourhoods, score and refinement see what they see untiled.
 """
 
