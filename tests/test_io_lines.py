@@ -330,7 +330,7 @@ def test_dxf_files_are_the_same_in_every_process(tmp_path):
         "import sys, numpy as np\n"
         "from stoneline.geometry.lines import Polyline\n"
         "from stoneline.io import write_lines_dxf3d\n"
-        "from stoneline.drawing.render import write_dxf\n"
+        "from stoneline.drawing.dxf import write_dxf\n"
         "from stoneline.drawing.sheet import Label, Sheet, Stroke\n"
         "pl = [Polyline(np.random.default_rng(0).random((5, 3)), 1, False)]\n"
         "write_lines_dxf3d(sys.argv[1] + '_3d.dxf', pl)\n"

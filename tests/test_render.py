@@ -13,7 +13,8 @@ import ezdxf
 import numpy as np
 import pytest
 
-from stoneline.drawing.render import write_dxf, write_pdf, write_png, write_svg
+from stoneline.drawing.dxf import write_dxf
+from stoneline.drawing.render import write_pdf, write_png, write_svg
 from stoneline.drawing.sheet import DASHES, DEFAULT_WEIGHTS, LAYERS, Label, Sheet, Stroke, scale_text
 from stoneline.errors import InvalidParameterError
 

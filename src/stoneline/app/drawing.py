@@ -191,7 +191,7 @@ class Drawing:
 
     def dxf(self, *, show_hidden: bool = True) -> bytes:
         """``drawing.dxf``'s bytes (the hidden layer on, as draw writes it: CAD users switch layers)."""
-        from stoneline.drawing.render import sheet_dxf
+        from stoneline.drawing.dxf import sheet_dxf
 
         return sheet_dxf(self.sheet, show_hidden=show_hidden)
 
@@ -222,9 +222,10 @@ class Drawing:
         ``started`` (a :func:`time.perf_counter` value) is when the run began, for the report's total.
         """
 
+        from stoneline.drawing.dxf import sheet_dxf
         from stoneline.drawing.png import png_dpi
         from stoneline.drawing.preview import plot_lines
-        from stoneline.drawing.render import png_bytes, sheet_dxf, sheet_pdf, sheet_png, sheet_svg
+        from stoneline.drawing.render import png_bytes, sheet_pdf, sheet_png, sheet_svg
         from stoneline.io import staged_outputs, write_lines_obj, write_lines_ply
         from stoneline.io.edits import write_edits
         from stoneline.io.features import write_features, write_features_streamed
