@@ -159,7 +159,23 @@ class Drawing:
 
     def edit(self, edits) -> Drawing:
         """This drawing with ``edits`` applied to the unedited lines (an :class:`~stoneline.edits.Edits`,
-        its JSON form as a dict, or the path of an ``edits.json``)."""
+        its JSON form as a dict, or the path of an ``edits.json``).
+
+        Lines are named by their ids (:func:`stoneline.edits.line_ids`), as the studio names them.
+
+        Examples
+        --------
+        >>> import numpy as np, stoneline
+        >>> from stoneline.edits import line_ids
+        >>> g = np.linspace(0.0, 40.0, 81)
+        >>> x, y = np.meshgrid(g, g)
+        >>> roof = np.c_[x.ravel(), y.ravel(), 20.0 - np.abs(x.ravel() - 20.0) / 2]
+        >>> drawing = stoneline.draw(roof, units="mm", views="top")
+        >>> ridge = [i for i, pl in zip(line_ids(drawing.lines), drawing.lines) if pl.kind == 1]
+        >>> edited = drawing.edit({"remove": ridge})
+        >>> edited.line_counts()["ridge"], "edits.json" in edited.files()
+        (0, True)
+        """
         from stoneline.edits import Edits, line_ids
         from stoneline.io.edits import edits_from_json, read_edits
 
@@ -220,6 +236,17 @@ class Drawing:
         leaves ``outdir`` as it was); return the report (report.json's content).
 
         ``started`` (a :func:`time.perf_counter` value) is when the run began, for the report's total.
+
+        Examples
+        --------
+        >>> import tempfile, numpy as np, stoneline
+        >>> g = np.linspace(0.0, 40.0, 81)
+        >>> x, y = np.meshgrid(g, g)
+        >>> roof = np.c_[x.ravel(), y.ravel(), 20.0 - np.abs(x.ravel() - 20.0) / 2]
+        >>> with tempfile.TemporaryDirectory() as out:
+        ...     report = stoneline.draw(roof, units="mm", views="top").write(out)
+        >>> report["counts"]["lines"]["ridge"], report["files"][0]
+        (1, 'features.ply')
         """
 
         from stoneline.drawing.dxf import sheet_dxf

@@ -73,6 +73,17 @@ def settings_from(options: dict | None = None, base: Settings | None = None, *, 
     ------
     InvalidParameterError
         An unknown name, a bad value (naming the option) or an inconsistent set.
+
+    Examples
+    --------
+    >>> from stoneline.app import settings_from
+    >>> s = settings_from({"preset": "paper", "scale": "1:5", "views": ["front", "left"]})
+    >>> s.detect.percentile, s.drawing.scale, s.drawing.views
+    (80.0, 5.0, ('front', 'left'))
+    >>> settings_from({"scale": "five"})
+    Traceback (most recent call last):
+        ...
+    stoneline.errors.InvalidParameterError: options: scale cannot be 'five'
     """
     if options is None:
         options = {}
