@@ -54,6 +54,7 @@ def test_contract():
     assert curvature.SIGNED is False and curvature.LENGTH_UNITS is False
 
 
+@pytest.mark.slow
 def test_cube_edges_score_higher_than_faces():
     s, to_edge, r = _cube_case()
     edge, face = to_edge < 0.5 * r, to_edge > 2 * r

@@ -11,6 +11,7 @@ from stoneline.method.run import detect_points
 from stoneline.method.score import METHODS, get
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", METHODS)
 def test_cube_edges_are_labelled_and_faces_are_not(rng, method):
     pts = cube(rng, 20000)

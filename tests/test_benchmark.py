@@ -12,6 +12,8 @@ from plyfile import PlyData, PlyElement
 
 from stoneline.cli import main
 
+pytestmark = pytest.mark.slow  # a slow module: pytest -m "not slow" leaves it out
+
 
 def _labelled_ply(path, pts, labels):
     v = np.empty(len(pts), dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("label", "u1")])

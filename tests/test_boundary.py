@@ -41,6 +41,7 @@ def _setup(pts, k=16):
     return nbh, nrm
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shape", ["square", "sphere", "noisy"])
 def test_gap_matches_sorted_angles(rng, shape):
     pts = {"square": lambda: open_square(rng, 4000), "sphere": lambda: sphere(rng, 4000),

@@ -126,6 +126,7 @@ def test_nonfinite_points_are_dropped_and_kept_in_order(tmp_path, rng, capsys):
     assert len(v["x"]) == 6000 and np.all(v["label"][::500] == 0)
 
 
+@pytest.mark.slow
 def test_demo_draws_the_bundled_lion(tmp_path):
     from stoneline.cli import DRAW_FILES
 

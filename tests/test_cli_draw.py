@@ -30,6 +30,7 @@ def drawn(tmp_path_factory):
     return scan, out
 
 
+@pytest.mark.slow
 def test_draw_writes_every_file(drawn):
     _, out = drawn
     assert sorted(p.name for p in out.iterdir()) == sorted(DRAW_FILES)
@@ -78,6 +79,7 @@ def test_evaluate_lines_against_themselves_is_perfect(drawn, capsys):
     assert s["tol"] > 0  # from report.json
 
 
+@pytest.mark.slow
 def test_draw_is_quiet_and_reuses_an_existing_directory(drawn, tmp_path, capsys):
     scan, _ = drawn
     out = tmp_path / "again"
@@ -144,6 +146,7 @@ def test_stage_progress_shows_on_a_terminal_only():
         assert ("neighbors" in text and "refine" in text) == shown
 
 
+@pytest.mark.slow
 def test_a_failed_draw_leaves_the_directory_as_it_was(drawn, tmp_path, monkeypatch, capsys):
     import stoneline.drawing.preview as preview
 
@@ -202,6 +205,7 @@ def test_draw_writes_the_drawing_in_every_format(drawn):
     assert np.isclose(np.linalg.norm(front), 1.0) and abs(front[2]) < 1e-9
 
 
+@pytest.mark.slow
 def test_draw_options_choose_views_scale_paper_and_pens(drawn, tmp_path, capsys):
     import xml.etree.ElementTree as ET
 
@@ -235,6 +239,7 @@ def test_draw_bad_drawing_options(drawn, tmp_path, capsys, args, needle):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_draw_tiled_matches_untiled(drawn, tmp_path):
     """--tiles N (inline scheduler): the same files, the same labels in file order, the same lines."""
     from stoneline.io import read_cloud
@@ -275,6 +280,7 @@ def test_parse_memory():
     assert parse_memory("1e9") == 1e9
 
 
+@pytest.mark.slow
 def test_title_block_and_metadata_in_every_format(drawn, tmp_path):
     """--title --object-id --site --author --date: drawn in the title block, and in each format's own metadata."""
     import xml.etree.ElementTree as ET
@@ -311,6 +317,7 @@ def test_a_title_with_a_control_character_is_refused(drawn, tmp_path, capsys):
     assert "--title" in capsys.readouterr().err and not (tmp_path / "bad").exists()
 
 
+@pytest.mark.slow
 def test_the_default_section_is_drawn_and_written_in_3d(drawn, tmp_path):
     """--section auto: a vertical cut through the centre, beside the views on layer SECTION, and sections.ply."""
     from stoneline.io import read_lines_ply
@@ -331,6 +338,7 @@ def test_the_default_section_is_drawn_and_written_in_3d(drawn, tmp_path):
     assert read_lines_ply(off / "sections.ply") == [] and "section A-A" not in (off / "drawing.svg").read_text()
 
 
+@pytest.mark.slow
 def test_shading_render_writes_one_render_per_view(drawn, tmp_path):
     scan, _ = drawn
     out = tmp_path / "rendered"

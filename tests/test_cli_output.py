@@ -142,6 +142,7 @@ def _budget_for_tiles(n: int, tile: int) -> int:
     return hi
 
 
+@pytest.mark.slow
 def test_tiles_are_fitted_to_max_memory(tmp_path, capsys):
     n = 60_000
     src = ply(tmp_path / "big.ply", v_groove(np.random.default_rng(3), n))
@@ -211,6 +212,7 @@ class _Opens:
 sys.addaudithook(_Opens.hook)  # hooks stay for the interpreter's life: it records only while active
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("ext", [".ply", ".npy", ".xyz", ".las"])
 def test_inputs_are_only_opened_for_reading(tmp_path, ext):
     import laspy
@@ -283,6 +285,7 @@ def test_an_interrupted_draw_leaves_the_directory_as_it_was(scan, tmp_path, caps
     assert [p.name for p in out.iterdir()] == ["drawing.svg"] and (out / "drawing.svg").read_text() == "old"
 
 
+@pytest.mark.slow
 def test_a_terminated_draw_leaves_no_file(tmp_path):
     """SIGTERM during the writes: the staged files are removed, nothing lands, the exit says so."""
     src = ply(tmp_path / "big.ply", v_groove(np.random.default_rng(5), 150_000))

@@ -9,6 +9,9 @@ case runs before the input is read.  The table is in docs/robustness.md.
 
 from __future__ import annotations
 
+import dataclasses
+import re
+
 import numpy as np
 import pytest
 from conftest import xyz_ply
@@ -143,10 +146,34 @@ def test_the_dataclasses_refuse_the_same_values(cls, kwargs, option):
     assert "\n" not in str(info.value)
 
 
-def test_valid_edge_values_are_accepted():
-    DetectParams(neighbors=3, percentile=0.5, boundary_angle=180.0, sigma=0.0, min_angle=0.0, toward=(1, 1, 0))
-    LineParams(refine_iterations=1, tau=90.0, absorb=1.0, link_gap=0.0, junction=0.0, smooth=0, min_length=0.0,
-               simplify=0.0)
-    DrawingParams(views=("top",), scale=250.0, paper="fit", weights=(("OUTLINE", 5.0),))
-    TileParams(tiles="auto", workers=1, max_memory=1.0)
-    TileParams(tiles=1, scheduler="tcp://localhost:8786")
+# (class, other fields, field, the last value accepted, the first value beyond it, refused)
+EDGES = [
+    (DetectParams, {}, "neighbors", 3, 2), (DetectParams, {}, "percentile", 0.5, 0.0),
+    (DetectParams, {}, "percentile", 99.5, 100.0), (DetectParams, {}, "boundary_angle", 180.0, 180.5),
+    (DetectParams, {}, "sigma", 0.0, -1e-9), (DetectParams, {}, "min_angle", 0.0, -0.1),
+    (DetectParams, {}, "toward", (1, 1, 0), (0, 0, 0)),
+    (LineParams, {}, "refine_iterations", 1, 0), (LineParams, {}, "refine_iterations", 30, 31),
+    (LineParams, {}, "tau", 90.0, 90.5), (LineParams, {}, "absorb", 1.0, 1.01),
+    (LineParams, {}, "absorb", 0.0, -0.01), (LineParams, {}, "link_gap", 0.0, -0.1),
+    (LineParams, {}, "junction", 0.0, -0.1), (LineParams, {}, "smooth", 0, -1),
+    (LineParams, {}, "min_length", 0.0, -0.1), (LineParams, {}, "simplify", 0.0, -0.1),
+    (DrawingParams, {}, "views", ("top",), ()), (DrawingParams, {}, "scale", 250.0, 0.0),
+    (DrawingParams, {}, "paper", "fit", "A5"),
+    (DrawingParams, {}, "weights", (("OUTLINE", 5.0),), (("OUTLINE", 5.01),)),
+    (TileParams, {"tiles": "auto"}, "workers", 1, 0), (TileParams, {}, "max_memory", 1.0, 0.0),
+    (TileParams, {}, "tiles", 1, 0),
+    (TileParams, {"tiles": 1}, "scheduler", "tcp://localhost:8786", "localhost:8786"),
+]
+
+
+@pytest.mark.parametrize("cls, beside, field, edge, beyond", EDGES,
+                         ids=[f"{c.__name__}-{f}-{e!r}" for c, _, f, e, _ in EDGES])
+def test_valid_edge_values_are_accepted(cls, beside, field, edge, beyond):
+    params = cls(**beside, **{field: edge})
+    # accepted as given: the value is kept, unchanged, and nothing else moves from its default
+    want = {f.name: f.default for f in dataclasses.fields(cls)} | beside | {field: edge}
+    assert dataclasses.asdict(params) == want
+    assert type(getattr(params, field)) is type(edge)
+    # ... and it is the edge: one step beyond is refused, naming the option
+    with pytest.raises(InvalidParameterError, match=re.escape(cls.constraints[field].name(field))):
+        cls(**beside, **{field: beyond})

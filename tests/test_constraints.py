@@ -165,12 +165,34 @@ def test_messages(cls, kwargs, message):
     assert str(info.value) == message
 
 
-def test_accepted_combinations():
-    DrawingParams(up="z", front="x")
-    DrawingParams(views=("top",), weights=(("OUTLINE", 5.0), ("hidden".upper(), 0.01)))
-    TileParams(tiles=3, scheduler="inline")
-    TileParams(tiles="auto", workers=2, max_memory=2**30)
-    DetectParams(toward=(1, 1, 0), max_neighbors=3)
+# (class, an accepted combination, one member changed so that a rule across fields refuses it,
+#  the field the refusal names first, and what it says)
+COMBINATIONS = [
+    (DrawingParams, {"up": "z", "front": "x"}, {"up": "x"}, "front", "must not be parallel to"),
+    (DrawingParams, {"up": "-y", "front": "z"}, {"front": "y"}, "front", "must not be parallel to"),
+    (DrawingParams, {"views": ("top",), "weights": (("OUTLINE", 5.0), ("hidden".upper(), 0.01))},
+     {"weights": (("OUTLINE", 5.0), ("HIDDEN", 0.0))}, "weights", "the hidden width must be in (0, 5] mm"),
+    (TileParams, {"tiles": 3, "scheduler": "inline"}, {"tiles": None}, "scheduler", "needs"),
+    (TileParams, {"tiles": "auto", "workers": 2, "max_memory": 2**30}, {"tiles": None}, "workers", "needs"),
+    (TileParams, {"tiles": "auto", "workers": 2, "max_memory": 2**30}, {"scheduler": "tcp://h:1"}, "workers",
+     "sizes the local cluster"),
+    (DetectParams, {"toward": (1, 1, 0), "max_neighbors": 3}, {"max_neighbors": 2}, "max_neighbors",
+     "must be an integer >= 3, got 2"),
+]
+
+
+@pytest.mark.parametrize("cls, kwargs, change, field, says", COMBINATIONS)
+def test_accepted_combinations(cls, kwargs, change, field, says):
+    params = cls(**kwargs)
+    # accepted as given: every field of the combination is kept, the others keep their defaults
+    assert dataclasses.asdict(params) == {f.name: f.default for f in dataclasses.fields(cls)} | kwargs
+    check(params)
+    # the rules across fields are live: the combination with one member changed is refused
+    # (the exact messages are test_messages')
+    with pytest.raises(InvalidParameterError) as info:
+        cls(**{**kwargs, **change})
+    message = str(info.value)
+    assert message.startswith(cls.constraints[field].name(field)) and says in message, message
 
 
 def test_text_parsers():

@@ -120,6 +120,7 @@ def test_paper_preset_runs_and_flags_its_share(rng):
     assert 0.15 < share <= 0.2 + 1e-9
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("make", [cube, pocket_box, open_square])
 def test_grid_and_kdtree_neighbourhoods_give_the_same_detection(rng, monkeypatch, make):
     import stoneline.method.neighbors as nbr
@@ -156,6 +157,7 @@ def test_noisy_cube_edges_found_faces_not(rng):
     assert np.mean(det.labels[near] == RIDGE) > 0.95  # convex edges stay ridges under the noise (issue 14: 0.95)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [1000, 2000, 4000])
 def test_small_sphere_and_cylinder_have_no_crease(n):
     """Curvature radius 3-8 r: a uniform |s| of smooth curvature is no crease (the median contrast)."""

@@ -311,6 +311,7 @@ def _bust(rng, n=40000):
     return p + (face * bump)[:, None] * u
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("turn", [0.0, 37.0, 90.0, 200.0, 311.0])
 def test_a_bust_faces_the_front_whatever_the_files_axes(rng, turn):
     """The face in front: not the back of the head (the same silhouette) nor the profile (a larger one)."""

@@ -83,6 +83,7 @@ def drawn(tmp_path_factory):
     return scan, out
 
 
+@pytest.mark.slow
 def test_draw_with_edits_drops_and_retypes_lines(drawn, tmp_path, capsys):
     from stoneline.app import load
     from stoneline.method.run import draw_cloud

@@ -60,6 +60,8 @@ from stoneline.cloud import PointCloud  # noqa: E402
 from stoneline.errors import InvalidInputError  # noqa: E402
 from stoneline.io import count_points, iter_chunks, open_source, read_cloud  # noqa: E402
 
+pytestmark = pytest.mark.slow  # a slow module: pytest -m "not slow" leaves it out
+
 _LONG = os.environ.get("STONELINE_FUZZ_EXAMPLES")
 MAX_EXAMPLES = int(_LONG) if _LONG else 120
 DERANDOMIZE = not _LONG or os.environ.get("STONELINE_FUZZ_DERANDOMIZE") == "1"

@@ -40,6 +40,8 @@ from stoneline.geometry.lines import Polyline
 from stoneline.method.params import DetectParams
 from stoneline.method.run import draw_cloud
 
+pytestmark = pytest.mark.slow  # a slow module: pytest -m "not slow" leaves it out
+
 ROOT = Path(__file__).resolve().parent.parent
 #: Share of points whose label must not change (the issue's target).
 LABELS = 0.99

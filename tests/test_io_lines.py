@@ -321,6 +321,7 @@ def test_dxf_units_empty_and_reproducible(tmp_path):
     assert {"RIDGE", "VALLEY", "BOUNDARY"} <= {layer.dxf.name for layer in doc.layers}
 
 
+@pytest.mark.slow
 def test_dxf_files_are_the_same_in_every_process(tmp_path):
     """ezdxf orders its CLASS entries by iterating a set: not by the hash seed of the process."""
     import subprocess

@@ -108,6 +108,7 @@ def _assert_same_neighbourhoods(pts, a, b):
         assert np.all(d == a.dist[i, -1])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("reach", [1.0, 1.5])
 @pytest.mark.parametrize("k", [1, 8, 32])
 def test_grid_search_matches_kdtree(reach, k):

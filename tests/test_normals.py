@@ -168,6 +168,7 @@ def _reference_orient(points, normals, idx, graph_neighbors=6, direction=(0.0, 0
     return normals * sign[:, None], len(np.unique(comp[ok]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shape", ["sphere", "cube", "pocket", "two patches", "nan normals"])
 def test_orientation_matches_reference(rng, shape):
     if shape == "two patches":  # two components, one seed each

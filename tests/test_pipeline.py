@@ -131,6 +131,7 @@ def _same_result(a, b) -> bool:
                     for p, q in zip(a.lines.polylines, b.lines.polylines)))
 
 
+@pytest.mark.slow
 def test_a_cached_run_reruns_only_what_a_change_touches_and_gives_the_fresh_result(rng):
     """DrawCache: the passes before the first changed parameter come from the last run, bit for bit."""
     from stoneline.cloud import PointCloud

@@ -209,10 +209,23 @@ def test_png_show_hidden_and_dpi(tmp_path):
 
 
 def test_png_dollar_label_is_plain_text(tmp_path):
-    # a "$" pair must not switch to mathtext (it would fail on "$" alone)
-    sheet = Sheet(50.0, 20.0, 1.0, labels=[Label(5, 10, "cost $5 and $", 3.0)])
+    # a "$" pair must not switch to mathtext: the dollars are drawn as glyphs,
+    # and a pair that is not valid mathtext ("$x^$") must not make the writers fail
+    from PIL import Image
+
+    def ink_width(text):
+        path = tmp_path / "w.png"
+        write_png(Sheet(60.0, 20.0, 1.0, labels=[Label(5, 10, text, 3.0)]), path, dpi=200)
+        with Image.open(path) as im:
+            cols = np.flatnonzero((np.asarray(im.convert("L")) < 128).any(axis=0))
+        return cols.max() - cols.min() + 1
+
+    # mathtext would draw "$5$" as the "5" alone; as plain text it is three glyphs wide
+    assert ink_width("$5$") > 2.5 * ink_width("5")
+    sheet = Sheet(50.0, 20.0, 1.0, labels=[Label(5, 10, "cost $5 and $", 3.0), Label(5, 15, "pay $x^$ now", 3.0)])
     write_png(sheet, tmp_path / "d.png", dpi=72)
     write_pdf(sheet, tmp_path / "d.pdf")
+    assert (tmp_path / "d.png").stat().st_size > 0 and (tmp_path / "d.pdf").read_bytes().startswith(b"%PDF")
 
 
 # --------------------------------------------------------------------- DXF

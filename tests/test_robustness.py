@@ -36,6 +36,8 @@ from stoneline.cloud import PointCloud
 from stoneline.io import read_cloud, sample_surface
 from stoneline.labels import BOUNDARY, NONE, RIDGE, VALLEY
 
+pytestmark = pytest.mark.slow  # a slow module: pytest -m "not slow" leaves it out
+
 ROOT = Path(__file__).resolve().parent.parent
 EXTENSIONS = (".ply", ".pcd", ".xyz", ".txt", ".csv", ".pts", ".npy", ".las", ".laz", ".e57",
               ".obj", ".stl", ".off")

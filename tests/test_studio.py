@@ -20,6 +20,8 @@ from stoneline.cli import main  # noqa: E402
 from stoneline.studio.jobs import Studio  # noqa: E402
 from stoneline.studio.server import make_app  # noqa: E402
 
+pytestmark = pytest.mark.slow  # a slow module: pytest -m "not slow" leaves it out
+
 
 def run(root, scenario, **kw):
     """Run ``scenario(client)`` against a studio on ``root``."""

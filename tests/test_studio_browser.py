@@ -23,6 +23,8 @@ if CHROMIUM is None:
 sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed: the studio's browser "
                                "test is skipped")
 
+pytestmark = pytest.mark.slow  # a slow module: pytest -m "not slow" leaves it out
+
 
 def _free_port() -> int:
     with socket.socket() as s:

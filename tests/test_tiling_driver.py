@@ -15,6 +15,8 @@ from stoneline.method.run import draw_cloud
 from stoneline.tiling.driver import draw_tiled
 from stoneline.tiling.params import TileParams
 
+pytestmark = pytest.mark.slow  # a slow module: pytest -m "not slow" leaves it out
+
 
 def box_mesh(size=(1.0, 0.8, 0.6)) -> PointCloud:
     import trimesh

@@ -16,6 +16,8 @@ from stoneline.tiling.driver import draw_tiled
 from stoneline.tiling.executors import DaskExecutor
 from stoneline.tiling.params import TileParams
 
+pytestmark = pytest.mark.slow  # a slow module: pytest -m "not slow" leaves it out
+
 
 @pytest.fixture(scope="module")
 def cloud_file(tmp_path_factory):
