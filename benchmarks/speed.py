@@ -4,7 +4,11 @@ Every time is reported with the time of one reference pass measured in the
 same run on the same points: ``cKDTree(points).query(points, k=16,
 workers=-1)`` (tree build included).  numba compilation is done before timing.
 
-    python benchmarks/speed.py [--points 373000] [--memory-points 1000000]
+    python benchmarks/speed.py [--points 373000] [--draw-points 1000000] [--memory-points 1000000]
+
+``detect`` is timed on ``--points``; the whole ``draw`` command (and its
+writing alone) on ``--draw-points``, each against the reference pass on its
+own points.  Targets (issue 23): detect <= 1.5x, draw <= 2.5x, writing <= 0.5x.
 
 Reads the bunny and fandisk meshes from ../shared/data.
 Open3D (too heavy for a dependency) is timed as the orientation peer,
@@ -112,12 +116,14 @@ def time_draw(pts, ref: float) -> None:
     print(f"detect + lines: {best_m:.3f} s = {best_m / ref:.2f}x reference; line stages: "
           + ", ".join(f"{k} {v:.3f}" for k, v in line_stages.items()))
     print(f"draw command (read, detect, lines, drawing, write all files): {best_c:.3f} s = {best_c / ref:.2f}x "
-          f"reference; read {stages['read']:.3f}, drawing {stages['drawing']:.3f}, write {stages['write']:.3f}")
+          f"reference (target <= 2.5x); read {stages['read']:.3f}, drawing {stages['drawing']:.3f}, "
+          f"write {stages['write']:.3f} = {stages['write'] / ref:.2f}x reference (target <= 0.5x)")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=373_000)
+    ap.add_argument("--draw-points", type=int, default=1_000_000)
     ap.add_argument("--memory-points", type=int, default=1_000_000)
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--open3d-python", help="a Python with open3d installed, to time the orientation peer")
@@ -137,10 +143,13 @@ def main() -> None:
     best, stages = min(runs, key=lambda r: r[0])
     print(f"bunny sampled, {len(pts)} points")
     print(f"reference cKDTree k=16 pass: {ref:.3f} s")
-    print(f"detect: {best:.3f} s = {best / ref:.2f}x reference (target <= 3x); stages: "
+    print(f"detect: {best:.3f} s = {best / ref:.2f}x reference (target <= 1.5x); stages: "
           + ", ".join(f"{k} {v:.3f}" for k, v in stages.items()))
 
-    time_draw(pts, ref)
+    many = pts if args.draw_points == len(pts) else sampled("stanford-bunny.obj", args.draw_points)[0]
+    ref_many = ref if many is pts else min(reference_seconds(many) for _ in range(3))
+    print(f"draw on {len(many)} points; its reference pass: {ref_many:.3f} s")
+    time_draw(many, ref_many)
 
     # orientation alone, on the same neighbourhoods
     tree = build_tree(pts)
