@@ -35,7 +35,7 @@ def _auc(pos, neg):
     return (ranks[: len(pos)].sum() - len(pos) * (len(pos) + 1) / 2) / (len(pos) * len(neg))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _cube_case():
     pts = cube(np.random.default_rng(12345), 30000)
     nrm, idx, counts, r = _inputs(pts)

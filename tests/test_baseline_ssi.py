@@ -119,7 +119,8 @@ def test_degenerate_neighbourhoods_give_nan():
     # a well-defined triangle: flat, no shrink along the normal
     np.testing.assert_allclose(ssi.score(tri, nrm, full, np.full(3, 3, np.int32), 2.0), 0.0, atol=1e-12)
     # empty cloud
-    assert ssi.score(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 4), np.int32), np.zeros(0, np.int32), 1.0).shape == (0,)
+    empty = ssi.score(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 4), np.int32), np.zeros(0, np.int32), 1.0)
+    assert empty.shape == (0,)
 
 
 def test_deterministic(rng):

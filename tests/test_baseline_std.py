@@ -133,7 +133,8 @@ def test_degenerate_input_gives_nan():
     idx = np.array([np.r_[i, np.delete(np.arange(6), i)] for i in range(6)], dtype=np.int32)
     s = std.score(pts, np.tile([0.0, 0.0, 1.0], (6, 1)), idx, np.full(6, 6, dtype=np.int32), 1.0)
     assert np.isnan(s).all()
-    assert std.score(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 4), np.int32), np.zeros(0, np.int32), 1.0).shape == (0,)
+    empty = std.score(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 4), np.int32), np.zeros(0, np.int32), 1.0)
+    assert empty.shape == (0,)
 
 
 def test_deterministic(rng):

@@ -35,7 +35,7 @@ def test_a_plane_gets_no_crease_labels(rng, method):
 
 
 def test_unknown_method_names_the_option():
-    with pytest.raises(InvalidParameterError, match="--method"):
+    with pytest.raises(InvalidParameterError, match="^method must be one of"):
         DetectParams(method="sobel")
-    with pytest.raises(InvalidParameterError, match="--method"):
+    with pytest.raises(InvalidParameterError, match="^method must be one of"):
         get("wcp")  # the main method is not a baseline module

@@ -71,7 +71,7 @@ def test_gap_special_cases():
     assert gap[5] == 2 * np.pi  # only a duplicate of itself
     assert np.isnan(gap[6])
     assert list(boundary_mask(gap, 90.0)) == [False, True, True, True, True, True, False]
-    with pytest.raises(InvalidParameterError, match="boundary-angle"):
+    with pytest.raises(InvalidParameterError, match="^boundary_angle must be"):
         boundary_mask(gap, 0.0)
 
 
@@ -157,7 +157,8 @@ def test_closed_uneven_box_has_almost_no_boundary(rng):
 
 
 def test_open_relief_boundary_lies_on_its_border(rng):
-    """Open patch from uneven triangles: >= 90 % of the boundary points within 3 spacings of the edge, and the edge found."""
+    """Open patch from uneven triangles: >= 90 % of the boundary points within 3 spacings of the edge,
+    and the edge found."""
     from scipy.spatial import cKDTree
 
     from stoneline.labels import BOUNDARY
@@ -189,7 +190,7 @@ def test_robust_mask_special_cases():
     lone = robust_boundary_mask(np.zeros((1, 3)), np.array([[0.0, 0, 1]]), np.zeros((1, 1), np.int32),
                                 np.ones(1, int))
     assert lone.all()
-    with pytest.raises(InvalidParameterError, match="boundary-angle"):
+    with pytest.raises(InvalidParameterError, match="^boundary_angle must be"):
         robust_boundary_mask(pts, nrm, nbh.idx, nbh.counts_reach, 0.0)
 
 

@@ -12,7 +12,8 @@ from stoneline.cli import main
 
 
 def _write_xyz_ply(path, pts, colors=None):
-    dt = [("x", "f8"), ("y", "f8"), ("z", "f8")] + ([("red", "u1"), ("green", "u1"), ("blue", "u1")] if colors is not None else [])
+    rgb = [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+    dt = [("x", "f8"), ("y", "f8"), ("z", "f8")] + (rgb if colors is not None else [])
     v = np.empty(len(pts), dtype=dt)
     v["x"], v["y"], v["z"] = pts.T
     if colors is not None:

@@ -64,7 +64,8 @@ def test_report_records_parameters_counts_and_times(drawn):
     r = json.loads((out / "report.json").read_text())
     assert r["points"] == PlyData.read(str(scan))["vertex"].count
     assert {"detect", "lines", "resolved"} <= set(r["parameters"])
-    assert {"neighbors", "normals", "score", "boundary", "refine", "sparse", "grow", "join", "write", "total"} <= set(r["seconds"])
+    assert {"neighbors", "normals", "score", "boundary", "refine", "sparse", "grow", "join", "write",
+            "total"} <= set(r["seconds"])
     assert r["versions"]["stoneline"] and r["versions"]["numpy"]
     n_lines = len(read_lines_ply(out / "lines.ply"))
     assert sum(r["counts"]["lines"].values()) == n_lines

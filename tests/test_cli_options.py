@@ -64,7 +64,7 @@ def test_max_memory_alone_on_detect_and_no_tiles():
 
 @pytest.mark.parametrize("cls, presets", [(DetectParams, PRESETS), (LineParams, LINE_PRESETS)])
 def test_the_help_shows_where_the_paper_preset_differs(cls, presets):
-    for field, spec in _rows(cls):
+    for field, _spec in _rows(cls):
         text = help_text(cls, field, presets)
         differs = getattr(presets["paper"], field) != defaults(cls)[field]
         assert ("--preset paper:" in text) == differs, (field, text)

@@ -123,27 +123,27 @@ def test_demo_refuses(tmp_path, capsys, argv, option):
 
 
 @pytest.mark.parametrize("cls, kwargs, option", [
-    (DetectParams, {"neighbors": 2}, "--neighbors"), (DetectParams, {"neighbors": 16.0}, "--neighbors"),
-    (DetectParams, {"radius": -1.0}, "--radius"), (DetectParams, {"max_neighbors": 2}, "max_neighbors"),
-    (DetectParams, {"weights": "heavy"}, "--weights"), (DetectParams, {"method": "canny"}, "--method"),
-    (DetectParams, {"percentile": 100.0}, "--percentile"), (DetectParams, {"boundary_angle": 200.0}, "--boundary-angle"),
-    (DetectParams, {"toward": (0, 0)}, "--toward"), (DetectParams, {"toward": (0, 0, 0)}, "--toward"),
-    (LineParams, {"refine_iterations": 0}, "--refine-iterations"), (LineParams, {"smooth": True}, "--smooth"),
-    (LineParams, {"tau": "15"}, "--tau"), (LineParams, {"voxel": float("inf")}, "--voxel"),
-    (DrawingParams, {"views": ("side",)}, "--views"), (DrawingParams, {"views": ()}, "--views"),
-    (DrawingParams, {"units": "km"}, "--units"), (DrawingParams, {"scale": 0.0}, "--scale"),
-    (DrawingParams, {"paper": "A5"}, "--paper"), (DrawingParams, {"up": "w"}, "--up"),
-    (DrawingParams, {"weights": (("FILL", 0.3),)}, "--pen"),
-    (TileParams, {"tiles": 0}, "--tiles"), (TileParams, {"tiles": "many"}, "--tiles"),
-    (TileParams, {"tiles": True}, "--tiles"), (TileParams, {"workers": 2}, "--workers"),
-    (TileParams, {"tiles": "auto", "workers": 0}, "--workers"),
-    (TileParams, {"tiles": "auto", "scheduler": "h:1"}, "--scheduler"),
-    (TileParams, {"max_memory": -1.0}, "--max-memory"), (TileParams, {"max_memory": float("nan")}, "--max-memory"),
+    (DetectParams, {"neighbors": 2}, "neighbors"), (DetectParams, {"neighbors": 16.0}, "neighbors"),
+    (DetectParams, {"radius": -1.0}, "radius"), (DetectParams, {"max_neighbors": 2}, "max_neighbors"),
+    (DetectParams, {"weights": "heavy"}, "weights"), (DetectParams, {"method": "canny"}, "method"),
+    (DetectParams, {"percentile": 100.0}, "percentile"), (DetectParams, {"boundary_angle": 200.0}, "boundary_angle"),
+    (DetectParams, {"toward": (0, 0)}, "toward"), (DetectParams, {"toward": (0, 0, 0)}, "toward"),
+    (LineParams, {"refine_iterations": 0}, "refine_iterations"), (LineParams, {"smooth": True}, "smooth"),
+    (LineParams, {"tau": "15"}, "tau"), (LineParams, {"voxel": float("inf")}, "voxel"),
+    (DrawingParams, {"views": ("side",)}, "views"), (DrawingParams, {"views": ()}, "views"),
+    (DrawingParams, {"units": "km"}, "units"), (DrawingParams, {"scale": 0.0}, "scale"),
+    (DrawingParams, {"paper": "A5"}, "paper"), (DrawingParams, {"up": "w"}, "up"),
+    (DrawingParams, {"weights": (("FILL", 0.3),)}, "pen"),
+    (TileParams, {"tiles": 0}, "tiles"), (TileParams, {"tiles": "many"}, "tiles"),
+    (TileParams, {"tiles": True}, "tiles"), (TileParams, {"workers": 2}, "workers"),
+    (TileParams, {"tiles": "auto", "workers": 0}, "workers"),
+    (TileParams, {"tiles": "auto", "scheduler": "h:1"}, "scheduler"),
+    (TileParams, {"max_memory": -1.0}, "max_memory"), (TileParams, {"max_memory": float("nan")}, "max_memory"),
 ])
 def test_the_dataclasses_refuse_the_same_values(cls, kwargs, option):
-    with pytest.raises(InvalidParameterError, match=option) as info:
+    with pytest.raises(InvalidParameterError, match=f"^{option}\\b") as info:
         cls(**kwargs)
-    assert "\n" not in str(info.value)
+    assert "\n" not in str(info.value) and info.value.params[0] == option
 
 
 # (class, other fields, field, the last value accepted, the first value beyond it, refused)

@@ -130,34 +130,35 @@ def test_every_rule_is_enforced(cls, field, spec):
 
 
 @pytest.mark.parametrize("cls, kwargs, message", [
-    (DetectParams, {"toward": (0, 0, 0)}, "--toward must be a non-zero direction x,y,z, got (0, 0, 0)"),
-    (DetectParams, {"toward": "q"}, "--toward must be a non-zero direction x,y,z, got 'q'"),
+    (DetectParams, {"toward": (0, 0, 0)}, "toward must be a non-zero direction x,y,z, got (0, 0, 0)"),
+    (DetectParams, {"toward": "q"}, "toward must be a non-zero direction x,y,z, got 'q'"),
     (DetectParams, {"max_neighbors": 2}, "max_neighbors must be an integer >= 3, got 2"),
-    (DetectParams, {"neighbors": 2}, "--neighbors must be an integer >= 3, got 2"),
-    (DetectParams, {"radius": "abc"}, "--radius must be a positive number, got 'abc'"),
-    (DetectParams, {"method": "canny"}, "--method must be one of wcp, curvature, ssi, pfr-lsv, std, got 'canny'"),
-    (LineParams, {"refine_iterations": 31}, "--refine-iterations must be an integer in [1, 30], got 31"),
-    (LineParams, {"absorb": 2.0}, "--absorb must be in [0, 1] (a multiple of R), got 2.0"),
-    (LineParams, {"absorb": -0.1}, "--absorb must be a number >= 0, got -0.1"),
-    (LineParams, {"tau": "15"}, "--tau must be a number, got '15'"),
+    (DetectParams, {"neighbors": 2}, "neighbors must be an integer >= 3, got 2"),
+    (DetectParams, {"radius": "abc"}, "radius must be a positive number, got 'abc'"),
+    (DetectParams, {"method": "canny"}, "method must be one of wcp, curvature, ssi, pfr-lsv, std, got 'canny'"),
+    (LineParams, {"refine_iterations": 31}, "refine_iterations must be an integer in [1, 30], got 31"),
+    (LineParams, {"absorb": 2.0}, "absorb must be in [0, 1] (a multiple of R), got 2.0"),
+    (LineParams, {"absorb": -0.1}, "absorb must be a number >= 0, got -0.1"),
+    (LineParams, {"tau": "15"}, "tau must be a number, got '15'"),
     (DrawingParams, {"views": ("front", "front")},
-     "--views must be distinct names of front, back, left, right, top, bottom, got ('front', 'front')"),
-    (DrawingParams, {"up": "w"}, "--up must be one of x, y, z, -x, -y, -z, got 'w'"),
-    (DrawingParams, {"up": "z", "front": "-z"}, "--front -z must not be parallel to --up z"),
-    (DrawingParams, {"units": "km"}, "--units must be one of mm, cm, m, got 'km'"),
-    (DrawingParams, {"paper": "A5"}, "--paper must be one of A4, A3, A2, fit, got 'A5'"),
+     "views must be distinct names of front, back, left, right, top, bottom, got ('front', 'front')"),
+    (DrawingParams, {"up": "w"}, "up must be one of x, y, z, -x, -y, -z, got 'w'"),
+    (DrawingParams, {"up": "z", "front": "-z"}, "front -z must not be parallel to up z"),
+    (DrawingParams, {"units": "km"}, "units must be one of mm, cm, m, got 'km'"),
+    (DrawingParams, {"paper": "A5"}, "paper must be one of A4, A3, A2, fit, got 'A5'"),
     (DrawingParams, {"weights": (("FILL", 0.3),)},
-     "--pen: unknown layer 'FILL'; expected one of outline, ridge, valley, boundary, hidden, shading, contour, section, annotation"),
-    (DrawingParams, {"weights": (("OUTLINE", 6.0),)}, "--pen: the outline width must be in (0, 5] mm, got 6.0"),
-    (DrawingParams, {"weights": "thick"}, "--pen must be (layer, mm) pairs, got 'thick'"),
-    (TileParams, {"workers": 2}, "--workers needs --tiles auto|N"),
-    (TileParams, {"scheduler": "inline"}, "--scheduler needs --tiles auto|N"),
+     "pen: unknown layer 'FILL'; expected one of outline, ridge, valley, boundary, hidden, shading, contour, section, "
+     "annotation"),
+    (DrawingParams, {"weights": (("OUTLINE", 6.0),)}, "pen: the outline width must be in (0, 5] mm, got 6.0"),
+    (DrawingParams, {"weights": "thick"}, "pen must be (layer, mm) pairs, got 'thick'"),
+    (TileParams, {"workers": 2}, "workers needs tiles auto|N"),
+    (TileParams, {"scheduler": "inline"}, "scheduler needs tiles auto|N"),
     (TileParams, {"tiles": 2, "scheduler": "tcp://h:1", "workers": 2},
-     "--workers sizes the local cluster; an existing --scheduler has its own workers"),
+     "workers sizes the local cluster; an existing scheduler has its own workers"),
     (TileParams, {"tiles": "auto", "scheduler": "h:1"},
-     "--scheduler must be an address like tcp://HOST:PORT (or 'inline'), got 'h:1'"),
-    (TileParams, {"tiles": 0}, "--tiles must be 'auto' or a whole number >= 1, got 0"),
-    (TileParams, {"max_memory": "8G"}, "--max-memory must be a size > 0, got '8G'"),
+     "scheduler must be an address like tcp://HOST:PORT (or 'inline'), got 'h:1'"),
+    (TileParams, {"tiles": 0}, "tiles must be 'auto' or a whole number >= 1, got 0"),
+    (TileParams, {"max_memory": "8G"}, "max_memory must be a size > 0, got '8G'"),
 ])
 def test_messages(cls, kwargs, message):
     with pytest.raises(InvalidParameterError) as info:
@@ -203,7 +204,7 @@ def test_text_parsers():
             parse_direction(bad)
     assert parse_memory("512M") == 512 * 2**20 and parse_memory("1.5GB") == 1.5 * 2**30
     assert parse_tiles("auto") == "auto" and parse_tiles("7") == 7
-    with pytest.raises(InvalidParameterError, match="--tiles must be 'auto' or a whole number >= 1, got '1.5'"):
+    with pytest.raises(InvalidParameterError, match="^tiles must be 'auto' or a whole number >= 1, got '1.5'"):
         parse_tiles("1.5")
 
 

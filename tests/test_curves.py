@@ -27,7 +27,7 @@ def test_voxel_downsample_one_mean_per_voxel(rng):
     for c in centres:
         assert np.min(np.linalg.norm(out - c, axis=1)) < 0.15
     np.testing.assert_allclose(mean_w, 1.0)
-    with pytest.raises(InvalidParameterError, match="--voxel"):
+    with pytest.raises(InvalidParameterError, match="^voxel must be > 0"):
         voxel_downsample(pts, 0.0)
 
 

@@ -105,12 +105,13 @@ def test_point_order_does_not_change_labels(rng):
 @pytest.mark.parametrize(
     "kwargs, option",
     [({"neighbors": 2}, "neighbors"), ({"radius": -1.0}, "radius"), ({"percentile": 0.0}, "percentile"),
-     ({"boundary_angle": 0.0}, "boundary-angle"), ({"weights": "magic"}, "weights"), ({"mu_r": 0.0}, "mu-r"),
+     ({"boundary_angle": 0.0}, "boundary_angle"), ({"weights": "magic"}, "weights"), ({"mu_r": 0.0}, "mu_r"),
      ({"toward": (0, 0, 0)}, "toward"), ({"sigma": -1.0}, "sigma")],
 )
 def test_invalid_params_name_the_option(kwargs, option):
-    with pytest.raises(InvalidParameterError, match=f"--{option}"):
+    with pytest.raises(InvalidParameterError, match=f"^{option} ") as info:
         DetectParams(**kwargs)
+    assert info.value.params[0] == option
 
 
 def test_paper_preset_runs_and_flags_its_share(rng):

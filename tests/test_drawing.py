@@ -15,8 +15,8 @@ from stoneline.drawing.render import write_svg
 from stoneline.drawing.views import VIEW_NAMES, object_frame, parse_axis, parse_views
 from stoneline.drawing.visibility import depth_buffer, split_visible
 from stoneline.errors import InvalidParameterError
-from stoneline.labels import RIDGE
 from stoneline.geometry.lines import Polyline
+from stoneline.labels import RIDGE
 from stoneline.method.neighbors import mean_spacing
 
 SVG = "{http://www.w3.org/2000/svg}"
@@ -114,19 +114,20 @@ def test_scale_units_and_names_parse_or_fail_naming_the_option():
     assert scale_text(5.0) == "1:5" and scale_text(0.5) == "2:1"
     assert guess_units(6.0) == "m" and guess_units(1600.0) == "mm"
     assert parse_views("front, top") == ("front", "top")
-    np.testing.assert_array_equal(parse_axis("-y", "--up"), [0, -1, 0])
-    for bad, option in (("1/5", "--scale"), ("0:5", "--scale")):
+    np.testing.assert_array_equal(parse_axis("-y", "up"), [0, -1, 0])
+    for bad, option in (("1/5", "^scale must"), ("0:5", "^scale must")):
         with pytest.raises(InvalidParameterError, match=option):
             parse_scale(bad)
-    with pytest.raises(InvalidParameterError, match="--views"):
+    with pytest.raises(InvalidParameterError, match="^views must be a comma list"):
         parse_views("front,side")
-    with pytest.raises(InvalidParameterError, match="--up"):
-        parse_axis("w", "--up")
+    with pytest.raises(InvalidParameterError, match="^up must be one of") as info:
+        parse_axis("w", "up")
+    assert info.value.params == ("up",)
 
 
 def test_a_scale_too_large_for_the_paper_is_refused(rng):
     pts = cube(rng, 5000) * 1000  # a 2 m cube in mm
-    with pytest.raises(InvalidParameterError, match="--scale 1:1"):
+    with pytest.raises(InvalidParameterError, match="^scale 1:1: the views need"):
         compose_sheet(pts, [], object_frame(pts, **FRONT), units="mm", spacing=mean_spacing(pts), scale=1.0)
 
 

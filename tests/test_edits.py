@@ -11,10 +11,10 @@ from conftest import pocket_box, xyz_ply
 from stoneline.cli import main
 from stoneline.edits import Edits, apply_edits, line_id, line_ids
 from stoneline.errors import InvalidInputError
+from stoneline.geometry.lines import Polyline
 from stoneline.io import read_lines_ply
 from stoneline.io.edits import edits_from_json, edits_json, read_edits, write_edits
 from stoneline.labels import BOUNDARY, RIDGE, VALLEY
-from stoneline.geometry.lines import Polyline
 
 
 def lines(rng, n=5):

@@ -9,8 +9,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from gen import conditions, relief
-from gen.surface import CONCAVE, CONVEX
+from gen import conditions, relief  # noqa: E402 - benchmarks/ is on the path now
+from gen.surface import CONCAVE, CONVEX  # noqa: E402
 
 
 def test_profiles_and_their_creases():

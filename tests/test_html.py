@@ -18,8 +18,8 @@ from stoneline.drawing import html as html_mod
 from stoneline.drawing import viewer_assets
 from stoneline.drawing.html import viewer_html, write_viewer
 from stoneline.errors import InvalidParameterError
-from stoneline.labels import LABEL_COLORS
 from stoneline.geometry.lines import Polyline
+from stoneline.labels import LABEL_COLORS
 
 GEO = np.array([512_345.0, 4_212_345.0, 312.0])  # a georeferenced origin (UTM-like metres)
 

@@ -35,8 +35,8 @@ from scipy.spatial.transform import Rotation
 from stoneline.cli import DRAW_FILES, main
 from stoneline.cloud import PointCloud
 from stoneline.evaluate import curve_scores
-from stoneline.io import read_cloud, read_lines_ply
 from stoneline.geometry.lines import Polyline
+from stoneline.io import read_cloud, read_lines_ply
 from stoneline.method.params import DetectParams
 from stoneline.method.run import draw_cloud
 

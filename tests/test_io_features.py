@@ -34,7 +34,8 @@ def test_columns_and_comments(rng):
     assert np.array_equal(np.c_[cols["red"], cols["green"], cols["blue"]], label_colors(det.labels))
     assert feature_comments(det, "dir/é.ply") == [
         f"stoneline {__version__} detect", "input \\xe9.ply", "labels 0 none 1 ridge 2 valley 3 boundary 4 removed",
-        "radius 0.25 threshold 0.0125", "params " + json.dumps(asdict(DetectParams(neighbors=12)), separators=(",", ":"))]
+        "radius 0.25 threshold 0.0125",
+        "params " + json.dumps(asdict(DetectParams(neighbors=12)), separators=(",", ":"))]
 
 
 def test_written_from_memory_or_streamed_the_same_bytes(rng, tmp_path):

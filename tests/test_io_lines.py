@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from stoneline.errors import InvalidInputError, InvalidParameterError
-from stoneline.io import read_lines_ply, write_lines_dxf3d, write_lines_obj, write_lines_ply
 from stoneline.geometry.lines import Polyline
+from stoneline.io import read_lines_ply, write_lines_dxf3d, write_lines_obj, write_lines_ply
 
 OFFSET = np.array([5.0e6, 4.2e6, 310.0])  # a georeferenced origin
 

@@ -124,7 +124,7 @@ def test_a_crop_that_leaves_nothing_is_a_clear_error(scene):
     from stoneline.errors import InvalidInputError
 
     xyz, _, _ = scene
-    with pytest.raises(InvalidInputError, match=r"--crop leaves 0 of .* points.*box's coordinates"):
+    with pytest.raises(InvalidInputError, match=r"^crop leaves 0 of .* points.*box's coordinates"):
         detect_points(xyz, DetectParams(crop=(10, 10, 10, 11, 11, 11)))
 
 

@@ -58,7 +58,7 @@ def test_duplicates_keep_self_in_column_zero():
 
 
 def test_radius_errors(rng):
-    with pytest.raises(InvalidParameterError, match="--radius"):
+    with pytest.raises(InvalidParameterError, match="^radius must be > 0"):
         radius_neighbors(plane(rng, 100), 0.0, 8)
     with pytest.raises(InvalidInputError, match="identical"):
         estimate_radius(np.zeros((50, 3)), 16)
@@ -187,7 +187,7 @@ def test_spatial_order_is_a_stable_morton_permutation(rng):
     q = np.vstack([p, p])  # equal points keep their input order
     oq = spatial_order(q)
     first = {}
-    for pos, i in enumerate(oq):
+    for i in oq:
         first.setdefault(i % 5000, []).append(i)
     assert all(v[0] < v[1] for v in first.values())
     assert len(spatial_order(np.zeros((3, 3)))) == 3

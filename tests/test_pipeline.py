@@ -8,8 +8,8 @@ from conftest import cube, open_square, v_groove
 
 from stoneline.errors import InvalidParameterError
 from stoneline.evaluate import curve_scores
-from stoneline.labels import BOUNDARY, RIDGE, VALLEY
 from stoneline.geometry.lines import Polyline
+from stoneline.labels import BOUNDARY, RIDGE, VALLEY
 from stoneline.method.params import LINE_PRESETS, DetectParams, LineParams
 from stoneline.method.run import detect_points, lines_from_detection
 
@@ -78,14 +78,15 @@ def test_paper_preset_draws_more_fragments_than_the_default(rng):
 
 
 @pytest.mark.parametrize("kw, option", [
-    ({"refine_iterations": -1}, "--refine-iterations"), ({"refine_radius": 0.0}, "--refine-radius"),
-    ({"voxel": -1.0}, "--voxel"), ({"growth_n": np.nan}, "--growth-n"), ({"tau": 0.0}, "--tau"),
-    ({"tau": 120.0}, "--tau"), ({"link_gap": -1.0}, "--link-gap"), ({"smooth": 1.5}, "--smooth"),
-    ({"min_length": -2.0}, "--min-length"), ({"grow_angle": 95.0}, "--grow-angle"),
+    ({"refine_iterations": -1}, "refine_iterations"), ({"refine_radius": 0.0}, "refine_radius"),
+    ({"voxel": -1.0}, "voxel"), ({"growth_n": np.nan}, "growth_n"), ({"tau": 0.0}, "tau"),
+    ({"tau": 120.0}, "tau"), ({"link_gap": -1.0}, "link_gap"), ({"smooth": 1.5}, "smooth"),
+    ({"min_length": -2.0}, "min_length"), ({"grow_angle": 95.0}, "grow_angle"),
 ])
 def test_invalid_line_parameters_name_the_option(kw, option):
-    with pytest.raises(InvalidParameterError, match=option):
+    with pytest.raises(InvalidParameterError, match=f"^{option} ") as info:
         LineParams(**kw)
+    assert info.value.params[0] == option
 
 
 def test_draw_cloud_returns_lines_in_the_input_coordinates(rng):

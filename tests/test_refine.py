@@ -50,5 +50,5 @@ def test_few_points_do_not_move(rng):
 @pytest.mark.parametrize("kw", [{"iterations": 0}, {"iterations": 1.5}, {"radius": -1.0}, {"radius": np.nan}])
 def test_invalid_parameters_name_the_option(rng, kw):
     args = {"radius": 0.5, "iterations": 2, **kw}
-    with pytest.raises(InvalidParameterError, match="--refine"):
+    with pytest.raises(InvalidParameterError, match="^refine_(iterations|radius) must be"):
         refine_points(_band(rng, 50), args["radius"], args["iterations"])

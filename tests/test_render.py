@@ -270,7 +270,7 @@ def test_dxf_layers_and_properties(tmp_path):
     write_dxf(sheet, path)
     doc = ezdxf.readfile(path)
     assert not doc.audit().has_errors
-    lay = {l.dxf.name: l for l in doc.layers}
+    lay = {layer.dxf.name: layer for layer in doc.layers}
     assert [n for n in lay if n in LAYERS] == list(LAYERS)
     assert {n: lay[n].dxf.lineweight for n in LAYERS} == {
         "SHADING": 20, "HIDDEN": 18, "CONTOUR": 18, "VALLEY": 18, "BOUNDARY": 25, "RIDGE": 25, "OUTLINE": 35,

@@ -97,5 +97,5 @@ def test_section_texts_parse_or_name_the_option():
     assert parse_sections("auto") == ("auto",) and parse_sections("off") == ()
     assert parse_sections("x=0.5,z=-2") == (Cut((1.0, 0.0, 0.0), 0.5, "A"), Cut((0.0, 0.0, 1.0), -2.0, "B"))
     for bad in ("q", "x=", "w=1", "x=1,,"):
-        with pytest.raises(InvalidParameterError, match="--section"):
+        with pytest.raises(InvalidParameterError, match="^section must be auto, off or AXIS=VALUE"):
             parse_sections(bad)

@@ -105,8 +105,9 @@ def test_plan_from_a_sample_keeps_every_cell_owned(box_file, monkeypatch):
 
 
 def test_use_normals_refused_with_tiles(box_file):
-    with pytest.raises(Exception, match="--use-normals"):
+    with pytest.raises(Exception, match="^use_normals is not available with tiles$") as info:
         draw_tiled(box_file, DetectParams(use_normals=True), LineParams(), TileParams(tiles=2, scheduler="inline"))
+    assert info.value.params == ("use_normals", "tiles")
 
 
 def test_dask_local_cluster_two_workers(tmp_path):

@@ -29,7 +29,7 @@ def test_plan_counts_and_ownership(rng):
 
 
 def test_plan_refuses_bad_arguments():
-    with pytest.raises(Exception, match="--tiles"):
+    with pytest.raises(Exception, match="^tiles must be >= 1"):
         tplan.plan_tiles(np.ones((2, 2, 2)), np.zeros(3), 1.0, 0.1, n_tiles=0)
 
 

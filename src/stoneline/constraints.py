@@ -78,6 +78,10 @@ class Rule:
     def message(self, name: str, value, params) -> str:
         return f"{name} must be {self.expected}, got {value!r}"
 
+    def names(self, params) -> tuple:
+        """The other parameters the message names (the CLI prints them as options)."""
+        return ()
+
 
 @dataclass(frozen=True)
 class Interval(Rule):
@@ -181,7 +185,10 @@ class Requires(Rule):
 
     def message(self, name: str, value, params) -> str:
         other = type(params).constraints[self.field]
-        return f"{name} needs {other.option(self.field)} {other.metavar}"
+        return f"{name} needs {other.name(self.field)} {other.metavar}"
+
+    def names(self, params) -> tuple:
+        return (type(params).constraints[self.field].name(self.field),)
 
 
 @dataclass(frozen=True)
@@ -196,6 +203,9 @@ class Excludes(Rule):
 
     def message(self, name: str, value, params) -> str:
         return f"{name} {self.expected}"
+
+    def names(self, params) -> tuple:
+        return (type(params).constraints[self.field].name(self.field),)
 
 
 @dataclass(frozen=True)
@@ -243,15 +253,18 @@ class Param:
         return self.flag or "--" + field.replace("_", "-")
 
     def name(self, field: str) -> str:
-        """How messages name ``field``: its option, or the field itself."""
-        return self.option(field) or field
+        """How messages name ``field``: the name a Python caller passes it by (the option without its
+        dashes, ``--pen`` -> ``pen``), or the field itself when it is not an option."""
+        option = self.option(field)
+        return field if option is None else option.lstrip("-").replace("-", "_")
 
     def validate(self, field: str, value, params) -> None:
         if value is None and self.none is not None:
             return
         for rule in self.rules:
             if not rule.holds(value, params):
-                raise InvalidParameterError(rule.message(self.name(field), value, params))
+                raise InvalidParameterError(rule.message(self.name(field), value, params),
+                                            params=(self.name(field),) + rule.names(params))
 
     @property
     def choices(self) -> tuple | None:

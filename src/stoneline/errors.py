@@ -9,7 +9,24 @@ from __future__ import annotations
 
 
 class StonelineError(Exception):
-    """Base class of every error stoneline raises on purpose."""
+    """Base class of every error stoneline raises on purpose.
+
+    ``params``: the parameters the message names, by the names a Python
+    caller passes them (``min_length``, ``pen``), in the order the message
+    says them (a name listed twice is said twice, as in "isolate leaves 3
+    points (try isolate off)").  The command line prints them as its
+    options (``--min-length``, ``--pen``): the library never speaks in flags.
+
+    ``skip``: for each of ``params``, how many times the message uses the
+    word as an ordinary word (after the previous parameter, before this
+    one): "max_memory ... on 4 workers: ... (or fewer workers)" names
+    ``("max_memory", "workers")`` with ``skip=(0, 1)``.  Default: none.
+    """
+
+    def __init__(self, *args, params: tuple = (), skip: tuple = ()):
+        super().__init__(*args)
+        self.params = tuple(params)
+        self.skip = tuple(skip)
 
 
 class InvalidInputError(StonelineError, ValueError):

@@ -351,8 +351,8 @@ def draw(source, *, settings: Settings | None = None, name=None, sample: int | N
         name = Path(source)
         if s.tiles.tiles is not None:
             if sample is not None:
-                raise InvalidParameterError("--sample cannot be combined with --tiles (it samples the whole mesh "
-                                            "in memory)")
+                raise InvalidParameterError("sample cannot be combined with tiles (it samples the whole mesh "
+                                            "in memory)", params=("sample", "tiles"))
             with naming(name):
                 result = draw_tiled(name, s.detect, s.lines, s.tiles, on_progress=on_progress)
             if on_progress is not None:

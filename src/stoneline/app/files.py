@@ -51,35 +51,37 @@ def same_file(a: Path, b: Path) -> bool:
 def check_output(out: Path, inputs: list[Path], suffix: str | None = None) -> None:
     """Refuse an output path that is unusable or would overwrite an input."""
     if suffix and out.suffix.lower() != suffix:
-        raise InvalidParameterError(f"-o/--output must end in {suffix}, got {str(out)!r}")
+        raise InvalidParameterError(f"output must end in {suffix}, got {str(out)!r}", params=("output",))
     if out.is_dir():
-        raise InvalidParameterError(f"-o/--output {str(out)!r} is a directory; give a file name")
+        raise InvalidParameterError(f"output {str(out)!r} is a directory; give a file name", params=("output",))
     if not out.absolute().parent.is_dir():
-        raise InvalidParameterError(f"-o/--output: directory {str(out.parent)!r} does not exist")
+        raise InvalidParameterError(f"output: directory {str(out.parent)!r} does not exist", params=("output",))
     for src in inputs:
         if same_file(out, src):
-            raise InvalidParameterError(f"-o/--output {str(out)!r} is the input file; refusing to overwrite it")
+            raise InvalidParameterError(f"output {str(out)!r} is the input file; refusing to overwrite it",
+                                        params=("output",))
 
 
 def check_outdir(out: Path, inputs: list[Path], names) -> None:
     """Refuse an output directory that is a file, or where the files ``names`` could not or must not be written."""
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise InvalidParameterError(f"-o/--output {str(out)!r} exists and is not a directory")
+        raise InvalidParameterError(f"output {str(out)!r} exists and is not a directory", params=("output",))
     if not out.absolute().parent.is_dir():
-        raise InvalidParameterError(f"-o/--output: directory {str(out.parent)!r} does not exist")
+        raise InvalidParameterError(f"output: directory {str(out.parent)!r} does not exist", params=("output",))
     for name in names:
         target = out / name
         if target.exists() and not target.is_file():
-            raise InvalidParameterError(f"-o/--output: {str(target)!r} exists and is not a file")
+            raise InvalidParameterError(f"output: {str(target)!r} exists and is not a file", params=("output",))
         for src in inputs:
             if same_file(target, Path(src)):
-                raise InvalidParameterError(f"-o/--output: {str(target)!r} is the input file; refusing to overwrite it")
+                raise InvalidParameterError(f"output: {str(target)!r} is the input file; refusing to overwrite it",
+                                            params=("output",))
 
 
 def check_sample(sample: int | None) -> None:
     if sample is not None and sample < 4:
-        raise InvalidParameterError(f"--sample must be >= 4, got {sample}")
+        raise InvalidParameterError(f"sample must be >= 4, got {sample}", params=("sample",))
 
 
 def load(path: Path, sample: int | None, max_memory: float | None = None, command: str = "draw"):
@@ -94,15 +96,17 @@ def load(path: Path, sample: int | None, max_memory: float | None = None, comman
 
     check_sample(sample)
     n, exact = count_points(path)
-    tiles = "run it with --tiles auto" if command == "draw" else \
-        "run 'stoneline draw --tiles auto' on it (its features.ply holds these labels)"
+    # detect does not tile: the advice is a command to run
+    tiles, named = ("run it with tiles auto", ("tiles",)) if command == "draw" else \
+        ("run 'stoneline draw --tiles auto' on it (its features.ply holds these labels)", ())
+    skip = ()
     if sample is not None:
-        hint = "sample fewer points (--sample)"
+        hint, named, skip = "sample fewer points (sample)", ("sample",), (1,)
     elif exact:
         hint = tiles
     else:
         hint = f"this format is read whole: convert it to LAS/LAZ, binary PLY or NPY, which stream, and {tiles}"
-    check_untiled(path, n + (sample or 0), exact, max_memory, hint)
+    check_untiled(path, n + (sample or 0), exact, max_memory, hint, named, skip)
     cloud = read_cloud(path)
     if sample is not None:
         cloud = sample_surface(cloud, sample, seed=0)
@@ -116,7 +120,7 @@ def naming(path: Path):
         yield
     except InvalidInputError as exc:
         if not str(exc).startswith(str(path)):
-            raise InvalidInputError(f"{path}: {exc}") from None
+            raise InvalidInputError(f"{path}: {exc}", params=exc.params, skip=exc.skip) from None
         raise
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import sys
 
 from stoneline import __version__
@@ -62,6 +63,45 @@ def _named(argv: list[str]) -> tuple | None:
     return (name,) if name in COMMANDS else None
 
 
+#: Parameters of the commands that are not fields of a parameter class, by their Python name.
+CLI_ONLY = {"sample": "--sample", "edits": "--edits", "output": "-o/--output", "preset": "--preset",
+            "truth": "--truth", "root": "--root", "port": "--port",
+            "noise": "--noise", "density": "--density", "sweep": "--sweep"}  # stoneline benchmark
+
+
+def option_of(name: str) -> str | None:
+    """The command-line option of the parameter a library message names (``min_length`` -> ``--min-length``)."""
+    if name in CLI_ONLY:
+        return CLI_ONLY[name]
+    from stoneline.app.settings import setting_names
+
+    return "--" + name.replace("_", "-") if name in setting_names() else None
+
+
+def in_options(exc: StonelineError) -> str:
+    """The error's message with the parameters it names (``exc.params``) written as the options the user typed.
+
+    Each name stands for its first whole-word occurrence after the previous name's (the names come in the
+    order the message says them; a name given twice is two occurrences), past the ordinary uses of the word
+    ``exc.skip`` counts; a word of a path (``/data/tiles/a.las``, ``tiles.las``) is not a parameter.
+    """
+    text, start = str(exc), 0
+    params = tuple(getattr(exc, "params", ()))
+    skips = tuple(getattr(exc, "skip", ())) + (0,) * len(params)
+    for name, skip in zip(params, skips):
+        flag = option_of(name)
+        if flag is None:
+            continue
+        word = re.compile(rf"(?<![\w\-/\\.]){re.escape(name)}(?![\w\-/\\]|\.\w)")
+        found = word.search(text, start)
+        for _ in range(skip):
+            found = None if found is None else word.search(text, found.end())
+        if found is not None:
+            text = text[:found.start()] + flag + text[found.end():]
+            start = found.start() + len(flag)
+    return text
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: ``stoneline ...``; returns the exit code."""
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -75,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as e:  # --help / --version
         return int(e.code or 0)
     except StonelineError as e:
-        print(f"stoneline: error: {e}", file=sys.stderr)
+        print(f"stoneline: error: {in_options(e)}", file=sys.stderr)
         return next(code for kind, code in EXIT_CODES if isinstance(e, kind))
     except MemoryError:
         print("stoneline: error: out of memory; give a smaller --max-memory to be told before, or use --tiles auto",

@@ -56,13 +56,13 @@ def guess_units(extent: float) -> str:
 
 
 def parse_scale(text: str) -> float:
-    """``1:5`` → 5.0, ``2:1`` → 0.5; an error naming --scale otherwise."""
+    """``1:5`` → 5.0, ``2:1`` → 0.5; an error naming ``scale`` otherwise."""
     try:
         a, b = (float(x) for x in str(text).split(":"))
     except ValueError:
-        raise InvalidParameterError(f"--scale must look like 1:5 or 2:1, got {text!r}") from None
+        raise InvalidParameterError(f"scale must look like 1:5 or 2:1, got {text!r}", params=("scale",)) from None
     if not (a > 0 and b > 0 and math.isfinite(a) and math.isfinite(b)):
-        raise InvalidParameterError(f"--scale must look like 1:5 or 2:1, got {text!r}")
+        raise InvalidParameterError(f"scale must look like 1:5 or 2:1, got {text!r}", params=("scale",))
     return b / a
 
 
@@ -211,7 +211,8 @@ def choose_scale(width: dict, height: dict, paper: str) -> tuple[float, float, f
         for W, H in ((ph, pw), (pw, ph)):  # landscape first
             if cw <= W - 2 * MARGIN and ch <= H - 2 * MARGIN - FOOTER:
                 return float(n), W, H
-    raise InvalidParameterError(f"--paper {paper}: the object does not fit even at 1:{STANDARD_SCALES[-1]}")
+    raise InvalidParameterError(f"paper {paper}: the object does not fit even at 1:{STANDARD_SCALES[-1]}",
+                                params=("paper",))
 
 
 def _nice_length(limit: float) -> float:
@@ -319,11 +320,13 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
     Sheet
     """
     if units not in UNITS_MM:
-        raise InvalidParameterError(f"--units must be one of mm, cm, m, got {units!r}")
+        raise InvalidParameterError(f"units must be one of mm, cm, m, got {units!r}", params=("units",))
     if paper not in PAPERS and paper != "fit":
-        raise InvalidParameterError(f"--paper must be one of {', '.join(PAPERS)}, fit, got {paper!r}")
+        raise InvalidParameterError(f"paper must be one of {', '.join(PAPERS)}, fit, got {paper!r}",
+                                    params=("paper",))
     if shading not in SHADINGS:
-        raise InvalidParameterError(f"--shading must be one of {', '.join(SHADINGS)}, got {shading!r}")
+        raise InvalidParameterError(f"shading must be one of {', '.join(SHADINGS)}, got {shading!r}",
+                                    params=("shading",))
     geoms = _view_geometries(points, polylines, frame, views, UNITS_MM[units], spacing, local_spacing,
                              normals=normals, shading=shading != "none", relief=relief, ids=line_ids)
     for cut in sections or ():
@@ -373,8 +376,8 @@ def _sheet_size(width: dict, height: dict, scale: float | None, paper: str) -> t
         W, H = max(cw + 2 * MARGIN, MIN_FIT_WIDTH), max(ch, 10.0) + 2 * MARGIN + FOOTER
         if max(W, H) > MAX_FIT_SIDE:
             raise InvalidParameterError(
-                f"--scale {scale_text(n)} with --paper fit needs a {W:.0f} x {H:.0f} mm sheet "
-                f"(more than {MAX_FIT_SIDE:.0f} mm a side); choose a smaller scale")
+                f"scale {scale_text(n)} with paper fit needs a {W:.0f} x {H:.0f} mm sheet "
+                f"(more than {MAX_FIT_SIDE:.0f} mm a side); choose a smaller scale", params=("scale", "paper"))
         return n, W, H
     if scale is None:
         return choose_scale(width, height, paper)
@@ -385,8 +388,8 @@ def _sheet_size(width: dict, height: dict, scale: float | None, paper: str) -> t
             if cw <= W_ - 2 * MARGIN and ch <= H_ - 2 * MARGIN - FOOTER]
     if not fits:
         raise InvalidParameterError(
-            f"--scale {scale_text(n)}: the views need {cw:.0f} x {ch:.0f} mm, more than the {paper} sheet; "
-            "choose a smaller scale, a larger --paper or --paper fit")
+            f"scale {scale_text(n)}: the views need {cw:.0f} x {ch:.0f} mm, more than the {paper} sheet; "
+            "choose a smaller scale, a larger paper or paper fit", params=("scale", "paper", "paper"))
     return (n, *fits[0])
 
 

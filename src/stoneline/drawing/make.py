@@ -54,8 +54,8 @@ def make_sheet(points: DrawPoints, polylines: list, params: DrawingParams = Draw
     pts, spacing = points.xyz, points.mean_spacing
     local = np.asarray(points.local_spacing, dtype=np.float64)
     local = np.where(np.isfinite(local), local, 2.0 * spacing)
-    frame = object_frame(pts, up=None if params.up is None else parse_axis(params.up, "--up"),
-                         front=None if params.front is None else parse_axis(params.front, "--front"),
+    frame = object_frame(pts, up=None if params.up is None else parse_axis(params.up, "up"),
+                         front=None if params.front is None else parse_axis(params.front, "front"),
                          normals=points.normals, is_mesh=points.from_mesh, spacing=spacing,
                          relief=np.isin(points.labels, CREASES))
     extent = float(np.ptp(pts, axis=0).max())

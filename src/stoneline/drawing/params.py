@@ -62,7 +62,8 @@ def parse_pen(text: str) -> tuple:
         try:
             pairs.append((name.strip().upper(), float(value)))
         except ValueError:
-            raise InvalidParameterError(f"--pen: expected layer=mm pairs like outline=0.35, got {item!r}") from None
+            raise InvalidParameterError(f"pen: expected layer=mm pairs like outline=0.35, got {item!r}",
+                                        params=("pen",)) from None
     return tuple(pairs)
 
 
@@ -102,6 +103,9 @@ class _NotParallelToUp(Rule):
     def message(self, name, value, params) -> str:
         up = type(params).constraints["up"].name("up")
         return f"{name} {value} must not be parallel to {up} {params.up}"
+
+    def names(self, params) -> tuple:
+        return (type(params).constraints["up"].name("up"),)
 
 
 class _PenWidths(Rule):

@@ -64,7 +64,8 @@ def parse_sections(text: str) -> tuple:
         except ValueError:
             v = float("nan")
         if sep != "=" or axis not in ("x", "y", "z") or not np.isfinite(v):
-            raise InvalidParameterError(f"--section must be auto, off or AXIS=VALUE,... (x=0.5), got {text!r}")
+            raise InvalidParameterError(f"section must be auto, off or AXIS=VALUE,... (x=0.5), got {text!r}",
+                                        params=("section",))
         cuts.append(Cut(tuple(np.eye(3)["xyz".index(axis)]), v, chr(ord("A") + k)))
     return tuple(cuts)
 

@@ -31,18 +31,20 @@ def parse_axis(text: str, option: str) -> np.ndarray:
     sign = -1.0 if t.startswith("-") else 1.0
     key = t.lstrip("+-")
     if key not in AXES:
-        raise InvalidParameterError(f"{option} must be one of x, y, z, -x, -y, -z, got {text!r}")
+        raise InvalidParameterError(f"{option} must be one of x, y, z, -x, -y, -z, got {text!r}",
+                                    params=(option,) if option else ())
     return sign * np.array(AXES[key])
 
 
 def parse_views(text: str) -> tuple:
-    """``front,left,top`` → ('front', 'left', 'top'); unknown names are an error naming --views."""
+    """``front,left,top`` → ('front', 'left', 'top'); unknown names are an error naming ``views``."""
     names = tuple(v.strip().lower() for v in str(text).split(",") if v.strip())
     bad = [v for v in names if v not in VIEW_NAMES]
     if not names or bad:
-        raise InvalidParameterError(f"--views must be a comma list of {', '.join(VIEW_NAMES)}, got {text!r}")
+        raise InvalidParameterError(f"views must be a comma list of {', '.join(VIEW_NAMES)}, got {text!r}",
+                                    params=("views",))
     if len(set(names)) != len(names):
-        raise InvalidParameterError(f"--views lists a view twice: {text!r}")
+        raise InvalidParameterError(f"views lists a view twice: {text!r}", params=("views",))
     return names
 
 
@@ -207,7 +209,7 @@ def object_frame(points: np.ndarray, *, up=None, front=None, normals: np.ndarray
     t = np.asarray(front, dtype=np.float64)
     t = t - (t @ up) * up
     if not np.linalg.norm(t) > 1e-9:
-        raise InvalidParameterError("--front must not be parallel to --up")
+        raise InvalidParameterError("front must not be parallel to up", params=("front", "up"))
     t /= np.linalg.norm(t)
     right = np.cross(up, t)
     return Frame(right=right, up=up, toward=t, rule="; ".join(rules))

@@ -104,7 +104,7 @@ def noisy(case: Case, sigma: float, seed: int = 1) -> Case:
 def downsampled(case: Case, ratio: float, seed: int = 2) -> Case:
     """A random ``ratio`` of the points (0 < ratio <= 1), with their truth."""
     if not 0 < ratio <= 1:
-        raise InvalidParameterError(f"--density ratios must be in (0, 1], got {ratio!r}")
+        raise InvalidParameterError(f"density ratios must be in (0, 1], got {ratio!r}", params=("density",))
     rng = np.random.default_rng(seed)
     keep = np.sort(rng.choice(len(case.cloud), max(4, int(round(ratio * len(case.cloud)))), replace=False))
     return Case(case.name, PointCloud(xyz=case.cloud.xyz[keep], offset=case.cloud.offset), case.truth[keep],
@@ -122,13 +122,13 @@ def parse_noise(text: str) -> list[tuple[str, float, bool]]:
         try:
             v = float(item[:-1] if rel else item)
         except ValueError:
-            raise InvalidParameterError(f"--noise: expected numbers like 0.5x (x mean spacing) or 3 (input units), "
-                                        f"got {item!r}") from None
+            raise InvalidParameterError(f"noise: expected numbers like 0.5x (x mean spacing) or 3 (input units), "
+                                        f"got {item!r}", params=("noise",)) from None
         if not (np.isfinite(v) and v >= 0):
-            raise InvalidParameterError(f"--noise levels must be >= 0, got {item!r}")
+            raise InvalidParameterError(f"noise levels must be >= 0, got {item!r}", params=("noise",))
         out.append((item, v, rel))
     if not out:
-        raise InvalidParameterError("--noise: no levels given")
+        raise InvalidParameterError("noise: no levels given", params=("noise",))
     return out
 
 
@@ -137,15 +137,16 @@ def parse_sweep(text: str) -> tuple[str, list]:
     name, _, values = str(text).partition("=")
     key = name.strip().replace("-", "_")
     if key not in SWEEPS:
-        raise InvalidParameterError(f"--sweep: unknown parameter {name!r}; expected one of "
-                                    f"{', '.join(k.replace('_', '-') for k in SWEEPS)}")
+        raise InvalidParameterError(f"sweep: unknown parameter {name!r}; expected one of "
+                                    f"{', '.join(k.replace('_', '-') for k in SWEEPS)}", params=("sweep",))
     if not values.strip():
         return key, list(SWEEPS[key])
     try:
         vals = [v.strip() if v.strip() == "unit-free" and key == "mu_r" else int(v) if key == "neighbors" else float(v)
                 for v in values.split(",") if v.strip()]
     except ValueError:
-        raise InvalidParameterError(f"--sweep {name}: expected comma-separated numbers, got {values!r}") from None
+        raise InvalidParameterError(f"sweep {name}: expected comma-separated numbers, got {values!r}",
+                                    params=("sweep",)) from None
     return key, vals
 
 

@@ -77,7 +77,8 @@ def read_edits(path: str | os.PathLike) -> Edits:
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
-        raise InvalidParameterError(f"--edits {path}: cannot read it ({exc.strerror or exc})") from None
+        raise InvalidParameterError(f"edits {path}: cannot read it ({exc.strerror or exc})",
+                                    params=("edits",)) from None
     try:
         obj = json.loads(text)
     except json.JSONDecodeError as exc:

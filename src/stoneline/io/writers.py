@@ -119,13 +119,14 @@ def staged_outputs(outdir: str | os.PathLike, names: Sequence[str]) -> Iterator[
         stage = Path(tempfile.mkdtemp(prefix=".stoneline-", dir=outdir))
     except OSError as exc:
         raise InvalidParameterError(
-            f"-o/--output {str(outdir)!r}: cannot write there ({exc.strerror or exc})") from None
+            f"output {str(outdir)!r}: cannot write there ({exc.strerror or exc})", params=("output",)) from None
     try:
         try:
             yield stage
         except OSError as exc:
             raise InvalidParameterError(
-                f"-o/--output {str(outdir)!r}: cannot write output ({exc.strerror or exc})") from None
+                f"output {str(outdir)!r}: cannot write output ({exc.strerror or exc})",
+                params=("output",)) from None
         for name in names:
             if (stage / name).exists():
                 os.replace(stage / name, outdir / name)

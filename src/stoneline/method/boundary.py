@@ -273,7 +273,8 @@ def boundary_mask(gap: np.ndarray, angle_deg: float = 90.0) -> np.ndarray:
 
 def _check_angle(angle_deg: float) -> None:
     if not 0.0 < angle_deg < 360.0:
-        raise InvalidParameterError(f"--boundary-angle must be in (0, 360) degrees, got {angle_deg}")
+        raise InvalidParameterError(f"boundary_angle must be in (0, 360) degrees, got {angle_deg}",
+                                    params=("boundary_angle",))
 
 
 #: The robust test's band: a point within BAND x rho of a straight border (rho: its farthest neighbour).

@@ -45,7 +45,7 @@ def voxel_downsample(points: np.ndarray, size: float, weights: np.ndarray | None
     mean_weight : (v,) float64 ndarray or None
     """
     if not (np.isfinite(size) and size > 0):
-        raise InvalidParameterError(f"--voxel must be > 0, got {size!r}")
+        raise InvalidParameterError(f"voxel must be > 0, got {size!r}", params=("voxel",))
     p = np.asarray(points, dtype=np.float64)
     if len(p) == 0:
         return np.zeros((0, 3)), np.zeros(0, dtype=np.int64), (None if weights is None else np.zeros(0))
@@ -53,7 +53,7 @@ def voxel_downsample(points: np.ndarray, size: float, weights: np.ndarray | None
         raise InvalidParameterError("voxel_downsample: points must be finite")
     extent = np.ptp(p, axis=0) / size
     if not np.all(extent < 2.0 ** 62):
-        raise InvalidParameterError(f"--voxel {size!r} is too small for the extent of the points")
+        raise InvalidParameterError(f"voxel {size!r} is too small for the extent of the points", params=("voxel",))
     cell = np.floor(p / size).astype(np.int64)
     cell -= cell.min(axis=0)
     dims = cell.max(axis=0) + 1

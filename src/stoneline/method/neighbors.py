@@ -114,7 +114,7 @@ def estimate_radius(
     n = len(points)
     if expected_neighbors < 3:
         raise InvalidParameterError(
-            f"--neighbors must be >= 3, got {expected_neighbors}"
+            f"neighbors must be >= 3, got {expected_neighbors}", params=("neighbors",)
         )
     if n < expected_neighbors:
         raise InvalidInputError(
@@ -323,7 +323,7 @@ def radius_neighbors(
     Neighborhoods
     """
     if not radius > 0:
-        raise InvalidParameterError(f"--radius must be > 0, got {radius}")
+        raise InvalidParameterError(f"radius must be > 0, got {radius}", params=("radius",))
     if method not in ("auto", "grid", "kdtree"):
         raise InvalidParameterError(f"radius_neighbors: method must be auto, grid or kdtree, got {method!r}")
     n = len(points)

@@ -78,9 +78,10 @@ def refine_points(points: np.ndarray, radius: float, iterations: int = 4, *, max
     if not (isinstance(iterations, (int, np.integer)) and not isinstance(iterations, bool)
             and 1 <= iterations <= MAX_ITERATIONS):
         raise InvalidParameterError(
-            f"--refine-iterations must be an integer in [1, {MAX_ITERATIONS}], got {iterations!r}")
+            f"refine_iterations must be an integer in [1, {MAX_ITERATIONS}], got {iterations!r}",
+            params=("refine_iterations",))
     if not (np.isfinite(radius) and radius > 0):
-        raise InvalidParameterError(f"--refine-radius must be > 0, got {radius!r}")
+        raise InvalidParameterError(f"refine_radius must be > 0, got {radius!r}", params=("refine_radius",))
     cur = np.ascontiguousarray(points, dtype=np.float64)
     if len(cur) < 3:
         return cur.copy()

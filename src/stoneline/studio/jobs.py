@@ -107,7 +107,7 @@ class Studio:
     def __init__(self, root, *, max_running: int = 2, max_jobs: int = 8, max_upload: int = 512 << 20):
         self.root = Path(root).resolve()
         if not self.root.is_dir():
-            raise InvalidParameterError(f"--root {root}: not a directory")
+            raise InvalidParameterError(f"root {root}: not a directory", params=("root",))
         self.max_jobs, self.max_upload = int(max_jobs), int(max_upload)
         self.jobs: dict = {}
         self.pool = ThreadPoolExecutor(max_workers=max_running, thread_name_prefix="stoneline-job")

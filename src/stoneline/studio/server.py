@@ -201,8 +201,9 @@ def serve(root, *, file: str | None = None, host: str = "127.0.0.1", port: int =
             await web.TCPSite(runner, host, port).start()
         except OSError as exc:
             await runner.cleanup()
-            raise InvalidParameterError(f"--port {port}: cannot listen on {host}:{port} "
-                                        f"({exc.strerror or exc}); choose another --port") from None
+            raise InvalidParameterError(f"port {port}: cannot listen on {host}:{port} "
+                                        f"({exc.strerror or exc}); choose another port",
+                                        params=("port", "port")) from None
         url = f"http://{host}:{port}/"
         if file is not None:
             url += f"#job={studio.open(file).id}"

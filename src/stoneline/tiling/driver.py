@@ -67,7 +67,7 @@ def sample_radius(sample: np.ndarray, n_finite: int, params: DetectParams):
 
 
 def plan_for(sc: Scan, counts, origin, cell, halo: float, tiles_arg, workers: int, max_memory: float | None,
-             exact_counts: bool = True, budget: str = "--max-memory", extra_slots: int = 0) -> tplan.TilePlan:
+             exact_counts: bool = True, budget: str = "max_memory", extra_slots: int = 0) -> tplan.TilePlan:
     """Tiles for ``--tiles auto`` (by memory and :data:`MAX_TILE_POINTS`) or ``--tiles N``.
 
     Raises :class:`ResourceError` when ``max_memory`` cannot hold the run:
@@ -83,9 +83,11 @@ def plan_for(sc: Scan, counts, origin, cell, halo: float, tiles_arg, workers: in
     plan = tplan.plan_tiles(counts, origin, cell, halo, n_tiles=int(tiles_arg), keep_empty=not exact_counts)
     largest = max(t.count for t in plan.tiles)
     if fits is not None and largest > fits:
-        raise ResourceError(f"--tiles {tiles_arg} makes a tile of {largest:,} points, but {budget} "
+        named = ("max_memory",) if budget == "max_memory" else ()
+        raise ResourceError(f"tiles {tiles_arg} makes a tile of {largest:,} points, but {budget} "
                             f"{_gib(max_memory)} holds tiles of {fits:,} on {workers} workers: "
-                            "use --tiles auto or more tiles")
+                            "use tiles auto or more tiles", params=("tiles", *named, "tiles"),
+                            skip=(0,) * (1 + len(named)) + (1,))
     return plan
 
 
@@ -122,7 +124,7 @@ class _Rows:
 def _budget(tparams: TileParams):
     if tparams.max_memory is None:
         return memory.default_memory(), "the memory available (80 % of free),"
-    return tparams.max_memory, "--max-memory"
+    return tparams.max_memory, "max_memory"
 
 
 def _plan(source, sc, sample, keep, dparams, lparams, tparams, n_workers):
@@ -203,7 +205,7 @@ def draw_tiled(path, dparams: DetectParams, lparams: LineParams, tparams: TilePa
     from stoneline.io.stream import open_source
 
     if dparams.use_normals:
-        raise InvalidParameterError("--use-normals is not available with --tiles")
+        raise InvalidParameterError("use_normals is not available with tiles", params=("use_normals", "tiles"))
     if dparams.isolate == "auto":  # tiled inputs are scans (LAS/LAZ, PLY, NPY clouds)
         dparams = replace(dparams, isolate="on")
     t0 = time.perf_counter()

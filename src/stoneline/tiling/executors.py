@@ -58,7 +58,8 @@ class DaskExecutor:
             try:
                 self.client = Client(address, timeout=20)
             except (OSError, TimeoutError, ValueError) as exc:
-                raise InvalidParameterError(f"--scheduler {address}: cannot connect ({exc})") from None
+                raise InvalidParameterError(f"scheduler {address}: cannot connect ({exc})",
+                                            params=("scheduler",)) from None
         self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
 
     def submit(self, fn, *args, **kwargs):
@@ -97,12 +98,13 @@ def collect(executor, futures, stage, progress, consume=None, path=None) -> list
         try:
             r = f.result()
         except StonelineError as exc:
-            raise type(exc)(_named(path, exc)) from None
+            raise type(exc)(_named(path, exc), params=exc.params, skip=exc.skip) from None
         except Exception as exc:  # noqa: BLE001 - the scheduler's own failures
             if type(exc).__name__ != "KilledWorker":
                 raise
             raise ResourceError(_named(path, f"a worker died running {stage} ({exc}); it may have run out of "
-                                              "memory: use --tiles auto, more tiles or fewer --workers")) from None
+                                              "memory: use tiles auto, more tiles or fewer workers"),
+                                params=("tiles", "workers")) from None
         out[i] = consume(i, r) if consume is not None else r
         if hasattr(f, "release"):
             f.release()

@@ -33,11 +33,13 @@ def untiled_memory(n: int) -> float:
 
 
 def check_untiled(path, n: int, exact: bool, max_memory: float | None = None,
-                  hint: str = "run it with --tiles auto") -> None:
+                  hint: str = "run it with tiles auto", hint_params: tuple = ("tiles",),
+                  hint_skip: tuple = ()) -> None:
     """Refuse, before reading, an untiled run on ``n`` points of ``path`` that would not fit in memory.
 
     ``max_memory`` is the budget in bytes (None: :func:`default_memory`);
-    ``exact`` says whether ``n`` is the file's count or an estimate.
+    ``exact`` says whether ``n`` is the file's count or an estimate; ``hint_params`` and
+    ``hint_skip``: the parameters ``hint`` names (see :class:`~stoneline.errors.StonelineError`).
 
     Raises
     ------
@@ -48,16 +50,18 @@ def check_untiled(path, n: int, exact: bool, max_memory: float | None = None,
     need = untiled_memory(n)
     if need <= budget:
         return
-    whose = "--max-memory allows" if max_memory is not None else "are available (80 % of free memory)"
+    whose = "max_memory allows" if max_memory is not None else "are available (80 % of free memory)"
+    named = ("max_memory",) if max_memory is not None else ()
     raise ResourceError(f"{path}: {'' if exact else 'about '}{n:,} points need about {_gib(need)} in one piece, "
-                        f"more than the {_gib(budget)} that {whose}; {hint}")
+                        f"more than the {_gib(budget)} that {whose}; {hint}", params=named + tuple(hint_params),
+                        skip=(0,) * len(named) + tuple(hint_skip))
 
 
 def _gib(nbytes: float) -> str:
     return f"{nbytes / 2**30:.3g} GiB"
 
 
-def tile_points_for(max_memory: float, n: int, workers: int, budget: str = "--max-memory",
+def tile_points_for(max_memory: float, n: int, workers: int, budget: str = "max_memory",
                     extra_slots: int = 0) -> int:
     """Most points a tile may own so that a run on ``n`` points with ``workers`` fits in ``max_memory`` bytes.
 
@@ -72,8 +76,10 @@ def tile_points_for(max_memory: float, n: int, workers: int, budget: str = "--ma
     cap = int((max_memory - fixed) / workers / per_tile_point)
     if cap < 20_000:
         need = fixed + 20_000 * workers * per_tile_point
+        named = ("max_memory",) if budget == "max_memory" else ()
         raise ResourceError(f"{budget} {_gib(max_memory)} is too little for {n:,} points on "
-                            f"{workers} workers: it needs about {_gib(need)} (or fewer --workers)")
+                            f"{workers} workers: it needs about {_gib(need)} (or fewer workers)",
+                            params=named + ("workers",), skip=(0,) * len(named) + (1,))
     return cap
 
 

@@ -29,9 +29,10 @@ def parse_memory(text: str) -> float:
     try:
         v = float(t[:-1] if mult != 1 else t) * mult
     except ValueError:
-        raise InvalidParameterError(f"--max-memory: expected a size like 8G or 512M, got {text!r}") from None
+        raise InvalidParameterError(f"max_memory: expected a size like 8G or 512M, got {text!r}",
+                                    params=("max_memory",)) from None
     if not (np.isfinite(v) and v > 0):
-        raise InvalidParameterError(f"--max-memory must be > 0, got {text!r}")
+        raise InvalidParameterError(f"max_memory must be > 0, got {text!r}", params=("max_memory",))
     return v
 
 
@@ -45,7 +46,7 @@ def parse_tiles(text: str):
     try:
         return int(text)
     except ValueError:
-        raise InvalidParameterError(f"--tiles must be {_TILES.expected}, got {text!r}") from None
+        raise InvalidParameterError(f"tiles must be {_TILES.expected}, got {text!r}", params=("tiles",)) from None
 
 
 def _tiles_help() -> str:
@@ -100,7 +101,7 @@ class TileParams:
                            none="this process, or a local cluster with --workers", metavar="tcp://HOST:PORT"),
         "workers": Param((Requires("tiles"), Interval(1, closed="left", integer=True, says="a whole number >= 1"),
                           Excludes("scheduler",
-                                   "sizes the local cluster; an existing --scheduler has its own workers")),
+                                   "sizes the local cluster; an existing scheduler has its own workers")),
                          "worker processes of a local dask cluster",
                          none="no cluster: the tiles run in this process"),
         "max_memory": Param((Interval(0, says="a size > 0"),),

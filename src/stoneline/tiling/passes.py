@@ -262,10 +262,10 @@ def tile_pass(job: TileJob, k: int, summaries: dict):
             return parts, None
         return parts, _outputs(job, state)
     except MemoryError:
-        raise ResourceError(f"tile {job.tile}: out of memory; use --tiles auto, more tiles or a larger "
-                            "--max-memory") from None
+        raise ResourceError(f"tile {job.tile}: out of memory; use tiles auto, more tiles or a larger "
+                            "max_memory", params=("tiles", "max_memory")) from None
     except StonelineError as exc:
-        raise type(exc)(_in_tile(job, str(exc))) from None
+        raise type(exc)(_in_tile(job, str(exc)), params=exc.params, skip=exc.skip) from None
     except OSError as exc:
         raise InvalidInputError(f"tile {job.tile}: cannot read the input ({exc})") from None
     except (ValueError, FloatingPointError, IndexError) as exc:

@@ -107,7 +107,7 @@ def plan_tiles(counts: np.ndarray, origin, cell: float, halo: float, *, n_tiles:
     if (n_tiles is None) == (max_points is None):
         raise InvalidParameterError("plan_tiles: give n_tiles or max_points")
     if n_tiles is not None and n_tiles < 1:
-        raise InvalidParameterError(f"--tiles must be >= 1, got {n_tiles}")
+        raise InvalidParameterError(f"tiles must be >= 1, got {n_tiles}", params=("tiles",))
     if max_points is not None and max_points < 1:
         raise InvalidParameterError(f"plan_tiles: max_points must be >= 1, got {max_points}")
     dims = np.array(counts.shape)

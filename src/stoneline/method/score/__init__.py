@@ -39,5 +39,5 @@ def get(method: str):
     from stoneline.errors import InvalidParameterError
 
     if method not in _MODULES:
-        raise InvalidParameterError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
+        raise InvalidParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}", params=("method",))
     return importlib.import_module(f".{_MODULES[method]}", __name__)

@@ -153,7 +153,7 @@ def log_weights(r: np.ndarray, theta: np.ndarray, mu_r: float, mu_theta: float) 
     variation.
     """
     if not mu_r > 0:
-        raise InvalidParameterError(f"--mu-r must be > 0, got {mu_r}")
+        raise InvalidParameterError(f"mu_r must be > 0, got {mu_r}", params=("mu_r",))
     if not mu_theta > 0:
-        raise InvalidParameterError(f"--mu-theta must be > 0, got {mu_theta}")
+        raise InvalidParameterError(f"mu_theta must be > 0, got {mu_theta}", params=("mu_theta",))
     return r / mu_r + theta / mu_theta - 2.0

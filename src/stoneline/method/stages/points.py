@@ -110,10 +110,10 @@ def _isolate(state: dict, ctx: Context) -> dict:
     reasons[_cropped(state["xyz"], ctx)] = isolate.CROP
     gone = reasons > 0
     if ctx.piece.whole and np.count_nonzero(~gone) < 4:
-        what = "--crop" if ctx.detect.crop is not None and (reasons == isolate.CROP).any() else "--isolate"
+        what = "crop" if ctx.detect.crop is not None and (reasons == isolate.CROP).any() else "isolate"
         raise InvalidInputError(f"{what} leaves {np.count_nonzero(~gone)} of {len(gone)} points; at least 4 are "
-                                "needed" + (" (check the box's coordinates)" if what == "--crop" else
-                                            " (try --isolate off)"))
+                                "needed" + (" (check the box's coordinates)" if what == "crop" else
+                                            " (try isolate off)"), params=(what,) if what == "crop" else (what, what))
     out = {"removed": state["ids"][gone & state["core"]],
            "removed_reasons": reasons[gone & state["core"]]}
     if gone.any():

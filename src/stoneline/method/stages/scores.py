@@ -28,7 +28,7 @@ def unoriented_normals(points: np.ndarray, nbh, params: DetectParams, input_norm
         variation = evals[:, 0] / evals.sum(axis=1)
     if params.use_normals:
         if input_normals is None:
-            raise InvalidInputError("--use-normals was given but the input carries no normals")
+            raise InvalidInputError("use_normals was given but the input carries no normals", params=("use_normals",))
         length = np.linalg.norm(input_normals, axis=1, keepdims=True)
         with np.errstate(invalid="ignore", divide="ignore"):
             nrm = np.where(length > 0, input_normals / length, np.nan)
