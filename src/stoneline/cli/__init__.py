@@ -24,7 +24,7 @@ __all__ = ["BENCHMARK_FILES", "DRAW_FILES", "EXIT_INPUT", "EXIT_INTERNAL", "EXIT
            "_entry", "build_parser", "main", "run_detect", "run_draw"]
 
 #: Names importable from here, from the module that defines them (read on first use: ``stoneline --help``
-#: imports no method code).  MAX_PNG_PIXELS and png_dpi: tests/test_drawing.py imports them from here.
+#: imports no method code).  MAX_PNG_PIXELS and png_dpi: tests/drawing/test_drawing.py imports them from here.
 _FROM = {"BENCHMARK_FILES": "stoneline.evaluate.benchmark", "DRAW_FILES": "stoneline.app",
          "run_draw": "stoneline.cli.draw", "run_detect": "stoneline.cli.detect",
          "MAX_PNG_PIXELS": "stoneline.drawing.png", "png_dpi": "stoneline.drawing.png"}

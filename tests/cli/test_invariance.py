@@ -42,7 +42,7 @@ from stoneline.method.run import draw_cloud
 
 pytestmark = pytest.mark.slow  # a slow module: pytest -m "not slow" leaves it out
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 #: Share of points whose label must not change (the issue's target).
 LABELS = 0.99
 #: Completeness and precision of the lines after a rotation (the issue's target) ...

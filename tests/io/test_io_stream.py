@@ -18,7 +18,7 @@ from stoneline.errors import InvalidInputError, InvalidParameterError
 from stoneline.io import PointSource, iter_chunks, open_source, read_cloud, read_rows
 
 GEO = np.array([5.0e6, 4.2e6, 310.0])
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _xyz(rng, n, geo=True):

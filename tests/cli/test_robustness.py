@@ -38,7 +38,7 @@ from stoneline.labels import BOUNDARY, NONE, RIDGE, VALLEY
 
 pytestmark = pytest.mark.slow  # a slow module: pytest -m "not slow" leaves it out
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 EXTENSIONS = (".ply", ".pcd", ".xyz", ".txt", ".csv", ".pts", ".npy", ".las", ".laz", ".e57",
               ".obj", ".stl", ".off")
 

@@ -11,7 +11,7 @@ import pytest
 build123d = pytest.importorskip("build123d",
                                 reason="the CAD extra (build123d on OCP) is not installed: pip install '.[bench]'")
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from gen import cad, surface  # noqa: E402 - benchmarks/ is on the path now
 

@@ -326,12 +326,12 @@ def test_browser_without_webgl_shows_a_message(tmp_path, browser):
 
 # ------------------------------------------------------------ the page's assets (docs/viewer.md)
 
-STATIC_DIR = Path(__file__).resolve().parents[1] / "src" / "stoneline" / "studio" / "static"
+STATIC_DIR = Path(__file__).resolve().parents[2] / "src" / "stoneline" / "studio" / "static"
 
 
 def _package_data_globs():
     tomllib = pytest.importorskip("tomllib")
-    pyproject = Path(__file__).resolve().parents[1] / "pyproject.toml"
+    pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
     return tomllib.loads(pyproject.read_text(encoding="utf-8"))["tool"]["setuptools"]["package-data"]["stoneline"]
 
 

@@ -26,7 +26,7 @@ mutating, to reach the XML and the binary sections behind them.
 
 CI runs a bounded, derandomized number of examples.  A long campaign::
 
-    STONELINE_FUZZ_EXAMPLES=20000 .venv/bin/pytest tests/test_fuzz_readers.py -q
+    STONELINE_FUZZ_EXAMPLES=20000 .venv/bin/pytest tests/io/test_fuzz_readers.py -q
 
 sets ``max_examples`` per test (and draws fresh random examples instead of
 the derandomized ones; ``STONELINE_FUZZ_DERANDOMIZE=1`` keeps them fixed).
