@@ -97,11 +97,24 @@ REMOVED = Summary("removed", ("removed_reasons",), _removed_part,
 
 
 def first_copies(xyz: np.ndarray) -> np.ndarray:
-    """Rows of the first copy of each distinct point (the points the automatic radius is measured on)."""
-    order = np.lexsort(xyz.T[::-1])
-    s = xyz[order]
+    """Rows of the first copy of each distinct point (the points the automatic radius is measured on).
+
+    One sort on x finds the rows whose x is shared; only those can be
+    copies, and only they are sorted on all three coordinates.
+    """
+    order = np.argsort(xyz[:, 0], kind="stable")
+    x = xyz[order, 0]
+    tied = np.zeros(len(xyz), dtype=bool)
+    same = x[1:] == x[:-1]
+    tied[1:] |= same
+    tied[:-1] |= same
+    if not tied.any():
+        return np.arange(len(xyz))
+    rows = np.sort(order[tied])
+    sub = np.lexsort(xyz[rows].T[::-1])
+    s = xyz[rows[sub]]
     new = np.r_[True, np.any(s[1:] != s[:-1], axis=1)]
-    return np.sort(order[new])
+    return np.sort(np.concatenate([order[~tied], rows[sub][new]]))
 
 
 def _isolate(state: dict, ctx: Context) -> dict:
@@ -147,6 +160,8 @@ def automatic_radius(points: np.ndarray, params: DetectParams, *, tree=None,
     at its own, wider radius: nu is rescaled to the cloud's radius (the
     sample's curvature sag then counts a little more).
     """
+    if tree is None:  # one tree for the radius and the noise
+        tree = neighbors.build_tree(points)
     r = float(neighbors.estimate_radius(points, params.neighbors if expected is None else expected, tree=tree))
     if params.noise_tolerance is None and params.noise_floor <= 0:
         return r, RadiusScale(float("nan"), 1.0)
