@@ -99,8 +99,18 @@ def test_bad_options_name_the_option(options, words):
 def test_bad_sources_say_what_a_source_is():
     with pytest.raises(InvalidParameterError, match="source"):
         stoneline.draw(np.zeros((10, 2)))
-    with pytest.raises(stoneline.InvalidInputError, match="NaN"):
+    with pytest.raises(stoneline.InvalidInputError, match="finite"):
         stoneline.draw(np.full((10, 3), np.nan))
+
+
+def test_non_finite_points_are_dropped_as_from_a_file(scan):
+    from stoneline.io import read_cloud
+
+    cloud = read_cloud(scan)
+    xyz = cloud.xyz + cloud.offset
+    xyz[::97] = np.nan
+    det = stoneline.detect(xyz)
+    assert det.info.dropped_nonfinite == len(xyz[::97]) and len(det.labels) == len(xyz)
 
 
 def test_settings_start_from_the_preset():

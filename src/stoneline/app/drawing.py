@@ -13,7 +13,7 @@ import numpy as np
 
 from stoneline.app.files import check_outdir, check_sample, draw_files, load, naming, no_glyph_warnings
 from stoneline.app.settings import Settings, settings_from
-from stoneline.errors import InvalidInputError, InvalidParameterError
+from stoneline.errors import InvalidParameterError
 
 # ------------------------------------------------------------------ the sheet
 
@@ -81,7 +81,10 @@ def drawn_sheet(name, result, gparams, edits=None, ids=None) -> DrawnSheet:
 
 
 def _cloud(source, name):
-    """A :class:`PointCloud` of an in-memory source (an (n, 3) array or a cloud), and its name."""
+    """A :class:`PointCloud` of an in-memory source (an (n, 3) array or a cloud), and its name.
+
+    Non-finite rows are kept: the method drops them, as it does a file's (``info.dropped_nonfinite``).
+    """
     from stoneline.cloud import PointCloud, choose_offset
 
     if isinstance(source, PointCloud):
@@ -90,8 +93,6 @@ def _cloud(source, name):
     if xyz.ndim != 2 or xyz.shape[1:] != (3,):
         raise InvalidParameterError(f"source must be a path, a PointCloud or an (n, 3) array of points, "
                                     f"got shape {xyz.shape}")
-    if not np.isfinite(xyz).all():
-        raise InvalidInputError("source: the points hold NaN or infinite coordinates")
     name = Path(name if name is not None else "points")
     off = choose_offset(xyz)
     return PointCloud(xyz - off, offset=off, source=str(name)), name
