@@ -45,6 +45,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
@@ -164,9 +165,45 @@ def voxel_stats(xyz: np.ndarray, cell: float) -> VoxelStats:
         return VoxelStats(keys=z, count=np.zeros(0, np.int64), s1=z.copy(), s2=np.zeros((0, 6), np.int64))
     keys = _keys(xyz, cell)
     q = np.clip(np.floor((np.asarray(xyz, dtype=np.float64) / cell - keys) * QUANT), 0, QUANT - 1).astype(np.int64)
-    prods = np.stack([q[:, 0] * q[:, 0], q[:, 0] * q[:, 1], q[:, 0] * q[:, 2],
-                      q[:, 1] * q[:, 1], q[:, 1] * q[:, 2], q[:, 2] * q[:, 2]], axis=1)
-    return _aggregate(keys, np.ones(len(q), np.int64), q, prods)
+    codes = _codes(keys)
+    order = np.argsort(codes, kind="stable")
+    count, s1, s2, first = _voxel_sums(codes, order, q)
+    return VoxelStats(keys=keys[first], count=count, s1=s1, s2=s2)
+
+
+@nb.njit(cache=True)
+def _voxel_sums(codes, order, q):  # pragma: no cover - numba
+    """Per run of equal ``codes[order]``: the count, the sums of ``q`` and of its products, the run's first row.
+
+    Integer sums: exact, so the same as :func:`_aggregate`'s over any order.
+    """
+    n = order.shape[0]
+    m = 0
+    for i in range(n):
+        if i == 0 or codes[order[i]] != codes[order[i - 1]]:
+            m += 1
+    count = np.zeros(m, np.int64)
+    s1 = np.zeros((m, 3), np.int64)
+    s2 = np.zeros((m, 6), np.int64)
+    first = np.empty(m, np.int64)
+    g = -1
+    for i in range(n):
+        r = order[i]
+        if i == 0 or codes[r] != codes[order[i - 1]]:
+            g += 1
+            first[g] = r
+        x, y, z = q[r, 0], q[r, 1], q[r, 2]
+        count[g] += 1
+        s1[g, 0] += x
+        s1[g, 1] += y
+        s1[g, 2] += z
+        s2[g, 0] += x * x
+        s2[g, 1] += x * y
+        s2[g, 2] += x * z
+        s2[g, 3] += y * y
+        s2[g, 4] += y * z
+        s2[g, 5] += z * z
+    return count, s1, s2, first
 
 
 def merge_stats(parts: list) -> VoxelStats:
