@@ -102,6 +102,21 @@ def _is_path(source) -> bool:
     return isinstance(source, (str, os.PathLike))
 
 
+def _as_edits(edits):
+    """``edits`` as :class:`~stoneline.edits.Edits`: given so, as their JSON form (a dict), or as an edits.json path."""
+    from stoneline.edits import Edits
+    from stoneline.io.edits import edits_from_json, read_edits
+
+    if _is_path(edits):
+        return read_edits(edits)
+    if isinstance(edits, dict):
+        return edits_from_json(edits, "edits")
+    if not isinstance(edits, Edits):
+        raise InvalidParameterError(f"edits must be Edits, a dict or the path of an edits.json, "
+                                    f"got {type(edits).__name__}", params=("edits",))
+    return edits
+
+
 @dataclass
 class Drawing:
     """A scan drawn: the method's result, its sheet, and everything its files are written from.
@@ -177,16 +192,9 @@ class Drawing:
         >>> edited.line_counts()["ridge"], "edits.json" in edited.files()
         (0, True)
         """
-        from stoneline.edits import Edits, line_ids
-        from stoneline.io.edits import edits_from_json, read_edits
+        from stoneline.edits import line_ids
 
-        if _is_path(edits):
-            edits = read_edits(edits)
-        elif isinstance(edits, dict):
-            edits = edits_from_json(edits, "edits")
-        elif not isinstance(edits, Edits):
-            raise InvalidParameterError(f"edits must be Edits, a dict or the path of an edits.json, "
-                                        f"got {type(edits).__name__}")
+        edits = _as_edits(edits)
         ids = self.base_ids if self.base_ids is not None else line_ids(self.base.lines.polylines)
         drawn = drawn_sheet(self.name, self.base, self.settings.drawing, edits, ids)
         return replace(self, drawn=drawn, edits=edits, base_ids=ids,
@@ -250,10 +258,9 @@ class Drawing:
         (1, 'features.ply')
         """
 
-        from stoneline.drawing.dxf import sheet_dxf
         from stoneline.drawing.png import png_dpi
         from stoneline.drawing.preview import plot_lines
-        from stoneline.drawing.render import png_bytes, sheet_pdf, sheet_png, sheet_svg
+        from stoneline.drawing.render import png_bytes
         from stoneline.io import staged_outputs, write_lines_obj, write_lines_ply
         from stoneline.io.edits import write_edits
         from stoneline.io.features import write_features, write_features_streamed
@@ -282,11 +289,11 @@ class Drawing:
             write_lines_ply(stage / "sections.ply", sheet.sections, offset=offset, kinds=(0,),
                             comments=head + ["section profiles (kind 0), in the input's coordinates"])
             plot_lines(points.xyz, lines, stage / "preview.png", title=self.name.name)
-            (stage / "drawing.svg").write_bytes(sheet_svg(sheet).encode("utf-8"))
-            (stage / "drawing.pdf").write_bytes(sheet_pdf(sheet))
-            (stage / "drawing.dxf").write_bytes(sheet_dxf(sheet, show_hidden=True))  # CAD users switch layers
+            (stage / "drawing.svg").write_bytes(self.svg().encode("utf-8"))
+            (stage / "drawing.pdf").write_bytes(self.pdf())
+            (stage / "drawing.dxf").write_bytes(self.dxf())
             dpi = png_dpi(sheet.width, sheet.height)
-            (stage / "drawing.png").write_bytes(sheet_png(sheet, dpi))
+            (stage / "drawing.png").write_bytes(self.png(dpi))
             info["png_dpi"] = dpi
             (stage / "viewer.html").write_bytes(self.viewer().encode("utf-8"))
             for im in sheet.images:  # shading="render": each view's render, also on its own
@@ -377,9 +384,14 @@ def draw(source, *, settings: Settings | None = None, name=None, sample: int | N
             result = draw_cloud(cloud, s.detect, s.lines, on_stage=on_stage, cache=cache)
         if on_stage is not None:
             on_stage("drawing")
-    drawn = drawn_sheet(name, result, s.drawing)
-    drawing = Drawing(name, s, result, drawn, seconds={**seconds, "drawing": drawn.seconds}, cloud=cloud)
-    return drawing.edit(edits) if edits is not None else drawing
+    ids = None
+    if edits is not None:  # the sheet is drawn once, with the edits
+        from stoneline.edits import line_ids
+
+        edits, ids = _as_edits(edits), line_ids(result.lines.polylines)
+    drawn = drawn_sheet(name, result, s.drawing, edits, ids)
+    return Drawing(name, s, result, drawn, edits=edits, seconds={**seconds, "drawing": drawn.seconds}, cloud=cloud,
+                   base_ids=ids)
 
 
 def detect(source, *, settings: Settings | None = None, name=None, sample: int | None = None,
