@@ -10,6 +10,15 @@ from stoneline.errors import InvalidParameterError
 # ------------------------------------------------------------------ settings
 
 
+def _parts() -> tuple:
+    """(part of :class:`Settings`, its parameter class), in order."""
+    from stoneline.drawing.params import DrawingParams
+    from stoneline.method.params import DetectParams, LineParams
+    from stoneline.tiling.params import TileParams
+
+    return (("detect", DetectParams), ("lines", LineParams), ("drawing", DrawingParams), ("tiles", TileParams))
+
+
 @dataclass(frozen=True)
 class Settings:
     """The four parameter sets of a run: detection, lines, drawing, tiles (each validates itself)."""
@@ -20,12 +29,7 @@ class Settings:
     tiles: object = None  # TileParams
 
     def __post_init__(self):
-        from stoneline.drawing.params import DrawingParams
-        from stoneline.method.params import DetectParams, LineParams
-        from stoneline.tiling.params import TileParams
-
-        for name, cls in (("detect", DetectParams), ("lines", LineParams), ("drawing", DrawingParams),
-                          ("tiles", TileParams)):
+        for name, cls in _parts():
             if getattr(self, name) is None:
                 object.__setattr__(self, name, cls())
 
@@ -46,17 +50,8 @@ def setting_names() -> dict:
     Option name (``--min-length`` -> ``min_length``, ``--pen`` -> ``pen``) -> (part of :class:`Settings`,
     field, constraint row).
     """
-    from stoneline.drawing.params import DrawingParams
-    from stoneline.method.params import DetectParams, LineParams
-    from stoneline.tiling.params import TileParams
-
-    out = {}
-    for part, cls in (("detect", DetectParams), ("lines", LineParams), ("drawing", DrawingParams),
-                      ("tiles", TileParams)):
-        for name, spec in cls.constraints.items():
-            if spec.cli:
-                out[spec.option(name).lstrip("-").replace("-", "_")] = (part, name, spec)
-    return out
+    return {spec.name(name): (part, name, spec) for part, cls in _parts()
+            for name, spec in cls.constraints.items() if spec.cli}
 
 
 

@@ -39,8 +39,8 @@ def _argparse_type(parse):
 
 
 def _dest(spec, field: str) -> str:
-    """Where argparse puts ``field``'s option: the option's name (``--pen`` -> ``pen``)."""
-    return spec.option(field).lstrip("-").replace("-", "_")
+    """Where argparse puts ``field``'s option: the option's name (``--pen`` -> ``pen``), as the library names it."""
+    return spec.name(field)
 
 
 def help_text(cls, field: str, presets: dict | None = None) -> str:
