@@ -7,7 +7,7 @@ import json
 import numpy as np
 
 from stoneline import labels
-from stoneline.drawing import html
+from stoneline.drawing import viewer_assets
 from stoneline.drawing.sheet import LAYER_ACI, LAYERS
 
 
@@ -34,4 +34,4 @@ def test_every_line_kind_has_a_sheet_layer_with_its_dxf_colour():
 
 
 def test_viewer_script_lists_the_line_kinds_in_code_order():
-    assert f"var KINDS = {json.dumps(list(labels.KIND_NAMES.values()))};" in html._JS
+    assert f"var KINDS = {json.dumps(list(labels.KIND_NAMES.values()))};" in viewer_assets.script()

@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stoneline.drawing import html as html_mod
 from stoneline.drawing import viewer_assets
 from stoneline.drawing.html import viewer_html, write_viewer
 from stoneline.errors import InvalidParameterError
@@ -358,7 +357,7 @@ def test_assets_are_package_data_inlined_verbatim_and_free_of_closing_tags(tmp_p
         assert {"</script", "<!--"} <= set(forbidden) or {"</style", "<!--"} <= set(forbidden)
         tag = "script" if name.endswith(".js") else "style"
         assert text.count(f"<{tag}>\n{body}</{tag}>\n") == 1, name  # inlined as is, once
-    assert viewer_assets.script() in text and html_mod._JS == viewer_assets.script()
+    assert viewer_assets.script() in text
 
 
 @pytest.mark.parametrize("bad", ["var s = '</script>';", "var s = '</SCRIPT >';", "// <!-- old browsers"])

@@ -375,7 +375,3 @@ def _write_text(path: Path, text: str) -> None:
     except OSError as exc:
         raise InvalidParameterError(f"{_FUNC}: {path}: cannot write output ({exc.strerror or exc})") from None
 
-
-# The inlined code and style, under the names they had when they were strings here (tests read _JS).
-_JS = script()
-_CSS = style()
