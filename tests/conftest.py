@@ -129,3 +129,62 @@ def statue_scene(rng, density=4000.0):
     floaters = floaters[np.max(np.abs(floaters[:, :2]), axis=1) > 0.7]  # clear of the statue
     parts = [statue, ground, bush, floaters]
     return np.concatenate(parts), np.concatenate([np.full(len(p), k) for k, p in enumerate(parts)])
+
+
+# ---------------------------------------------------------------- vessels (issue 24)
+
+def pot_profile(R=50.0, H=100.0, t=4.0, base=6.0):
+    """The half section (r, z) of a pot, a closed polygon counter-clockwise from the axis at the bottom.
+
+    The exterior is ``R (0.6 + 0.4 sin(0.9 pi z / H + 0.3))``, the wall ``t``
+    thick across r, a flat base ``base`` thick and a flat rim at ``z = H``.
+    """
+    z = np.linspace(0, H, 400)
+    re = pot_radius(z, R, H)
+    zi = z[z >= base]
+    ri = pot_radius(zi, R, H) - t
+    pts = [(re[0] * s, 0.0) for s in np.linspace(0, 1, 60)[:-1]] + list(zip(re, z))
+    pts += [(r, H) for r in np.linspace(re[-1], ri[-1], 8)[1:]] + list(zip(ri[::-1], zi[::-1]))
+    pts += [(ri[0] * s, base) for s in np.linspace(1, 0, 60)[1:]]
+    return np.array(pts)
+
+
+def pot_radius(z, R=50.0, H=100.0):
+    """The exterior radius of :func:`pot_profile` at heights ``z``."""
+    return R * (0.6 + 0.4 * np.sin(0.9 * np.pi * np.asarray(z) / H + 0.3))
+
+
+def revolve(profile, n, rng, theta=(0.0, 2 * np.pi)):
+    """Area-uniform samples (points, outward normals) of the surface swept by a closed (r, z) polygon."""
+    a, b = profile, np.roll(profile, -1, axis=0)
+    seg = b - a
+    length = np.linalg.norm(seg, axis=1)
+    keep = length > 0
+    a, seg, length = a[keep], seg[keep], length[keep]
+    w = length * (np.abs(a[:, 0] + 0.5 * seg[:, 0]) + 1e-9)
+    k = rng.choice(len(w), n, p=w / w.sum())
+    rz = a[k] + rng.random(n)[:, None] * seg[k]
+    t = rng.uniform(theta[0], theta[1], n)
+    tang = seg[k] / length[k, None]
+    nr, nz = tang[:, 1], -tang[:, 0]  # right of a counter-clockwise polygon: outward
+    pts = np.column_stack([rz[:, 0] * np.cos(t), rz[:, 0] * np.sin(t), rz[:, 1]])
+    return pts, np.column_stack([nr * np.cos(t), nr * np.sin(t), nz])
+
+
+def broken_sherd(n, rng, arc=40.0, z0=55.0):
+    """A sherd of :func:`pot_profile`'s pot: ``arc`` degrees with its rim, broken raggedly about ``z0``."""
+    th0 = rng.uniform(0, 2 * np.pi)
+    p, nrm = revolve(pot_profile(), n * 12, rng, theta=(th0, th0 + np.radians(arc)))
+    u = np.mod(np.arctan2(p[:, 1], p[:, 0]) - th0, 2 * np.pi) / np.radians(arc)
+    keep = p[:, 2] > z0 + 6 * np.sin(3 * np.pi * u + 1) + 3 * np.sin(11 * u)
+    return p[keep][:n], nrm[keep][:n]
+
+
+def random_pose(rng, *arrays):
+    """``(rotation, shift)`` of a random rigid motion and the arrays moved by it (points first, then normals)."""
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    if np.linalg.det(q) < 0:
+        q[:, 0] *= -1
+    shift = rng.normal(size=3) * 100
+    moved = [arrays[0] @ q.T + shift] + [v @ q.T for v in arrays[1:]]
+    return q, shift, moved

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from stoneline.errors import InvalidParameterError
+from stoneline.geometry.chains import longest_paths
 from stoneline.geometry.lines import Polyline
 from stoneline.method.curves import voxel_downsample
 
@@ -99,46 +100,12 @@ def cut_profiles(points: np.ndarray, origin: np.ndarray, normal: np.ndarray, spa
     if len(thin) < 3:
         return []
     out = []
-    for path in _longest_paths(thin, GROW * spacing):
+    for path in longest_paths(thin, GROW * spacing):
         pts = thin[path]
         closed = bool(len(pts) >= 3 and np.linalg.norm(pts[0] - pts[-1]) <= CLOSE * spacing)
         if Polyline(pts, 0, closed).length() >= MIN_LENGTH * spacing:
             out.append(Polyline(pts, 0, closed))
     return out
-
-
-def _longest_paths(points: np.ndarray, reach: float) -> list:
-    """Per connected component of the points within ``reach``: the longest path of its minimum spanning tree."""
-    from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
-    from scipy.spatial import cKDTree
-
-    graph = cKDTree(points).sparse_distance_matrix(cKDTree(points), reach, output_type="coo_matrix")
-    tree = minimum_spanning_tree(graph.tocsr())
-    tree = tree + tree.T
-    n_comp, comp = connected_components(tree, directed=False)
-    paths = []
-    for c in range(n_comp):
-        members = np.flatnonzero(comp == c)
-        if len(members) < 3:
-            continue
-        # the tree's diameter: the farthest vertex from any vertex, then the farthest from that one
-        far = _farthest(tree, members[0])
-        end, pred = _farthest(tree, far, predecessors=True)
-        path = [end]
-        while path[-1] != far:
-            path.append(pred[path[-1]])
-        paths.append(np.array(path[::-1]))
-    return paths
-
-
-def _farthest(tree, start: int, predecessors: bool = False):
-    """The vertex farthest (by path length) from ``start`` in a tree, and the predecessors toward ``start``."""
-    from scipy.sparse.csgraph import dijkstra
-
-    dist, pred = dijkstra(tree, indices=start, return_predecessors=True)
-    dist[~np.isfinite(dist)] = -1.0
-    far = int(np.argmax(dist))
-    return (far, pred) if predecessors else far
 
 
 def hatch(polygon: np.ndarray, step: float, angle: float = 45.0) -> list:

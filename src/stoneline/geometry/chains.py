@@ -1,7 +1,8 @@
 """Edges chained into polylines: the one edge-chaining kernel.
 
 Used by :func:`stoneline.io.read_lines_ply` (the edges of a lines file) and
-:func:`stoneline.evaluate.truth_curves_from_mesh` (the sharp edges of a mesh).
+:func:`stoneline.evaluate.truth_curves_from_mesh` (the sharp edges of a mesh);
+:func:`longest_paths` orders scattered samples of a curve (sections, profiles).
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, depth_first_order
 
-__all__ = ["chain_edges"]
+__all__ = ["chain_edges", "longest_paths"]
 
 
 def chain_edges(a: np.ndarray, b: np.ndarray, group: np.ndarray, n_vertices: int, *,
@@ -154,3 +155,43 @@ def _starts_and_ends(n0, n1, node_vertex, ndeg, comp, comp_e, is_cycle, directed
         cut[chosen] = True
         end[comp_e[chosen]] = np.where(n1[chosen] == start[comp_e[chosen]], n0[chosen], n1[chosen])
     return start, end, cut
+
+
+def longest_paths(points: np.ndarray, reach: float) -> list:
+    """Per connected component of the points within ``reach``: the longest path of its minimum spanning tree.
+
+    An ordered curve through scattered samples of it (a section's slab, a
+    profile): the tree's diameter drops the spurs that noise leaves beside
+    the curve.  Returns index arrays into ``points``, one per component of
+    at least 3 points, each from one end of the path to the other.
+    """
+    from scipy.sparse.csgraph import minimum_spanning_tree
+    from scipy.spatial import cKDTree
+
+    graph = cKDTree(points).sparse_distance_matrix(cKDTree(points), reach, output_type="coo_matrix")
+    tree = minimum_spanning_tree(graph.tocsr())
+    tree = tree + tree.T
+    n_comp, comp = connected_components(tree, directed=False)
+    paths = []
+    for c in range(n_comp):
+        members = np.flatnonzero(comp == c)
+        if len(members) < 3:
+            continue
+        # the tree's diameter: the farthest vertex from any vertex, then the farthest from that one
+        far = _farthest(tree, members[0])
+        end, pred = _farthest(tree, far, predecessors=True)
+        path = [end]
+        while path[-1] != far:
+            path.append(pred[path[-1]])
+        paths.append(np.array(path[::-1]))
+    return paths
+
+
+def _farthest(tree, start: int, predecessors: bool = False):
+    """The vertex farthest (by path length) from ``start`` in a tree, and the predecessors toward ``start``."""
+    from scipy.sparse.csgraph import dijkstra
+
+    dist, pred = dijkstra(tree, indices=start, return_predecessors=True)
+    dist[~np.isfinite(dist)] = -1.0
+    far = int(np.argmax(dist))
+    return (far, pred) if predecessors else far
