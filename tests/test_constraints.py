@@ -29,6 +29,7 @@ BAD = {
     (DrawingParams, "up"): ["w", "up", 3],
     (DrawingParams, "front"): ["w", "-z", "z"],
     (DrawingParams, "weights"): [(("FILL", 0.3),), (("OUTLINE", 0.0),), (("OUTLINE", math.nan),), "thick"],
+    (DrawingParams, "vessel"): ["yes", 1, None],
     (TileParams, "scheduler"): ["localhost", 5],
     (DetectParams, "crop"): [(0, 0, 0, 1, 1), (0, 0, 0, 0, 1, 1), (0, 0, 0, 1, 1, math.nan), "box"],
     **{(DrawingParams, k): ["", "a\nb", "x" * 201, 5] for k in ("title", "object_id", "site", "author", "date")},

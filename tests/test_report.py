@@ -31,7 +31,8 @@ def test_line_comments_and_jsonable():
                                                "kind 1 ridge 2 valley 3 boundary"]
     assert jsonable(DrawingParams()) == {"views": ["front", "left"], "up": None, "front": None, "units": None,
                                          "scale": None, "paper": "A4", "weights": [],
-                                         "section": "auto", "relief": "on", "shading": "none", "title": None,
+                                         "section": "auto", "relief": "on", "shading": "none", "vessel": False,
+                                         "profile_side": "left", "vessel_fill": "solid", "title": None,
                                          "object_id": None, "site": None, "author": None, "date": None}
     assert json.dumps(jsonable(DetectParams()))  # every field is JSON
 

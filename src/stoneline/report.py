@@ -62,8 +62,8 @@ def provenance(input_path: Path, result, gparams) -> dict:
 
 def draw_report(input_path: Path, result, seconds: dict, files, drawing: dict | None = None) -> dict:
     """The provenance of a ``draw`` run (a :class:`~stoneline.method.results.Result`): input, parameters,
-    versions, seconds, counts, ``files``, then ``drawing`` (the sheet's info) when given and the tiles of a
-    tiled run."""
+    versions, seconds, counts, ``files``, then ``drawing`` (the sheet's info) when given, ``vessel`` (a
+    pottery drawing's axis and measurements, from the sheet's info) and the tiles of a tiled run."""
     det, lines = result.detection, result.lines
     di, li = det.info, lines.info
     return {
@@ -97,6 +97,7 @@ def draw_report(input_path: Path, result, seconds: dict, files, drawing: dict | 
             "refine_truncated": li.refine_truncated,
         },
         "files": list(files),
-        **({"drawing": drawing} if drawing is not None else {}),
+        **({"drawing": {k: v for k, v in drawing.items() if k != "vessel"}} if drawing is not None else {}),
+        **({"vessel": drawing["vessel"]} if drawing and "vessel" in drawing else {}),
         **({"tiles": di.tiles.as_dict()} if di.tiles is not None else {}),
     }

@@ -71,7 +71,7 @@ def drawn_sheet(name, result, gparams, edits=None, ids=None) -> DrawnSheet:
         ids = ids_kept
     meta = provenance(name, result, gparams)
     sheet, info = make_sheet(result.points, result.lines.polylines, gparams, title=Path(name).name, metadata=meta,
-                             ids=ids)
+                             ids=ids, source=str(name))
     if stats is not None:
         info["edits"] = stats
     return DrawnSheet(result, sheet, info, meta, ids, time.perf_counter() - t)

@@ -180,6 +180,12 @@ def _dxf_entities(msp, sheet: Sheet, strokes: list) -> None:
     align = {"start": TextEntityAlignment.LEFT, "middle": TextEntityAlignment.CENTER,
              "end": TextEntityAlignment.RIGHT}
     for layer in LAYERS:
+        for f in sheet.fills:  # a solid HATCH, by layer
+            if f.layer == layer:
+                q = np.asarray(f.points, dtype=np.float64)
+                hatch = msp.add_hatch(color=256, dxfattribs={"layer": layer})
+                hatch.paths.add_polyline_path(np.column_stack([q[:, 0] * s, (H - q[:, 1]) * s]).tolist(),
+                                              is_closed=True)
         for p, lay, closed in strokes:
             if lay != layer:
                 continue

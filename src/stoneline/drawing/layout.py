@@ -19,7 +19,7 @@ import numpy as np
 
 from stoneline.drawing.relief import demarcating_curves
 from stoneline.drawing.section import hatch
-from stoneline.drawing.sheet import DEFAULT_WEIGHTS, Label, Sheet, SheetImage, Stroke, ViewBox, scale_text
+from stoneline.drawing.sheet import DEFAULT_WEIGHTS, Fill, Label, Sheet, SheetImage, Stroke, ViewBox, scale_text
 from stoneline.drawing.views import Frame
 from stoneline.drawing.visibility import depth_buffer, outline_contours, shade_map, split_visible_lines
 from stoneline.errors import InvalidParameterError
@@ -77,6 +77,7 @@ class ViewGeometry:
     sources: dict = field(default_factory=dict)  # index in lines -> the id of the 3D line it is a run of
     bounds: tuple = (0.0, 0.0, 0.0, 0.0)  # h0, v0, h1, v1
     hatched: list = field(default_factory=list)  # (k, 2) closed profiles hatched on the sheet (a section's)
+    filled: list = field(default_factory=list)  # (k, 2) closed profiles filled solid on the SECTION layer
     marks: list = field(default_factory=list)  # ((2,) position, text): a cut line's letters
     shade: tuple | None = None  # (intensity (ny, nx), h0, v0, cell): the light on the view's surface
     label: str = ""  # the name printed under the view (default: its name)
@@ -268,7 +269,8 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
                   local_spacing=None, weights: dict | None = None, title: str = "",
                   metadata: dict | None = None, title_block: dict | None = None,
                   sections: list | None = None, shading: str = "none", relief: bool = False,
-                  normals=None, line_ids=None) -> Sheet:
+                  normals=None, line_ids=None, vessel=None, vessel_side: str = "left",
+                  vessel_fill: str = "solid") -> Sheet:
     """Lay the requested views out on one sheet at a standard scale.
 
     Parameters
@@ -314,6 +316,14 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
         The points' normals, for the shading and the relief.
     line_ids : list of str, optional
         The id each polyline's strokes name (default: :func:`stoneline.edits.line_ids`).
+    vessel : Vessel, optional
+        Draw the pottery drawing of this vessel (:mod:`stoneline.drawing.vessel`)
+        instead of ``views``; its profile becomes ``sheet.sections`` and its
+        measurements rows of the title block.
+    vessel_side : {"left", "right"}, default="left"
+        The profile's side of the centre line.
+    vessel_fill : {"solid", "hatch", "none"}, default="solid"
+        How the profile's section is filled.
 
     Returns
     -------
@@ -327,8 +337,15 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
     if shading not in SHADINGS:
         raise InvalidParameterError(f"shading must be one of {', '.join(SHADINGS)}, got {shading!r}",
                                     params=("shading",))
-    geoms = _view_geometries(points, polylines, frame, views, UNITS_MM[units], spacing, local_spacing,
-                             normals=normals, shading=shading != "none", relief=relief, ids=line_ids)
+    profile = []
+    if vessel is not None:
+        geoms, profile = _vessel_geometry(points, polylines, frame, vessel, UNITS_MM[units], spacing, local_spacing,
+                                          normals=normals, relief=relief, ids=line_ids, side=vessel_side,
+                                          fill=vessel_fill)
+        views = ("vessel",)
+    else:
+        geoms = _view_geometries(points, polylines, frame, views, UNITS_MM[units], spacing, local_spacing,
+                                 normals=normals, shading=shading != "none", relief=relief, ids=line_ids)
     for cut in sections or ():
         geoms.append(section_geometry(frame, *cut, to_mm=UNITS_MM[units]))
         _mark_cut(geoms, frame, cut, UNITS_MM[units])
@@ -344,8 +361,29 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
     for g in geoms:
         c, r = cell[g.name]
         _place_view(sheet, g, col_x[c], row_y[r], width[c] / n, height[r] / n, shading)
-    _add_footer(sheet, title, title_block, views)
+    rows = []
+    if vessel is not None:
+        from stoneline.drawing.vessel import measure_rows
+
+        sheet.sections = profile
+        rows = measure_rows(vessel, units)
+    _add_footer(sheet, title, title_block, views, rows)
     return sheet
+
+
+def _vessel_geometry(points, polylines, frame, vessel, to_mm, spacing, local_spacing, *, normals, relief, ids,
+                     side, fill):
+    """The vessel drawing's one geometry in object mm, and its profile in 3D (local coordinates)."""
+    from stoneline.drawing.vessel import vessel_view
+    from stoneline.edits import line_ids
+
+    ids = line_ids(polylines) if ids is None else ids
+    pts = np.asarray(points, dtype=np.float64) * to_mm
+    lines_mm = [Polyline(pl.points * to_mm, pl.kind, pl.closed) for pl in polylines]
+    radius = (2.0 * spacing if local_spacing is None else np.asarray(local_spacing)) * to_mm
+    g, profile = vessel_view(pts, lines_mm, frame, vessel, spacing * to_mm, radius, to_mm=to_mm, side=side, fill=fill,
+                             normals=normals, relief=relief, ids=ids)
+    return [g], profile
 
 
 def _view_geometries(points, polylines, frame: Frame, views, to_mm: float, spacing: float,
@@ -429,6 +467,8 @@ def _place_view(sheet: Sheet, g: ViewGeometry, cell_x: float, cell_y: float, cel
         sheet.strokes.extend(_hatch_shade(g, to_sheet, (left, top, left + gw, top + gh), n))
     if g.shade is not None and shading == "render":
         sheet.images.append(_render(g, to_sheet, (left, top, left + gw, top + gh), n))
+    for poly in g.filled:  # a pottery section: solid
+        sheet.fills.append(Fill(to_sheet(poly), "SECTION"))
     for poly in g.hatched:  # the cut's conventional 45 degree hatching, 1.2 mm apart on paper
         sheet.strokes.extend(Stroke(seg, "SECTION") for seg in hatch(to_sheet(poly), HATCH_STEP))
     caption = top + gh + 6.0
@@ -555,12 +595,13 @@ def _text_width(text: str, size: float) -> float:
     return 0.85 * size * len(text)
 
 
-def _add_footer(sheet: Sheet, title: str, block: dict | None = None, views=()) -> None:
+def _add_footer(sheet: Sheet, title: str, block: dict | None = None, views=(), extra=()) -> None:
     """The footer: a scale bar (left) and the title block (right).
 
     The block holds the title, the fields of ``block`` that are given
     (:data:`TITLE_FIELDS`: catalogue number, site, author and date), the
-    scale, the views and the software, in a frame on the ANNOTATION layer.
+    scale, the views and the software, in a frame on the ANNOTATION layer;
+    ``extra`` rows (a vessel's measurements) follow the fields.
     """
     from stoneline import __version__
 
@@ -570,7 +611,7 @@ def _add_footer(sheet: Sheet, title: str, block: dict | None = None, views=()) -
     sheet.strokes.extend(bar_strokes)
     sheet.labels.extend(bar_labels)
     block = block or {}
-    rows = [(text, 2.2) for text in _block_rows(block)]
+    rows = [(text, 2.2) for text in [*_block_rows(block), *extra]]
     head = (block.get("title") or title, 3.2)
     scale_row = f"Scale {scale_text(n)}"
     tail = f"views: {', '.join(views)}   stoneline {__version__}" if views else f"stoneline {__version__}"

@@ -192,6 +192,16 @@ class DrawingParams:
         "auto" one vertical cut through the object's centre, parallel to the
         side view; "off" none; or ``x=0.5,y=1.2``: planes across file axes
         at those file coordinates.
+    vessel : bool, default=False
+        The pottery drawing (:mod:`stoneline.drawing.vessel`): the object
+        stood on its axis of revolution, rim up, the profile in section on
+        one side of a centre line and the exterior on the other, with the
+        measurements; ``views`` and ``section`` do not apply.  An object
+        that is no surface of revolution is refused.
+    profile_side : {"left", "right"}, default="left"
+        The profile's side of the centre line (left by the convention).
+    vessel_fill : {"solid", "hatch", "none"}, default="solid"
+        How the profile's section is filled.
     title, object_id, site, author, date : str or None, default=None
         The title block (title: the input's file name when None) and the
         metadata of every drawing file (SVG Dublin Core, PDF document info,
@@ -208,6 +218,9 @@ class DrawingParams:
     section: str = "auto"
     relief: str = "on"
     shading: str = "none"
+    vessel: bool = False
+    profile_side: str = "left"
+    vessel_fill: str = "solid"
     title: str | None = None
     object_id: str | None = None
     site: str | None = None
@@ -235,6 +248,11 @@ class DrawingParams:
                         "concave without a crease) on the CONTOUR pen"),
         "shading": Param((OneOf(_shadings),), "shading of the views under a light from the upper left: stipple = "
                          "dots, hatch = strokes, render = a grey raster under the lines"),
+        "vessel": Param((Satisfies(lambda v: isinstance(v, bool), "True or False"),),
+                        "the pottery drawing: stood on its axis, rim up, the profile in section beside a centre "
+                        "line and the exterior on the other side, with the measurements"),
+        "profile_side": Param((OneOf(("left", "right")),), "the vessel profile's side of the centre line"),
+        "vessel_fill": Param((OneOf(("solid", "hatch", "none")),), "how the vessel profile's section is filled"),
         "title": Param((_TEXT,), "the drawing's title (title block and metadata)", none="the input's file name"),
         "object_id": Param((_TEXT,), "the object's catalogue or inventory number", none="none"),
         "site": Param((_TEXT,), "the site or collection", none="none"),

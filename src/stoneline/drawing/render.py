@@ -327,6 +327,10 @@ def _svg_layer(sheet: Sheet, layer: str, items: list, show_hidden: bool) -> list
     if layer == "HIDDEN" and not show_hidden:
         attrs += ' style="display:none"'
     out = [f"<g {attrs}>\n"]
+    for f in sheet.fills:
+        if f.layer == layer:
+            out.append(f'<path d="{_trim(_path_d(np.asarray(f.points, dtype=np.float64), True))}" '
+                       f'fill="{LAYER_COLORS[layer]}" stroke="none"/>\n')
     if items:
         ds = _trim("\n".join(_path_d(p, closed) for p, closed, _ in items)).split("\n")
         out.extend(f'<path d="{d}" stoneline:line="{line}"/>\n' if line else f'<path d="{d}"/>\n'
@@ -372,7 +376,7 @@ def _render(func: str, sheet: Sheet, fmt: str, dpi: float, show_hidden: bool) ->
                 f"{func}: dpi={dpi:g} gives a {px:.0f}-pixel side, more than the renderer's 2^23")
     import matplotlib
     import matplotlib.style
-    from matplotlib.collections import LineCollection
+    from matplotlib.collections import LineCollection, PolyCollection
     from matplotlib.figure import Figure
 
     block = _title_block(sheet)
@@ -403,6 +407,10 @@ def _render(func: str, sheet: Sheet, fmt: str, dpi: float, show_hidden: bool) ->
             if layer == "HIDDEN" and not show_hidden:
                 continue
             lw = float(sheet.weights[layer]) * PT_PER_MM
+            polys = [np.asarray(f.points, dtype=np.float64) for f in sheet.fills if f.layer == layer]
+            if polys:
+                ax.add_collection(PolyCollection(polys, facecolors=LAYER_COLORS[layer], edgecolors="none",
+                                                 zorder=z - 0.25), autolim=False)
             segs = [np.vstack([p, p[:1]]) if closed else p for p, lay, closed in strokes if lay == layer]
             if segs:
                 style = "solid"

@@ -103,6 +103,22 @@ class Stroke:
 
 
 @dataclass(frozen=True)
+class Fill:
+    """A filled polygon on the sheet, under its layer's strokes (a pottery section's solid black).
+
+    Attributes
+    ----------
+    points : (m, 2) float64 ndarray
+        Sheet millimetres, origin top-left, y down; m >= 3, closed implicitly.
+    layer : str
+        One of :data:`LAYERS`; filled in the layer's colour.
+    """
+
+    points: np.ndarray
+    layer: str
+
+
+@dataclass(frozen=True)
 class Label:
     """A line of text on the sheet.
 
@@ -162,6 +178,8 @@ class Sheet:
         the sheet's SECTION strokes are drawn from them.
     images : list of SheetImage
         Rasters under every line (``--shading render``): one per view.
+    fills : list of Fill
+        Filled polygons, each under its layer's strokes.
     """
 
     width: float
@@ -174,6 +192,7 @@ class Sheet:
     metadata: dict = field(default_factory=dict)
     sections: list = field(default_factory=list)
     images: list = field(default_factory=list)
+    fills: list = field(default_factory=list)
 
     def layer_strokes(self, layer: str) -> list:
         """The strokes of one layer, in order."""
