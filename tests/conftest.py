@@ -188,3 +188,30 @@ def random_pose(rng, *arrays):
     shift = rng.normal(size=3) * 100
     moved = [arrays[0] @ q.T + shift] + [v @ q.T for v in arrays[1:]]
     return q, shift, moved
+
+
+def grooved_cylinder(rng, n=80000, R=30.0, H=80.0, rings=(20.0, 55.0), flutes=(60.0, 200.0), width=3.0, depth=1.0):
+    """A cylinder seal (radius R, height H, both end discs) carved with V grooves.
+
+    ``rings``: grooves round it at those heights; ``flutes``: grooves along it
+    at those angles (degrees from +x).  Returns (points, (a, b)) with the
+    grooves' centres: heights and angles.
+    """
+    area_side, area_cap = 2 * np.pi * R * H, np.pi * R * R
+    k_side = int(n * area_side / (area_side + 2 * area_cap))
+    t = rng.uniform(0, 2 * np.pi, k_side)
+    z = rng.uniform(0, H, k_side)
+    cut = np.zeros(k_side)
+    for h in rings:
+        cut = np.maximum(cut, depth * np.clip(1 - np.abs(z - h) / (width / 2), 0, None))
+    for a in flutes:
+        arc = R * np.abs(np.angle(np.exp(1j * (t - np.radians(a)))))
+        cut = np.maximum(cut, depth * np.clip(1 - arc / (width / 2), 0, None))
+    r = R - cut
+    side = np.column_stack([r * np.cos(t), r * np.sin(t), z])
+    k_cap = (n - k_side) // 2
+    caps = []
+    for zc in (0.0, H):
+        rr, tt = R * np.sqrt(rng.random(k_cap)), rng.uniform(0, 2 * np.pi, k_cap)
+        caps.append(np.column_stack([rr * np.cos(tt), rr * np.sin(tt), np.full(k_cap, zc)]))
+    return np.vstack([side, *caps])

@@ -63,7 +63,8 @@ def provenance(input_path: Path, result, gparams) -> dict:
 def draw_report(input_path: Path, result, seconds: dict, files, drawing: dict | None = None) -> dict:
     """The provenance of a ``draw`` run (a :class:`~stoneline.method.results.Result`): input, parameters,
     versions, seconds, counts, ``files``, then ``drawing`` (the sheet's info) when given, ``vessel`` (a
-    pottery drawing's axis and measurements, from the sheet's info) and the tiles of a tiled run."""
+    pottery drawing's axis and measurements) and ``unroll`` (a rollout's surface) from that info, and the
+    tiles of a tiled run."""
     det, lines = result.detection, result.lines
     di, li = det.info, lines.info
     return {
@@ -97,7 +98,8 @@ def draw_report(input_path: Path, result, seconds: dict, files, drawing: dict | 
             "refine_truncated": li.refine_truncated,
         },
         "files": list(files),
-        **({"drawing": {k: v for k, v in drawing.items() if k != "vessel"}} if drawing is not None else {}),
-        **({"vessel": drawing["vessel"]} if drawing and "vessel" in drawing else {}),
+        **({"drawing": {k: v for k, v in drawing.items() if k not in ("vessel", "unroll")}}
+           if drawing is not None else {}),
+        **{k: drawing[k] for k in ("vessel", "unroll") if drawing and k in drawing},
         **({"tiles": di.tiles.as_dict()} if di.tiles is not None else {}),
     }

@@ -83,6 +83,12 @@ def test_a_sherd_keeps_its_rim_fraction(tmp_path):
     v = json.loads((tmp_path / "o" / "report.json").read_text())["vessel"]
     assert v["rim_fraction"] == pytest.approx(40 / 360, abs=0.02) and not v["base_present"]
     assert v["rim_diameter"] == pytest.approx(2 * pot_radius(100.0), rel=0.02)
+    # the missing rim dotted, the share present as a pie (a filled sector on ANNOTATION) and its words
+    svg = (tmp_path / "o" / "drawing.svg").read_text()
+    annotation = svg.split('id="layer-ANNOTATION"')[1].split("</g>")[0]
+    assert 'stroke="none"' in annotation and f"rim {100 * v['rim_fraction']:.0f} %" in annotation
+    outline = svg.split('id="layer-OUTLINE"')[1].split("</g>")[0]
+    assert outline.count("<path") > 20  # the dots
 
 
 def test_no_vessel_is_refused_and_nothing_written(tmp_path, capsys):

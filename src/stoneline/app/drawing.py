@@ -35,6 +35,8 @@ class DrawnSheet:
         The metadata written into every drawing file.
     ids : list of str or None
         The ids of the lines drawn (a re-typed line keeps the id of the unedited one).
+    rollout : Sheet or None
+        The rollout's sheet (``unroll``), when one was made.
     seconds : float
         How long the edits and the sheet took.
     """
@@ -44,6 +46,7 @@ class DrawnSheet:
     info: dict
     provenance: dict
     ids: list | None = None
+    rollout: object = None
     seconds: float = 0.0
 
 
@@ -72,9 +75,17 @@ def drawn_sheet(name, result, gparams, edits=None, ids=None) -> DrawnSheet:
     meta = provenance(name, result, gparams)
     sheet, info = make_sheet(result.points, result.lines.polylines, gparams, title=Path(name).name, metadata=meta,
                              ids=ids, source=str(name))
+    rollout = None
+    if gparams.unroll != "off":
+        from stoneline.drawing.make import make_rollout
+
+        rollout, info["unroll"] = make_rollout(result.points, result.lines.polylines, gparams, units=info["units"],
+                                               title=Path(name).name, metadata=meta, ids=ids, source=str(name),
+                                               revolution=info.pop("_revolution", None))
+    info.pop("_revolution", None)
     if stats is not None:
         info["edits"] = stats
-    return DrawnSheet(result, sheet, info, meta, ids, time.perf_counter() - t)
+    return DrawnSheet(result, sheet, info, meta, ids, rollout, time.perf_counter() - t)
 
 
 # ------------------------------------------------------------------ drawing
@@ -171,7 +182,8 @@ class Drawing:
 
     def files(self) -> tuple:
         """The names of the files :meth:`write` writes."""
-        return draw_files([im.name for im in self.sheet.images], self.edits is not None)
+        return draw_files([im.name for im in self.sheet.images], self.edits is not None,
+                          self.drawn.rollout is not None)
 
     def edit(self, edits) -> Drawing:
         """This drawing with ``edits`` applied to the unedited lines (an :class:`~stoneline.edits.Edits`,
@@ -296,6 +308,14 @@ class Drawing:
             (stage / "drawing.png").write_bytes(self.png(dpi))
             info["png_dpi"] = dpi
             (stage / "viewer.html").write_bytes(self.viewer().encode("utf-8"))
+            if self.drawn.rollout is not None:
+                from stoneline.drawing.dxf import sheet_dxf
+                from stoneline.drawing.render import sheet_pdf, sheet_svg
+
+                roll = self.drawn.rollout
+                (stage / "rollout.svg").write_bytes(sheet_svg(roll).encode("utf-8"))
+                (stage / "rollout.pdf").write_bytes(sheet_pdf(roll))
+                (stage / "rollout.dxf").write_bytes(sheet_dxf(roll, show_hidden=True))
             for im in sheet.images:  # shading="render": each view's render, also on its own
                 (stage / f"render_{im.name}.png").write_bytes(png_bytes(im.rgba))
             seconds = {**self.seconds, "write": time.perf_counter() - t, **result.detection.info.seconds,

@@ -16,11 +16,15 @@ DRAW_FILES = ("features.ply", "lines.ply", "lines.obj", "lines_3d.dxf", "section
 DEMO_SCAN, DEMO_UNITS = "lion_takanawa_94k.ply", "m"
 
 
-def draw_files(rendered=(), edited: bool = False) -> tuple:
-    """The files ``draw`` writes: :data:`DRAW_FILES`, ``render_<view>.png`` for each view ``rendered``, and
-    ``edits.json`` when ``edited``."""
-    return (DRAW_FILES[:-1] + tuple(f"render_{v}.png" for v in rendered) + (("edits.json",) if edited else ())
-            + DRAW_FILES[-1:])
+#: The rollout's files (``unroll``, :mod:`stoneline.drawing.rollout`).
+ROLLOUT_FILES = ("rollout.svg", "rollout.pdf", "rollout.dxf")
+
+
+def draw_files(rendered=(), edited: bool = False, rollout: bool = False) -> tuple:
+    """The files ``draw`` writes: :data:`DRAW_FILES`, :data:`ROLLOUT_FILES` with a ``rollout``,
+    ``render_<view>.png`` for each view ``rendered``, and ``edits.json`` when ``edited``."""
+    return (DRAW_FILES[:-1] + (ROLLOUT_FILES if rollout else ()) + tuple(f"render_{v}.png" for v in rendered)
+            + (("edits.json",) if edited else ()) + DRAW_FILES[-1:])
 
 
 def rendered_views(gparams) -> tuple:

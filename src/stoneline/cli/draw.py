@@ -44,7 +44,8 @@ def command(args) -> int:
     dparams, lparams, gparams, tparams = detect_params(args), line_params(args), drawing_params(args), tile_params(args)
     edits = read_edits(args.edits) if args.edits is not None else None
     check_outdir(args.output, [args.input] + ([args.edits] if args.edits is not None else []),
-                 draw_files(rendered_views(gparams), edits is not None))
+                 draw_files(rendered_views(gparams), edits is not None,
+                            gparams is not None and gparams.unroll != "off"))
     run_draw(args.input, args.output, dparams, lparams, args.sample, quiet=args.quiet, gparams=gparams,
              tparams=tparams, edits=edits)
     return EXIT_OK
@@ -80,6 +81,8 @@ def run_draw(input_path: Path, outdir: Path, dparams, lparams, sample: int | Non
         print(f"stoneline: warning: {unknown} line id(s) in the edits are not lines of this run (made from "
               "another input or with other settings?); they were ignored", file=sys.stderr)
     info = drawing.drawn.info
+    if "skipped" in info.get("unroll", {}) and not quiet:
+        print(f"stoneline: warning: {input_path.name}: no rollout: {info['unroll']['skipped']}", file=sys.stderr)
     if info["units_guessed"] and not quiet:
         print(f"stoneline: warning: units guessed as {info['units']} from the extent "
               f"{info['extent']:.4g}; give --units mm|cm|m to confirm", file=sys.stderr)

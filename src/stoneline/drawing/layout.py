@@ -77,7 +77,7 @@ class ViewGeometry:
     sources: dict = field(default_factory=dict)  # index in lines -> the id of the 3D line it is a run of
     bounds: tuple = (0.0, 0.0, 0.0, 0.0)  # h0, v0, h1, v1
     hatched: list = field(default_factory=list)  # (k, 2) closed profiles hatched on the sheet (a section's)
-    filled: list = field(default_factory=list)  # (k, 2) closed profiles filled solid on the SECTION layer
+    filled: list = field(default_factory=list)  # ((k, 2) closed polygon, layer) filled solid: a pottery section
     marks: list = field(default_factory=list)  # ((2,) position, text): a cut line's letters
     shade: tuple | None = None  # (intensity (ny, nx), h0, v0, cell): the light on the view's surface
     label: str = ""  # the name printed under the view (default: its name)
@@ -467,8 +467,8 @@ def _place_view(sheet: Sheet, g: ViewGeometry, cell_x: float, cell_y: float, cel
         sheet.strokes.extend(_hatch_shade(g, to_sheet, (left, top, left + gw, top + gh), n))
     if g.shade is not None and shading == "render":
         sheet.images.append(_render(g, to_sheet, (left, top, left + gw, top + gh), n))
-    for poly in g.filled:  # a pottery section: solid
-        sheet.fills.append(Fill(to_sheet(poly), "SECTION"))
+    for poly, layer in g.filled:  # a pottery section: solid
+        sheet.fills.append(Fill(to_sheet(poly), layer))
     for poly in g.hatched:  # the cut's conventional 45 degree hatching, 1.2 mm apart on paper
         sheet.strokes.extend(Stroke(seg, "SECTION") for seg in hatch(to_sheet(poly), HATCH_STEP))
     caption = top + gh + 6.0

@@ -92,4 +92,54 @@ def make_sheet(points: DrawPoints, polylines: list, params: DrawingParams = Draw
         entry = vessel.report()
         entry["axis_point"] = (np.asarray(vessel.revolution.point) + points.offset).tolist()
         info["vessel"] = {**entry, "units": units}
+        info["_revolution"] = vessel.revolution  # the rollout's axis (taken out of the info by the caller)
     return sheet, info
+
+
+def make_rollout(points: DrawPoints, polylines: list, params: DrawingParams, *, units: str, title: str = "",
+                 metadata: dict | None = None, ids=None, source: str = "points", revolution=None):
+    """The rollout's sheet (:mod:`stoneline.drawing.rollout`) and its report entry; ``(None, entry)`` where
+    ``unroll="auto"`` finds no cylinder or cone (the entry says why).
+
+    ``units`` is the drawing's (the main sheet's); ``revolution`` an axis
+    already fitted to the points (a vessel's), else it is fitted here.
+    """
+    from dataclasses import replace
+
+    from stoneline.drawing.layout import TITLE_FIELDS, compose_sheet
+    from stoneline.drawing.rollout import fit_surface, seam_angle, unroll_lines, unroll_points
+    from stoneline.drawing.sheet import DEFAULT_WEIGHTS
+    from stoneline.drawing.views import Frame
+    from stoneline.edits import line_ids
+    from stoneline.geometry.revolution import fit_axis
+
+    pts, spacing = points.xyz, points.mean_spacing
+    rev = fit_axis(pts) if revolution is None else revolution
+    surface = fit_surface(pts, rev, params.unroll, source, normals=points.normals)
+    if surface is None:
+        return None, {"skipped": f"no cylinder or cone fits within 3 % of the radius "
+                                 f"(the axis's normals miss it by {100 * rev.residual:.0f} % of the radius)"}
+    seam = float(params.seam) % 360.0 if params.seam is not None else seam_angle(polylines, surface)
+    uvd, nrm, keep = unroll_points(pts, points.normals, surface, seam)
+    ids = line_ids(polylines) if ids is None else ids
+    lines, line_of = [], []
+    for pl, i in zip(polylines, ids):
+        parts = unroll_lines([pl], surface, seam)
+        lines += parts
+        line_of += [i] * len(parts)
+    local = np.asarray(points.local_spacing, dtype=np.float64)[keep]
+    local = np.where(np.isfinite(local), local, 2.0 * spacing)
+    frame = Frame(right=np.array([1.0, 0.0, 0.0]), up=np.array([0.0, 1.0, 0.0]), toward=np.array([0.0, 0.0, 1.0]),
+                  rule=f"the development of the {surface.kind}: u round the circumference, v along the "
+                       f"{'axis' if surface.kind == 'cylinder' else 'slant'}")
+    weights = dict(DEFAULT_WEIGHTS)
+    weights.update(dict(params.weights))
+    block = {k: getattr(params, k) for k in TITLE_FIELDS}
+    block["title"] = f"{block['title'] or title} (rollout)"
+    sheet = compose_sheet(uvd, lines, frame, views=("front",), units=units, scale=params.scale, paper=params.paper,
+                          spacing=spacing, local_spacing=local, weights=weights, title=title,
+                          metadata={**(metadata or {}), "rollout": True}, title_block=block, shading=params.shading,
+                          relief=params.relief == "on", normals=nrm, line_ids=line_of)
+    sheet.labels = [replace(lab, text=f"rollout of the {surface.kind}, seam at {seam:.0f} deg")
+                    if lab.text == "front" else lab for lab in sheet.labels]
+    return sheet, surface.report(points.offset, seam)

@@ -202,6 +202,14 @@ class DrawingParams:
         The profile's side of the centre line (left by the convention).
     vessel_fill : {"solid", "hatch", "none"}, default="solid"
         How the profile's section is filled.
+    unroll : {"off", "auto", "cylinder", "cone"}, default="off"
+        A rollout of a cylindrical or conical surface (:mod:`stoneline.drawing.rollout`):
+        rollout.svg, .pdf and .dxf, unrolled at true scale.  "auto" unrolls
+        what fits either within 3 % of its radius and skips the rest with a
+        warning; "cylinder" or "cone" refuses what does not fit.
+    seam : float or None, default=None
+        Where the rollout is cut, in degrees round the axis; None: where the
+        fewest lines cross.
     title, object_id, site, author, date : str or None, default=None
         The title block (title: the input's file name when None) and the
         metadata of every drawing file (SVG Dublin Core, PDF document info,
@@ -221,6 +229,8 @@ class DrawingParams:
     vessel: bool = False
     profile_side: str = "left"
     vessel_fill: str = "solid"
+    unroll: str = "off"
+    seam: float | None = None
     title: str | None = None
     object_id: str | None = None
     site: str | None = None
@@ -253,6 +263,12 @@ class DrawingParams:
                         "line and the exterior on the other side, with the measurements"),
         "profile_side": Param((OneOf(("left", "right")),), "the vessel profile's side of the centre line"),
         "vessel_fill": Param((OneOf(("solid", "hatch", "none")),), "how the vessel profile's section is filled"),
+        "unroll": Param((OneOf(("off", "auto", "cylinder", "cone")),),
+                        "a rollout (rollout.svg, .pdf, .dxf) of a cylindrical or conical surface at true scale: "
+                        "auto = where one fits"),
+        "seam": Param((Interval(-360, 360, closed="both", says="degrees in [-360, 360]"),),
+                      "where the rollout is cut, in degrees round the axis", none="where the fewest lines cross",
+                      metavar="DEGREES"),
         "title": Param((_TEXT,), "the drawing's title (title block and metadata)", none="the input's file name"),
         "object_id": Param((_TEXT,), "the object's catalogue or inventory number", none="none"),
         "site": Param((_TEXT,), "the site or collection", none="none"),

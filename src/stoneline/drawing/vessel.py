@@ -127,6 +127,34 @@ def measure_rows(vessel, units: str) -> list:
     return rows
 
 
+#: A sherd's rim share is drawn as a pie of this share of the rim's diameter, above the rim's end.
+PIE_SHARE = 0.08
+#: The dots of a sherd's missing rim: this many dashes (and as many gaps) to a radius.
+DASHES_PER_RADIUS = 40
+
+
+def _rim(g, h0: float, level: float, radius: float, side: float, fraction) -> None:
+    """The rim's line across the whole diameter.  Of a sherd's, the part of the elevation the sherd does not
+    keep is dotted (conjectural), and a pie above its end shows the share of the rim present."""
+    whole = fraction is None or fraction >= 0.98
+    if whole:
+        g.lines.append((np.array([[h0 - radius, level], [h0 + radius, level]]), "OUTLINE"))
+        return
+    # the sherd stands from the centre line out (vessel_frame): its rim reaches radius sin(arc) across
+    reach = radius * np.sin(min(np.pi * fraction * 2, np.pi / 2))
+    g.lines.append((np.array([[h0 - side * radius, level], [h0 + side * reach, level]]), "OUTLINE"))
+    dash = radius / DASHES_PER_RADIUS  # the conjectural rest of the rim: dotted, on the outline's pen
+    for x in np.arange(reach + dash, radius - 0.5 * dash, 2 * dash):
+        g.lines.append((np.array([[h0 + side * x, level], [h0 + side * min(x + dash, radius), level]]), "OUTLINE"))
+    pie = PIE_SHARE * 2 * radius
+    centre = np.array([h0 + side * (radius - pie), level + 2.5 * pie])
+    t = np.linspace(0, 2 * np.pi, 73)
+    g.lines.append((centre + pie * np.column_stack([np.cos(t), np.sin(t)]), "ANNOTATION"))
+    a = np.pi / 2 - np.linspace(0, 2 * np.pi * fraction, max(3, int(72 * fraction) + 2))  # clockwise from the top
+    g.filled.append((np.vstack([centre, centre + pie * np.column_stack([np.cos(a), np.sin(a)])]), "ANNOTATION"))
+    g.marks.append((centre + [0.0, -1.9 * pie], f"rim {100 * fraction:.0f} %"))
+
+
 def vessel_view(points_mm, polylines_mm, frame, vessel, spacing_mm: float, radius_mm, *, to_mm: float,
                 side: str = "left", fill: str = "solid", normals=None, relief: bool = False, ids=None):
     """The vessel drawing as one :class:`~stoneline.drawing.layout.ViewGeometry` (object mm), and the
@@ -163,14 +191,15 @@ def vessel_view(points_mm, polylines_mm, frame, vessel, spacing_mm: float, radiu
     if closed is not None:
         g.lines.append((np.vstack([closed, closed[:1]]), "SECTION"))
         if fill == "solid":
-            g.filled.append(closed)
+            g.filled.append((closed, "SECTION"))
         elif fill == "hatch":
             g.hatched.append(closed)
     g.lines.append((np.array([[h0, lo], [h0, hi]]), "ANNOTATION"))  # the centre line
-    for d, level in ((vessel.rim_diameter, hi), (vessel.base_diameter, lo)):
-        if d is not None:
-            half = 0.5 * d * to_mm
-            g.lines.append((np.array([[h0 - half, level], [h0 + half, level]]), "OUTLINE"))
+    if vessel.base_diameter is not None:
+        half = 0.5 * vessel.base_diameter * to_mm
+        g.lines.append((np.array([[h0 - half, lo], [h0 + half, lo]]), "OUTLINE"))
+    if vessel.rim_diameter is not None:
+        _rim(g, h0, hi, 0.5 * vessel.rim_diameter * to_mm, -sign, vessel.rim_fraction)
     drawn = [ln for ln, _ in g.lines] + g.inner
     allpts = np.vstack(drawn)
     g.bounds = (float(allpts[:, 0].min()), float(allpts[:, 1].min()), float(allpts[:, 0].max()),

@@ -30,7 +30,7 @@ once ``abar`` is eliminated (:func:`line_complex_axis`).
    closes onto the axis (points near it); the rim is open.  Where neither
    end closes (a sherd, a tube), the rim is the end that runs level across
    the whole preserved arc, and where that does not tell either, the wider
-   end.
+   end; ends alike (a drum, a seal) point the axis up the file's z.
 
 The residual that says whether the object is a surface of revolution at all
 is the median distance by which the normals miss the axis, as a share of
@@ -68,6 +68,8 @@ PLANAR_SHARE = 0.75
 _MIN_SIN = np.sin(np.radians(15.0))
 #: The end slabs, as a share of the height, where the rim and base are looked for.
 END_SHARE = 0.03
+#: Ends whose radii differ by less than this share are alike (a drum): the axis then follows the file's +z.
+EVEN_ENDS = 0.02
 #: Angular bins for the ends' coverage are about this many spacings long.
 ARC_BIN = 3.0
 #: An end is closed (a base) when it has points within this share of the median radius of the axis.
@@ -265,8 +267,12 @@ def _orient(p, a, q, radius, spacing):
         rule = "rim is the end that runs level across the preserved arc"
     else:
         wide = [np.median(r[e]) for e in ends]
-        up = wide[1] >= wide[0]
-        rule = "neither end tells: rim is the wider end"
+        if abs(wide[1] - wide[0]) > EVEN_ENDS * max(wide):
+            up = wide[1] >= wide[0]
+            rule = "neither end tells: rim is the wider end"
+        else:  # a drum, a seal: the file's up
+            up = a[2] >= 0
+            rule = "the ends are alike: the axis points up the file's z"
     return (a if up else -a), rule, (tuple(closed) if up else (closed[1], closed[0]))
 
 

@@ -4,7 +4,10 @@ import {$} from "./state.js";
 export function options() {
   var o = {sigma: parseFloat($("sigma").value), min_length: parseFloat($("min_length").value),
            smooth: parseInt($("smooth").value, 10), paper: $("paper").value, shading: $("shading").value,
-           section: $("section").value || "auto", relief: $("relief").value};
+           section: $("section").value || "auto", relief: $("relief").value,
+           vessel: $("vessel").checked, profile_side: $("profile_side").value, vessel_fill: $("vessel_fill").value,
+           unroll: $("unroll").value};
+  if ($("seam").value.trim()) { o.seam = parseFloat($("seam").value.trim()); }
   var views = [];
   $("views").querySelectorAll("input:checked").forEach(function (b) { views.push(b.value); });
   o.views = views.join(",") || "front";
