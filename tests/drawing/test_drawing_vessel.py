@@ -34,8 +34,7 @@ def test_the_report_gives_the_axis_and_measurements(pot):
     v = json.loads((out / "report.json").read_text())["vessel"]
     assert np.degrees(np.arccos(np.clip(np.dot(v["axis"], q[:, 2]), -1, 1))) < 0.5  # base -> rim
     assert np.linalg.norm(np.cross(np.asarray(v["axis_point"]) - shift, q[:, 2])) < 0.3
-    # the rim's level comes from the centre line, which a 4 mm flat lip rounds 0.3 mm low: +0.6 % here
-    assert v["rim_diameter"] == pytest.approx(2 * pot_radius(100.0), rel=0.01)
+    assert v["rim_diameter"] == pytest.approx(2 * pot_radius(100.0), rel=0.005)
     assert v["base_diameter"] == pytest.approx(2 * pot_radius(0.0), rel=0.005)
     assert v["height"] == pytest.approx(100.0, rel=0.005) and v["units"] == "mm"
     assert v["rim_present"] and v["base_present"] and v["rim_fraction"] == pytest.approx(1.0, abs=0.01)
@@ -47,7 +46,7 @@ def test_the_profile_is_in_sections_ply_in_file_coordinates(pot):
     (prof,) = read_lines_ply(out / "sections.ply")
     local = (prof.points - shift) @ q  # back to the pot's own frame
     r, z = np.hypot(local[:, 0], local[:, 1]), local[:, 2]
-    assert z.min() == pytest.approx(0.0, abs=0.3) and z.max() == pytest.approx(100.0, abs=0.4)  # the lip: see above
+    assert z.min() == pytest.approx(0.0, abs=0.3) and z.max() == pytest.approx(100.0, abs=0.4)  # the window rounds the lip
     assert r.max() == pytest.approx(50.0, abs=0.3)  # the widest point of the exterior
 
 

@@ -49,6 +49,8 @@ STEP = 1.0
 PROFILE_POINTS = 200_000
 #: The outer face is read between these many spacings past the window's reach from the rim's or the base's level.
 OUTER_NEAR, OUTER_FAR = 1.0, 6.0
+#: An end's level is taken from the points beyond the profile's extreme when there are this many.
+LEVEL_POINTS = 20
 #: The rim is present where its level points cover this share of the object's angular extent.
 RIM_ARC = 0.8
 
@@ -233,6 +235,8 @@ def measure(points: np.ndarray, rev: Revolution, spacing: float, *, seed: int = 
     off_axis = rz[rz[:, 0] > 2.0 * prof.reach] if len(rz) else rz
     ref = off_axis if len(off_axis) else rz
     lo, hi = (float(ref[:, 1].min()), float(ref[:, 1].max())) if len(ref) else (float(z.min()), float(z.max()))
+    # the centre line's window rounds a flat lip or foot inward: the points under its middle give the level
+    lo, hi = _level(rz, r, z, lo, prof.reach), _level(rz, r, z, hi, prof.reach)
     top = z >= z.max() - END_SHARE * (z.max() - z.min())
     arc = arc_share(theta[top], theta, arc_bins(float(np.median(r[top])), spacing))
     rim_present = bool(rev.closed[1] is False and arc >= RIM_ARC)
@@ -246,6 +250,18 @@ def measure(points: np.ndarray, rev: Revolution, spacing: float, *, seed: int = 
     return Vessel(revolution=rev, profile=prof, height=hi - lo, rim_diameter=rim_d, base_diameter=base_d,
                   max_diameter=max_d, wall_thickness=_thickness(rz, spacing), rim_fraction=rim_fraction,
                   rim_present=rim_present, base_present=base_present)
+
+
+def _level(rz: np.ndarray, r: np.ndarray, z: np.ndarray, extreme: float, reach: float) -> float:
+    """An end's level: the median height of the points near the profile's ``extreme`` there, under the
+    middle of the end's face (clear of its corners by the window's ``reach``, and of the axis); the
+    extreme itself where the face is narrower or the points are few."""
+    face = rz[np.abs(rz[:, 1] - extreme) <= reach, 0]
+    if len(face) < 2:
+        return extreme
+    r_lo, r_hi = max(float(face.min()) + reach, 2.0 * reach), float(face.max()) - reach
+    sel = (r >= r_lo) & (r <= r_hi) & (np.abs(z - extreme) <= 2.0 * reach)
+    return float(np.median(z[sel])) if r_hi > r_lo and np.count_nonzero(sel) >= LEVEL_POINTS else extreme
 
 
 def _outer_radius_at(rz: np.ndarray, level: float, inward: float, spacing: float, reach: float) -> float | None:
