@@ -39,6 +39,7 @@ def test_the_report_gives_the_axis_and_measurements(pot):
     assert v["height"] == pytest.approx(100.0, rel=0.005) and v["units"] == "mm"
     assert v["rim_present"] and v["base_present"] and v["rim_fraction"] == pytest.approx(1.0, abs=0.01)
     assert 3.5 < v["wall_thickness"]["median"] < 4.0 and v["residual"] < 0.05
+    assert v["wall_thickness"]["range"][1] == pytest.approx(6.0, abs=0.5)  # the base
 
 
 def test_the_profile_is_in_sections_ply_in_file_coordinates(pot):
@@ -46,7 +47,8 @@ def test_the_profile_is_in_sections_ply_in_file_coordinates(pot):
     (prof,) = read_lines_ply(out / "sections.ply")
     local = (prof.points - shift) @ q  # back to the pot's own frame
     r, z = np.hypot(local[:, 0], local[:, 1]), local[:, 2]
-    assert z.min() == pytest.approx(0.0, abs=0.3) and z.max() == pytest.approx(100.0, abs=0.4)  # the window rounds the lip
+    # the profile's window rounds the lip: its top is a few tenths low
+    assert z.min() == pytest.approx(0.0, abs=0.3) and z.max() == pytest.approx(100.0, abs=0.4)
     assert r.max() == pytest.approx(50.0, abs=0.3)  # the widest point of the exterior
 
 

@@ -31,6 +31,9 @@ once ``abar`` is eliminated (:func:`line_complex_axis`).
    end closes (a sherd, a tube), the rim is the end that runs level across
    the whole preserved arc, and where that does not tell either, the wider
    end; ends alike (a drum, a seal) point the axis up the file's z.
+6. A sherd whose rim runs level takes the axis's direction from the rim's
+   plane, as a rim chart does with the rim flat on the table
+   (:func:`_oriented`), and its position again from the profile.
 
 The residual that says whether the object is a surface of revolution at all
 is the median distance by which the normals miss the axis, as a share of
@@ -68,6 +71,11 @@ PLANAR_SHARE = 0.75
 _MIN_SIN = np.sin(np.radians(15.0))
 #: The end slabs, as a share of the height, where the rim and base are looked for.
 END_SHARE = 0.03
+#: The rule of a sherd whose rim tells its end.
+LEVEL_RULE = "rim is the end that runs level across the preserved arc"
+#: A sherd's rim plane: its points lie within this many profile thicknesses (and half a spacing) of the
+#: top; it sets the axis's direction when within RIM_TILT degrees of the normals'.
+RIM_SLAB, RIM_TILT = 4.0, 5.0
 #: Ends whose radii differ by less than this share are alike (a drum): the axis then follows the file's +z.
 EVEN_ENDS = 0.02
 #: Angular bins for the ends' coverage are about this many spacings long.
@@ -191,7 +199,8 @@ def _refine(p, n, a, q):
 
 
 def _centre(p, a, q):
-    """Move the axis across itself (two shifts) to make the (radius, height) profile thinnest.
+    """Move the axis across itself (two shifts) to make the (radius, height) profile thinnest: the new axis
+    point, and the profile's median thickness there (about the noise).
 
     The profile's local thickness at each point is the smallest spread of
     its ``PROFILE_K`` nearest neighbours in the half-plane (taken afresh in
@@ -220,7 +229,8 @@ def _centre(p, a, q):
         scale = float(np.median(thickness(np.zeros(2)))) + 1e-12
         fit = least_squares(thickness, np.zeros(2), loss="soft_l1", f_scale=scale, diff_step=1e-3)
         q = q + basis[0] * fit.x[0] + basis[1] * fit.x[1]
-    return q
+        thick = float(np.median(thickness(fit.x)))
+    return q, thick
 
 
 def _scaled_normals(cloud: np.ndarray, at: np.ndarray):
@@ -250,6 +260,35 @@ def _scaled_normals(cloud: np.ndarray, at: np.ndarray):
     return best, best_var, float(np.median(dist[:, min(1, top - 1)]))
 
 
+def _oriented(cloud, pc, a, q, spacing, thick):
+    """The axis oriented base -> rim (:func:`_orient`); a sherd's with its direction from its level rim.
+
+    A rim chart reads a sherd with its rim flat on the table: the rim's top
+    is a plane across the axis.  Its points (those within ``RIM_SLAB``
+    noise thicknesses and half a spacing of the top) give the plane, whose
+    normal replaces the normals' direction when it lies within
+    ``RIM_TILT`` degrees of it (40-degree sherds at noise of half a
+    spacing: 0.2-1.5 degrees off before, 0.02-0.3 after).
+    """
+    radius = float(np.median(cylindrical(pc, a, q)[0]))
+    a, rule, closed = _orient(cloud, a, q, radius, spacing)
+    if rule != LEVEL_RULE:
+        return a, q, rule, closed
+    start, b = a, a
+    for _ in range(3):
+        _, z, _ = cylindrical(cloud, b, q)
+        top = cloud[z >= z.max() - (RIM_SLAB * thick + 0.5 * spacing)]
+        if len(top) < 20:
+            return a, q, rule, closed
+        c = top - top.mean(axis=0)
+        n = np.linalg.eigh(c.T @ c)[1][:, 0]
+        b = n * np.sign(n @ start)
+    if np.degrees(np.arccos(np.clip(b @ start, -1.0, 1.0))) > RIM_TILT:
+        return a, q, rule, closed
+    q, _ = _centre(pc, b, q)
+    return b, q, rule + "; the axis across its plane", closed
+
+
 def _orient(p, a, q, radius, spacing):
     """``(axis base -> rim, rule, (base closed, rim closed))``; ``spacing``: the points' nearest-neighbour distance."""
     r, z, theta = cylindrical(p, a, q)
@@ -264,7 +303,7 @@ def _orient(p, a, q, radius, spacing):
     arc = [arc_share(theta[e], theta, arc_bins(np.median(r[e]), spacing)) for e in ends]
     if abs(arc[0] - arc[1]) > 0.1:
         up = arc[1] > arc[0]
-        rule = "rim is the end that runs level across the preserved arc"
+        rule = LEVEL_RULE
     else:
         wide = [np.median(r[e]) for e in ends]
         if abs(wide[1] - wide[0]) > EVEN_ENDS * max(wide):
@@ -340,13 +379,13 @@ def fit_axis(points: np.ndarray, *, seed: int = 0) -> Revolution:
     planar = variation <= np.quantile(variation, PLANAR_SHARE)
     a, q = _robust_complex(pc[planar], n[planar])
     a, q = _refine(pc[planar], n[planar], a, q)
-    q = _centre(pc, a, q)
+    q, thick = _centre(pc, a, q)
+    a, q, rule, closed = _oriented(cloud, pc, a, q, spacing, thick)
     r, _, _ = cylindrical(pc, a, q)
     radius = float(np.median(r))
     d, s = _miss(pc[planar], n[planar], a, q)
     tilted = s > _MIN_SIN
     residual = float(np.median(d[tilted]) / radius) if np.any(tilted) and radius > 0 else float("inf")
-    a, rule, closed = _orient(cloud, a, q, radius, spacing)
     point = q - (q @ a) * a  # nearest the centroid (the origin of pc)
     return Revolution(axis=a, point=centre + scale * point, residual=residual, radius=radius * scale,
                       rule=rule, closed=closed)

@@ -101,8 +101,8 @@ class Vessel:
             "base_diameter": _round(self.base_diameter),
             "max_diameter": _round(self.max_diameter),
             "wall_thickness": None if self.wall_thickness is None else {
-                "median": _round(self.wall_thickness[0]), "min": _round(self.wall_thickness[1]),
-                "max": _round(self.wall_thickness[2])},
+                "median": _round(self.wall_thickness[0]),
+                "range": [_round(self.wall_thickness[1]), _round(self.wall_thickness[2])]},  # 5th-95th percentile
             "rim_fraction": None if self.rim_fraction is None else round(self.rim_fraction, 3),
             "rim_present": self.rim_present,
             "base_present": self.base_present,
