@@ -109,7 +109,7 @@ def test_auto_skips_a_pot_and_cylinder_refuses_it():
     rng = np.random.default_rng(3)
     p, _ = revolve(pot_profile(), 30000, rng)
     rev = fit_axis(p)
-    assert fit_surface(p, rev, "auto") is None
+    assert not fit_surface(p, rev, "auto").fits
     with pytest.raises(InvalidInputError, match="pot.ply: not a cylinder: the best cylinder leaves"):
         fit_surface(p, rev, "cylinder", "pot.ply")
 

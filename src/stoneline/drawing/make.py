@@ -107,7 +107,7 @@ def make_rollout(points: DrawPoints, polylines: list, params: DrawingParams, *, 
     from dataclasses import replace
 
     from stoneline.drawing.layout import TITLE_FIELDS, compose_sheet
-    from stoneline.drawing.rollout import fit_surface, seam_angle, unroll_lines, unroll_points
+    from stoneline.drawing.rollout import MAX_UNROLL_RESIDUAL, fit_surface, seam_angle, unroll_lines, unroll_points
     from stoneline.drawing.sheet import DEFAULT_WEIGHTS
     from stoneline.drawing.views import Frame
     from stoneline.edits import line_ids
@@ -116,9 +116,9 @@ def make_rollout(points: DrawPoints, polylines: list, params: DrawingParams, *, 
     pts, spacing = points.xyz, points.mean_spacing
     rev = fit_axis(pts) if revolution is None else revolution
     surface = fit_surface(pts, rev, params.unroll, source, normals=points.normals)
-    if surface is None:
-        return None, {"skipped": f"no cylinder or cone fits within 3 % of the radius "
-                                 f"(the axis's normals miss it by {100 * rev.residual:.0f} % of the radius)"}
+    if not surface.fits:
+        return None, {"skipped": f"the best {surface.kind} leaves {100 * surface.residual:.0f} % of the radius "
+                                 f"(unrolled under {100 * MAX_UNROLL_RESIDUAL:.0f} %)"}
     seam = float(params.seam) % 360.0 if params.seam is not None else seam_angle(polylines, surface)
     uvd, nrm, keep = unroll_points(pts, points.normals, surface, seam)
     ids = line_ids(polylines) if ids is None else ids

@@ -64,6 +64,11 @@ class Surface:
     z1: float
     residual: float
 
+    @property
+    def fits(self) -> bool:
+        """Whether the points lie within ``MAX_UNROLL_RESIDUAL`` of the surface (it is unrolled)."""
+        return bool(self.residual <= MAX_UNROLL_RESIDUAL)
+
     def radius(self, z):
         return self.r0 + self.slope * (np.asarray(z, dtype=np.float64) - self.z0)
 
@@ -91,13 +96,13 @@ class Surface:
 
 
 def fit_surface(points: np.ndarray, rev, kind: str = "auto", source: str = "points",
-                normals: np.ndarray | None = None) -> Surface | None:
+                normals: np.ndarray | None = None) -> Surface:
     """The cylinder or cone (``kind``) that fits the points about the axis ``rev``.
 
     ``auto`` takes the cone where it halves the cylinder's residual, and
-    returns None where neither fits within ``MAX_UNROLL_RESIDUAL``; a kind
-    asked for that does not fit is an :class:`InvalidInputError` naming
-    ``source``.  With outward ``normals``, only the points that face away
+    returns the better even where neither fits within ``MAX_UNROLL_RESIDUAL``
+    (``Surface.fits`` says); a kind asked for that does not fit is an
+    :class:`InvalidInputError` naming ``source``.  With outward ``normals``, only the points that face away
     from the axis are fitted (not a vessel's interior, not the end faces).
     """
     from stoneline.geometry.revolution import cylindrical
@@ -117,9 +122,9 @@ def fit_surface(points: np.ndarray, rev, kind: str = "auto", source: str = "poin
     z0, z1 = (float(zs.min()), float(zs.max())) if len(zs) else (float(z.min()), float(z.max()))
     surface = Surface(kind=best, axis=np.asarray(rev.axis), point=np.asarray(rev.point), r0=float(a + b * z0),
                       slope=float(b), z0=z0, z1=z1, residual=float(res))
-    if not res <= MAX_UNROLL_RESIDUAL:
+    if not surface.fits:
         if kind == "auto":
-            return None
+            return surface
         raise InvalidInputError(f"{source}: not a {kind}: the best {kind} leaves {100 * res:.0f} % of the radius "
                                 f"(unrolled under {100 * MAX_UNROLL_RESIDUAL:.0f} %)")
     return surface
