@@ -79,3 +79,16 @@ def test_bad_input():
         fit_axis(np.zeros((10, 2)))
     with pytest.raises(InvalidInputError, match="at least 50"):
         fit_axis(np.zeros((10, 3)))
+
+
+def test_decoration_does_not_move_the_axis():
+    # twelve flutes 1 deep and 3 wide cut in the exterior between heights 20 and 80
+    rng = np.random.default_rng(0)
+    p, n = revolve(pot_profile(), 60000, rng)
+    r = np.hypot(p[:, 0], p[:, 1])
+    outside = (n[:, 2] ** 2 < 0.5) & (np.einsum("ij,ij->i", n[:, :2], p[:, :2]) > 0) & (p[:, 2] > 20) & (p[:, 2] < 80)
+    arc = r * np.abs(np.angle(np.exp(12j * np.arctan2(p[:, 1], p[:, 0])))) / 12
+    p[:, :2] *= ((r - np.where(outside, np.clip(1 - arc / 1.5, 0, None), 0.0)) / r)[:, None]
+    q, _, (pts,) = random_pose(rng, p)
+    rev = fit_axis(_noisy(rng, pts, 0.5))
+    assert _angle(rev.axis, q[:, 2]) <= 0.5 and rev.residual < 0.05
