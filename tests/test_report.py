@@ -32,7 +32,8 @@ def test_line_comments_and_jsonable():
     assert jsonable(DrawingParams()) == {"views": ["front", "left"], "up": None, "front": None, "units": None,
                                          "scale": None, "paper": "A4", "weights": [],
                                          "section": "auto", "relief": "on", "shading": "none", "vessel": False,
-                                         "profile_side": "left", "vessel_fill": "solid", "title": None,
+                                         "profile_side": "left", "vessel_fill": "solid", "unroll": "off", "seam": None,
+                                         "title": None,
                                          "object_id": None, "site": None, "author": None, "date": None}
     assert json.dumps(jsonable(DetectParams()))  # every field is JSON
 
