@@ -6,6 +6,8 @@ workers=-1)`` (tree build included).  numba compilation is done before timing.
 
     python benchmarks/speed.py [--points 373000] [--draw-points 1000000] [--memory-points 1000000]
 
+(``--memory-points 0`` skips the memory measure.)
+
 ``detect`` is timed on ``--points``; the whole ``draw`` command (and its
 writing alone) on ``--draw-points``, each against the reference pass on its
 own points.  Targets (issue 23): detect <= 1.5x, draw <= 2.5x, writing <= 0.5x.
@@ -175,6 +177,9 @@ def main() -> None:
         p, n = sampled(mesh, 200_000)
         print(f"normal sign agreement with the mesh, {mesh} (200k samples): {sign_agreement(p, n):.4f}")
 
+    if args.memory_points <= 0:
+        print("--memory-points 0: memory not measured")
+        return
     big, _ = sampled("stanford-bunny.obj", args.memory_points)
     # the same points with Gaussian noise of 0.5 mean spacing: the noise rule widens the neighbour arrays
     spacing = mean_spacing(big[:200_000]) * np.sqrt(200_000 / len(big))
