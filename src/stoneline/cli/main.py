@@ -19,7 +19,7 @@ from stoneline.errors import InvalidInputError, InvalidParameterError, ResourceE
 __all__ = ["COMMANDS", "EXIT_INPUT", "EXIT_INTERNAL", "EXIT_MEMORY", "EXIT_OK", "EXIT_USAGE", "build_parser", "main"]
 
 #: The commands, in the order the help lists them; each is the module ``stoneline.cli.<name>``.
-COMMANDS = ("detect", "draw", "benchmark", "evaluate", "demo", "studio")
+COMMANDS = ("detect", "draw", "catalogue", "benchmark", "evaluate", "demo", "studio")
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INPUT, EXIT_MEMORY = 0, 1, 2, 3, 4
 
