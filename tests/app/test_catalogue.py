@@ -127,3 +127,30 @@ def test_two_scans_of_one_name_do_not_share_a_folder(tmp_path):
     assert main(["catalogue", str(tmp_path / "in"), "-o", str(out), "--units", "mm", "-q"]) == 3
     rows = _rows(out)
     assert [r["status"] for r in rows] == ["ok", "error"] and "is a.ply's too" in rows[1]["error"]
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_run_changes_nothing(finds, catalogued, tmp_path):
+    import os
+    import signal
+
+    from distributed import get_client
+
+    from stoneline.app import Settings, settings_from
+    from stoneline.app.catalogue import catalogue
+
+    out, _ = catalogued
+    killed = []
+
+    def on_find(row):
+        if not killed and row["status"] == "ok":  # a find is done: kill a worker while the others run
+            pids = get_client().run(os.getpid)
+            pid = sorted(pids.values())[0]
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+
+    settings = settings_from({"units": "mm"}, Settings())
+    rows, _ = catalogue(finds, tmp_path / "out", settings, workers=2, on_find=on_find)
+    assert killed and [r["status"] for r in rows] == ["ok", "ok", "ok", "error", "ok"]
+    for name in ("box/a", "b", "ball", "pot"):
+        assert (tmp_path / "out" / name / "drawing.svg").read_bytes() == (out / name / "drawing.svg").read_bytes()
