@@ -154,3 +154,36 @@ def test_a_worker_killed_mid_run_changes_nothing(finds, catalogued, tmp_path):
     assert killed and [r["status"] for r in rows] == ["ok", "ok", "ok", "error", "ok"]
     for name in ("box/a", "b", "ball", "pot"):
         assert (tmp_path / "out" / name / "drawing.svg").read_bytes() == (out / name / "drawing.svg").read_bytes()
+
+
+def test_plates_share_the_fewest_standard_scales(catalogued):
+    from stoneline.app.catalogue import shared_scales
+    from stoneline.drawing.layout import STANDARD_SCALES
+    from stoneline.drawing.sheet import scale_text
+
+    assert shared_scales([0.1, 0.2, 1, 2, 5, 10, 10, 1, 0.5]) == [0.1, 0.5, 2, 2, 10, 10, 10, 2, 0.5]
+    assert shared_scales([7.0, 2.0]) == [7.0, 2.0]  # not a standard scale: kept
+    out, _ = catalogued
+    rows = [r for r in json.loads((out / "catalogue.json").read_text())["rows"] if r["status"] != "error"]
+    best = [r["best_scale"] for r in rows]
+    assert [r["scale"] for r in rows] == [scale_text(n) for n in shared_scales(best)]
+    for r in rows:  # drawn at its own scale or one step smaller, and the plate says so
+        step = STANDARD_SCALES.index(r["best_scale"])
+        assert r["scale"] in (scale_text(STANDARD_SCALES[step]), scale_text(STANDARD_SCALES[step + 1]))
+        assert f"Scale {r['scale']}" in (out / r["file"].rsplit(".", 1)[0] / "drawing.svg").read_text()
+
+
+def test_a_find_moved_to_a_shared_scale_is_redrawn_once(tmp_path):
+    rng = np.random.default_rng(2)
+    (tmp_path / "in").mkdir()
+    xyz_ply(tmp_path / "in" / "small.ply", sphere(rng, 5000, 20.0))
+    xyz_ply(tmp_path / "in" / "large.ply", sphere(rng, 5000, 30.0))
+    out = tmp_path / "out"
+    assert main(["catalogue", str(tmp_path / "in"), "-o", str(out), "--units", "mm", "-q"]) == 0
+    rows = json.loads((out / "catalogue.json").read_text())["rows"]
+    assert rows[0]["best_scale"] != rows[1]["best_scale"]  # alone: 1:1 and 2:1
+    assert rows[0]["scale"] == rows[1]["scale"] == "1:1"  # shared: one step apart, one scale
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p.parent != out}
+    assert main(["catalogue", str(tmp_path / "in"), "-o", str(out), "--units", "mm", "-q"]) == 0
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p.parent != out} == before
+    assert [r["status"] for r in _rows(out)] == ["skipped", "skipped"]

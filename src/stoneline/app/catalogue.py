@@ -14,7 +14,10 @@ files, so a find is never taken as finished when it is not.
 
 The rows go into ``catalogue.csv`` and ``catalogue.json``; ``catalogue.pdf``
 holds a contents page, then every drawn find's plate (its ``drawing.pdf``)
-in file order or by ``sort``.  Finds run in this process, or each as one
+in file order or by ``sort``.  Without a common ``scale`` the plates share
+the fewest standard scales (:func:`shared_scales`): each find is first drawn
+at the scale it fits at alone, then those the sharing moves one step
+smaller are drawn again at theirs; every plate states its scale.  Finds run in this process, or each as one
 task on dask.distributed (``workers`` starts a LocalCluster of that many
 processes; ``scheduler`` joins a running cluster): the engine the tiles use.
 """
@@ -138,10 +141,12 @@ def _stamp(folder: Path) -> dict | None:
         return None
 
 
-def draw_find(path: str, folder: str, settings, key: str, digest: str, rel: str) -> dict:
+def draw_find(path: str, folder: str, settings, key: str, digest: str, rel: str, best: float | None = None) -> dict:
     """Draw one find into ``folder`` and stamp it; its row (``status`` ok, or error with the one-line message).
 
-    A task of its own (module level, picklable arguments, a row of plain values back).
+    A task of its own (module level, picklable arguments, a row of plain values back).  ``best``: the
+    scale the find fits at by itself, when it is drawn at a shared one (``settings``'s); the row's
+    ``best_scale`` says it (the drawn scale when not given).
     """
     from stoneline.app.drawing import draw
     from stoneline.io._registry import one_line
@@ -159,7 +164,9 @@ def draw_find(path: str, folder: str, settings, key: str, digest: str, rel: str)
                    seconds=round(time.perf_counter() - t, 3))
         return row
     row.update(_measures(drawing, report), status="ok", error="", seconds=round(time.perf_counter() - t, 3))
-    data = json.dumps({"sha256": digest, "options": key, "row": row}, indent=2) + "\n"
+    drawn = float(drawing.sheet.scale)
+    row["best_scale"] = drawn if best is None else float(best)
+    data = json.dumps({"sha256": digest, "options": key, "scale": drawn, "row": row}, indent=2) + "\n"
     from stoneline.io.writers import write_output
 
     write_output(Path(folder) / STAMP, data)
@@ -209,7 +216,7 @@ def catalogue(root, out, settings, *, metadata: list[dict] | None = None, worker
     if not scans:
         raise InvalidParameterError(f"catalogue: no scan under {str(root)!r}", params=("folder",))
     joined, warnings = _join(scans, root, metadata) if metadata else ({}, [])
-    rows, tasks, taken = {}, [], {}
+    rows, tasks, taken, drawn, redo = {}, [], {}, {}, {}
     for p in scans:
         rel = p.relative_to(root).as_posix()
         folder = out / p.relative_to(root).with_suffix("")
@@ -223,17 +230,28 @@ def catalogue(root, out, settings, *, metadata: list[dict] | None = None, worker
         taken[folder] = rel
         s = _settings_for(settings, joined.get(p))
         key, digest = options_key(s), sha256(p)
+        redo[rel] = (str(p), str(folder), s, key, digest, rel)
         stamp = _stamp(folder)
         if stamp and stamp.get("sha256") == digest and stamp.get("options") == key:
             rows[rel] = {**stamp["row"], "status": "skipped"}
+            drawn[rel] = stamp.get("scale")
             if on_find:
                 on_find(rows[rel])
         else:
-            tasks.append((str(p), str(folder), s, key, digest, rel))
+            tasks.append(redo[rel])
     for row in _run(tasks, workers, scheduler):
         rows[row["file"]] = row
+        drawn[row["file"]] = row.get("best_scale")
         if on_find:
             on_find(row)
+    if settings.drawing.scale is None:  # the plates share the fewest standard scales (shared_scales)
+        done = [r for r in rows if rows[r]["status"] != "error" and rows[r].get("best_scale") is not None]
+        for rel, n in zip(done, shared_scales([rows[r]["best_scale"] for r in done])):
+            if drawn.get(rel) != n:
+                path, folder, s, key, digest, _ = redo[rel]
+                tasks2 = (path, folder, replace(s, drawing=replace(s.drawing, scale=n)), key, digest, rel,
+                          rows[rel]["best_scale"])
+                rows[rel] = draw_find(*tasks2)  # here: a few finds, after the others
     ordered = [rows[p.relative_to(root).as_posix()] for p in scans]
     for p, row in zip(scans, ordered):
         extra = {k: v for k, v in (joined.get(p) or {}).items() if k not in COLUMNS and v not in (None, "")}
@@ -243,6 +261,24 @@ def catalogue(root, out, settings, *, metadata: list[dict] | None = None, worker
         ordered.sort(key=lambda r: _sort_key(r.get(sort, (r.get("metadata") or {}).get(sort))))
     _write_catalogue(out, ordered)
     return ordered, warnings
+
+
+def shared_scales(best: list) -> list:
+    """Each find's plate scale: the fewest standard scales at which every find is drawn at the scale it fits
+    at alone (``best``, a denominator) or one step smaller.
+
+    From the coarsest: that find's scale is kept and also serves the finds one step finer; then again with
+    what is left.  A scale outside the standard series stays as it is.
+    """
+    from stoneline.drawing.layout import STANDARD_SCALES
+
+    steps = [STANDARD_SCALES.index(n) if n in STANDARD_SCALES else None for n in best]
+    chosen = {}
+    for i in sorted({i for i in steps if i is not None}, reverse=True):
+        if i not in chosen:
+            chosen[i] = i
+            chosen.setdefault(i - 1, i)
+    return [float(STANDARD_SCALES[chosen[i]]) if i is not None else n for i, n in zip(steps, best)]
 
 
 def _sort_key(v):
