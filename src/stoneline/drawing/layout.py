@@ -19,7 +19,8 @@ import numpy as np
 
 from stoneline.drawing.relief import demarcating_curves
 from stoneline.drawing.section import hatch
-from stoneline.drawing.sheet import DEFAULT_WEIGHTS, Fill, Label, Sheet, SheetImage, Stroke, ViewBox, scale_text
+from stoneline.drawing.shading import hatch_shade, render_image, stipple
+from stoneline.drawing.sheet import DEFAULT_WEIGHTS, Fill, Label, Sheet, Stroke, ViewBox, scale_text
 from stoneline.drawing.views import Frame
 from stoneline.drawing.visibility import depth_buffer, outline_contours, shade_map, split_visible_lines
 from stoneline.errors import InvalidParameterError
@@ -39,11 +40,6 @@ FIRST_ANGLE = {"bottom": (1, 0), "right": (0, 1), "front": (1, 1), "left": (2, 1
 MARGIN = 12.0  # mm of paper around the drawing
 HATCH_STEP = 1.2  # mm of paper between a section's hatch lines
 SHADINGS = ("none", "stipple", "hatch", "render")
-HATCH_SHADE_STEP = 0.8  # mm of paper between the shading's hatch lines (a second set between them where dark)
-RENDER_PX_PER_MM = 8.0  # the render's resolution on paper: 203 dpi
-STIPPLE_PITCH = 0.7  # mm of paper: at most one dot per cell this wide
-STIPPLE_WHITE = 0.7  # light at and above which no dot is drawn: about that of a surface facing the viewer
-DOT_RADIUS = 0.12  # mm of paper: a dot is a hexagon this wide drawn with the SHADING pen (0.2 mm): 0.44 mm across
 GAP = 15.0  # mm of paper between views
 FOOTER = 24.0  # mm of paper under the views for the scale bar and the title
 MIN_FIT_WIDTH = 130.0  # mm: a "fit" sheet still holds the footer side by side
@@ -339,9 +335,11 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
                                     params=("shading",))
     profile = []
     if vessel is not None:
-        geoms, profile = _vessel_geometry(points, polylines, frame, vessel, UNITS_MM[units], spacing, local_spacing,
-                                          normals=normals, relief=relief, ids=line_ids, side=vessel_side,
-                                          fill=vessel_fill)
+        from stoneline.drawing.vessel import vessel_geometry
+
+        geoms, profile = vessel_geometry(points, polylines, frame, vessel, UNITS_MM[units], spacing, local_spacing,
+                                         normals=normals, relief=relief, ids=line_ids, side=vessel_side,
+                                         fill=vessel_fill)
         views = ("vessel",)
     else:
         geoms = _view_geometries(points, polylines, frame, views, UNITS_MM[units], spacing, local_spacing,
@@ -369,21 +367,6 @@ def compose_sheet(points: np.ndarray, polylines: list, frame: Frame, *, views=("
         rows = measure_rows(vessel, units)
     _add_footer(sheet, title, title_block, views, rows)
     return sheet
-
-
-def _vessel_geometry(points, polylines, frame, vessel, to_mm, spacing, local_spacing, *, normals, relief, ids,
-                     side, fill):
-    """The vessel drawing's one geometry in object mm, and its profile in 3D (local coordinates)."""
-    from stoneline.drawing.vessel import vessel_view
-    from stoneline.edits import line_ids
-
-    ids = line_ids(polylines) if ids is None else ids
-    pts = np.asarray(points, dtype=np.float64) * to_mm
-    lines_mm = [Polyline(pl.points * to_mm, pl.kind, pl.closed) for pl in polylines]
-    radius = (2.0 * spacing if local_spacing is None else np.asarray(local_spacing)) * to_mm
-    g, profile = vessel_view(pts, lines_mm, frame, vessel, spacing * to_mm, radius, to_mm=to_mm, side=side, fill=fill,
-                             normals=normals, relief=relief, ids=ids)
-    return [g], profile
 
 
 def _view_geometries(points, polylines, frame: Frame, views, to_mm: float, spacing: float,
@@ -462,11 +445,11 @@ def _place_view(sheet: Sheet, g: ViewGeometry, cell_x: float, cell_y: float, cel
     for c_ in g.inner:  # occluding contours inside the outline (depth jumps): the CONTOUR pen
         sheet.strokes.append(Stroke(to_sheet(c_), "CONTOUR"))
     if g.shade is not None and shading == "stipple":
-        sheet.strokes.extend(_stipple(g, to_sheet, (left, top, left + gw, top + gh), n))
+        sheet.strokes.extend(stipple(g, to_sheet, (left, top, left + gw, top + gh), n))
     if g.shade is not None and shading == "hatch":
-        sheet.strokes.extend(_hatch_shade(g, to_sheet, (left, top, left + gw, top + gh), n))
+        sheet.strokes.extend(hatch_shade(g, to_sheet, (left, top, left + gw, top + gh), n))
     if g.shade is not None and shading == "render":
-        sheet.images.append(_render(g, to_sheet, (left, top, left + gw, top + gh), n))
+        sheet.images.append(render_image(g, to_sheet, (left, top, left + gw, top + gh), n))
     for poly, layer in g.filled:  # a pottery section: solid
         sheet.fills.append(Fill(to_sheet(poly), layer))
     for poly in g.hatched:  # the cut's conventional 45 degree hatching, 1.2 mm apart on paper
@@ -480,103 +463,6 @@ def _place_view(sheet: Sheet, g: ViewGeometry, cell_x: float, cell_y: float, cel
     sheet.labels.append(Label(left + gw / 2, caption, g.label or g.name, 3.0, "middle"))
 
 
-def _light_at(g: ViewGeometry, to_sheet, px: np.ndarray, py: np.ndarray, n: float) -> np.ndarray:
-    """The light (:func:`~stoneline.drawing.visibility.shade_map`) at sheet positions ``px, py`` (NaN: no surface)."""
-    light, h0, v0, cell = g.shade
-    origin = to_sheet(np.zeros((1, 2)))[0]  # paper -> the view's object mm, the inverse of to_sheet
-    j = np.floor(((px - origin[0]) * n - h0) / cell).astype(np.int64)
-    i = np.floor(((origin[1] - py) * n - v0) / cell).astype(np.int64)
-    ny, nx = light.shape
-    inside = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
-    out = np.full(np.shape(px), np.nan)
-    out[inside] = light[i[inside], j[inside]]
-    return out
-
-
-def _render(g: ViewGeometry, to_sheet, box: tuple, n: float) -> SheetImage:
-    """The view's light as a grey raster over its box, RENDER_PX_PER_MM on paper; transparent off the surface.
-
-    Grey from 35 % (in shadow) to white (fully lit), so the lines stay legible on it.
-    """
-    x0, y0, x1, y1 = box
-    w = max(int(np.ceil((x1 - x0) * RENDER_PX_PER_MM)), 1)
-    h = max(int(np.ceil((y1 - y0) * RENDER_PX_PER_MM)), 1)
-    px, py = np.meshgrid(x0 + (np.arange(w) + 0.5) / RENDER_PX_PER_MM, y0 + (np.arange(h) + 0.5) / RENDER_PX_PER_MM)
-    lit = _light_at(g, to_sheet, px, py, n)
-    rgba = np.zeros((h, w, 4), np.uint8)
-    grey = np.clip(np.rint(255 * (0.35 + 0.65 * np.nan_to_num(lit))), 0, 255).astype(np.uint8)
-    rgba[..., 0] = rgba[..., 1] = rgba[..., 2] = grey
-    rgba[..., 3] = np.where(np.isfinite(lit), 255, 0)
-    return SheetImage(g.name, (float(x0), float(y0), float(x0 + w / RENDER_PX_PER_MM),
-                               float(y0 + h / RENDER_PX_PER_MM)), rgba)
-
-
-def _darkness(lit: np.ndarray) -> np.ndarray:
-    """(STIPPLE_WHITE - light) / STIPPLE_WHITE in [0, 1]: 0 on a surface facing the viewer or brighter.
-
-    NaN stays NaN."""
-    return np.clip((STIPPLE_WHITE - lit) / STIPPLE_WHITE, 0.0, 1.0)
-
-
-def _stipple(g: ViewGeometry, to_sheet, box: tuple, n: float) -> list:
-    """Dots on a paper grid of STIPPLE_PITCH over the view: a cell gets one with probability darkness^1.5.
-
-    Darkness is :func:`_darkness` of the light of
-    :func:`~stoneline.drawing.visibility.shade_map`: a surface facing the
-    viewer (light 0.71) and anything brighter stays white, one turned away
-    from the light is densest.  Seeded by the view's name: the same drawing
-    gives the same dots.
-    """
-    import zlib
-
-    x0, y0, x1, y1 = box
-    xs = np.arange(x0, x1, STIPPLE_PITCH)
-    ys = np.arange(y0, y1, STIPPLE_PITCH)
-    if not len(xs) or not len(ys):
-        return []
-    rng = np.random.default_rng(zlib.crc32(g.name.encode()))
-    gx, gy = np.meshgrid(xs, ys)
-    px = gx.ravel() + rng.uniform(0, STIPPLE_PITCH, gx.size)
-    py = gy.ravel() + rng.uniform(0, STIPPLE_PITCH, gx.size)
-    lit = _light_at(g, to_sheet, px, py, n)
-    dark = _darkness(lit) ** 1.5
-    keep = np.isfinite(lit) & (rng.uniform(0, 1, len(px)) < dark)
-    ring = DOT_RADIUS * np.c_[np.cos(np.arange(6) * np.pi / 3), np.sin(np.arange(6) * np.pi / 3)]
-    return [Stroke(ring + [x, y], "SHADING", closed=True) for x, y in zip(px[keep], py[keep])]
-
-
-def _hatch_shade(g: ViewGeometry, to_sheet, box: tuple, n: float) -> list:
-    """Strokes on layer SHADING along the light's direction (upper left to lower right is across it).
-
-    Lines at 45 degrees, down from the upper left as the light falls, every
-    2 HATCH_SHADE_STEP where the darkness (as for the stipple) exceeds 0.25,
-    and the lines between them (every HATCH_SHADE_STEP) where it exceeds
-    0.6: the shade doubles its strokes.  Each line is sampled every 0.2 mm
-    and drawn in its runs of 1 mm or more.
-    """
-    x0, y0, x1, y1 = box
-    d = np.array([np.sqrt(0.5), np.sqrt(0.5)])  # on the sheet (y down): toward the lower right
-    m = np.array([-d[1], d[0]])
-    corners = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
-    across, along = corners @ m, corners @ d
-    out = []
-    for k, c in enumerate(np.arange(np.floor(across.min() / HATCH_SHADE_STEP) * HATCH_SHADE_STEP, across.max(),
-                                    HATCH_SHADE_STEP)):
-        level = 0.25 if k % 2 == 0 else 0.6
-        u = np.arange(along.min(), along.max(), 0.2)
-        pts = u[:, None] * d + c * m
-        inside = (pts[:, 0] >= x0) & (pts[:, 0] <= x1) & (pts[:, 1] >= y0) & (pts[:, 1] <= y1)
-        lit = _light_at(g, to_sheet, pts[:, 0], pts[:, 1], n)
-        dark = _darkness(lit)
-        on = inside & np.isfinite(lit) & (dark > level)
-        edges = np.flatnonzero(np.diff(np.r_[0, on.astype(np.int8), 0]))
-        for a, b in zip(edges[0::2], edges[1::2]):
-            if b - a >= 5:  # 1 mm
-                out.append(Stroke(pts[a:b][[0, -1]], "SHADING"))
-    return out
-
-
-#: The title block's fields, as the CLI names them (--title, --object-id, --site, --author, --date).
 TITLE_FIELDS = ("title", "object_id", "site", "author", "date")
 
 

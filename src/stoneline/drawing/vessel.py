@@ -22,7 +22,7 @@ import numpy as np
 from stoneline.errors import InvalidInputError
 from stoneline.geometry.lines import Polyline
 
-__all__ = ["MAX_RESIDUAL", "vessel_of", "vessel_frame", "vessel_view", "measure_rows", "clip_side"]
+__all__ = ["MAX_RESIDUAL", "clip_side", "measure_rows", "vessel_frame", "vessel_geometry", "vessel_of", "vessel_view"]
 
 #: A surface of revolution's normals miss its axis by at most this share of its radius (pots and sherds
 #: with noise of up to a spacing: 0.003-0.06; busts, statues, boxes, an ellipsoid: 0.22-0.53).
@@ -208,3 +208,17 @@ def vessel_view(points_mm, polylines_mm, frame, vessel, spacing_mm: float, radiu
     right = frame.right
     prof3d = rev.point + rz[:, 1:2] / to_mm * rev.axis + (sign * rz[:, 0:1] / to_mm) * right
     return g, [Polyline(prof3d, 0, True)] if len(prof3d) >= 2 else []
+
+
+def vessel_geometry(points, polylines, frame, vessel, to_mm, spacing, local_spacing, *, normals, relief, ids,
+                     side, fill):
+    """The vessel drawing's one geometry in object mm, and its profile in 3D (local coordinates)."""
+    from stoneline.edits import line_ids
+
+    ids = line_ids(polylines) if ids is None else ids
+    pts = np.asarray(points, dtype=np.float64) * to_mm
+    lines_mm = [Polyline(pl.points * to_mm, pl.kind, pl.closed) for pl in polylines]
+    radius = (2.0 * spacing if local_spacing is None else np.asarray(local_spacing)) * to_mm
+    g, profile = vessel_view(pts, lines_mm, frame, vessel, spacing * to_mm, radius, to_mm=to_mm, side=side, fill=fill,
+                             normals=normals, relief=relief, ids=ids)
+    return [g], profile
