@@ -143,3 +143,16 @@ def test_params_survive_pickling_and_wrapping():
         raise InvalidInputError("use_normals was given but the input carries no normals", params=("use_normals",))
     assert in_options(info.value) == \
         "/data/use_normals/scan.ply: --use-normals was given but the input carries no normals"
+
+
+def test_errors_survive_the_pickling_dask_installs():
+    """dask.distributed installs tblib's exception pickling, which makes an instance by ``cls.__new__``."""
+    import subprocess
+    import sys
+
+    code = ("import pickle\nfrom tblib import pickling_support\npickling_support.install()\n"
+            "from stoneline.errors import ResourceError, InvalidInputError\n"
+            "for e in (ResourceError('max_memory 1 GiB', params=('max_memory',)), InvalidInputError('a.ply: bad')):\n"
+            "    b = pickle.loads(pickle.dumps(e))\n"
+            "    assert type(b) is type(e) and b.params == e.params and str(b) == str(e), b\n")
+    subprocess.run([sys.executable, "-c", code], check=True)

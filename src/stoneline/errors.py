@@ -23,6 +23,10 @@ class StonelineError(Exception):
     ``("max_memory", "workers")`` with ``skip=(0, 1)``.  Default: none.
     """
 
+    #: Instances are made by BaseException's ``__new__``: ResourceError's MemoryError base would refuse to
+    #: make one when an unpickler asks it to by name (tblib's, which dask.distributed installs, does).
+    __new__ = Exception.__new__
+
     def __init__(self, *args, params: tuple = (), skip: tuple = ()):
         super().__init__(*args)
         self.params = tuple(params)
