@@ -206,3 +206,36 @@ def test_a_cancelled_run_stops_and_a_rerun_starts_it_again(tmp_path):
         assert len(await (await client.get("/api/jobs")).json()) == 2  # what a second tab lists
 
     run(tmp_path, scenario, max_running=1)
+
+
+def test_a_catalogue_find_reviewed_and_exported_updates_its_row(tmp_path):
+    import csv
+
+    rng = np.random.default_rng(3)
+    (tmp_path / "finds").mkdir()
+    xyz_ply(tmp_path / "finds" / "box.ply", cube(rng, 12000))
+    assert main(["catalogue", str(tmp_path / "finds"), "-o", str(tmp_path / "cat"), "--units", "mm", "-q"]) == 0
+    before = json.loads((tmp_path / "cat" / "catalogue.json").read_text())["rows"][0]["lines"]
+
+    async def scenario(client):
+        (cat,) = await (await client.get("/api/catalogues")).json()
+        (find,) = cat["finds"]
+        assert cat["folder"] == "cat" and find["scan"] == "finds/box.ply" and find["folder"] == "cat/box"
+        r = await client.post("/api/jobs", json={"path": find["scan"], "options": {"units": find["units"]}})
+        job = (await r.json())["id"]
+        assert (await wait_done(client, job))["state"] == "done"
+        lines = await (await client.get(f"/api/jobs/{job}/lines")).json()
+        assert len(lines) == before
+        await client.post(f"/api/jobs/{job}/edits", json={"remove": [lines[0]["id"]]})
+        r = await client.post(f"/api/jobs/{job}/export", json={"folder": find["folder"]})
+        assert r.status == 200
+        return (await r.json())["catalogue_row"]
+
+    row = run(tmp_path, scenario)
+    assert row["lines"] == before - 1 and row["edited"] is True
+    with open(tmp_path / "cat" / "catalogue.csv", newline="") as f:
+        assert int(next(csv.DictReader(f))["lines"]) == before - 1
+    assert (tmp_path / "cat" / "box" / "edits.json").exists()
+    # a rerun keeps the corrected find: its stamp still matches
+    assert main(["catalogue", str(tmp_path / "finds"), "-o", str(tmp_path / "cat"), "--units", "mm", "-q"]) == 0
+    assert json.loads((tmp_path / "cat" / "catalogue.json").read_text())["rows"][0]["lines"] == before - 1

@@ -36,7 +36,7 @@ import numpy as np
 
 from stoneline.errors import InvalidParameterError, StonelineError
 
-__all__ = ["COLUMNS", "STAMP", "catalogue", "draw_find", "find_scans", "read_metadata"]
+__all__ = ["COLUMNS", "STAMP", "catalogue", "draw_find", "find_scans", "read_metadata", "shared_scales", "update_find"]
 
 #: The columns of catalogue.csv, in order.
 COLUMNS = ("file", "status", "error", "object_id", "points", "units", "width", "height", "depth", "scale",
@@ -259,7 +259,7 @@ def catalogue(root, out, settings, *, metadata: list[dict] | None = None, worker
             row["metadata"] = extra
     if sort is not None:
         ordered.sort(key=lambda r: _sort_key(r.get(sort, (r.get("metadata") or {}).get(sort))))
-    _write_catalogue(out, ordered)
+    _write_catalogue(out, ordered, root)
     return ordered, warnings
 
 
@@ -279,6 +279,36 @@ def shared_scales(best: list) -> list:
             chosen[i] = i
             chosen.setdefault(i - 1, i)
     return [float(STANDARD_SCALES[chosen[i]]) if i is not None else n for i, n in zip(steps, best)]
+
+
+def update_find(folder) -> dict | None:
+    """After a find's files were written again (an illustrator's corrections, from the studio): its row in the
+    catalogue it belongs to, updated from its report.json (``lines``, ``line_length``; ``edited`` true), and
+    the catalogue's files and the find's stamp rewritten.  None where ``folder`` is no find of a catalogue."""
+    folder = Path(folder).resolve()
+    cat = next((c for c in folder.parents if (c / "catalogue.json").is_file()), None)
+    if cat is None:
+        return None
+    try:
+        data = json.loads((cat / "catalogue.json").read_text())
+        report = json.loads((folder / "report.json").read_text())
+    except (OSError, ValueError):
+        return None
+    rel = folder.relative_to(cat).as_posix()
+    row = next((r for r in data.get("rows", []) if Path(r["file"]).with_suffix("").as_posix() == rel), None)
+    if row is None:
+        return None
+    counts = report["counts"]
+    row.update(lines=int(sum(counts["lines"].values())),
+               line_length=round(float(sum(counts["line_length"].values())), 6), edited=True)
+    stamp = _stamp(folder)
+    if stamp is not None:
+        from stoneline.io.writers import write_output
+
+        stamp["row"] = {**stamp["row"], **{k: row[k] for k in ("lines", "line_length", "edited")}}
+        write_output(folder / STAMP, json.dumps(stamp, indent=2) + "\n")
+    _write_catalogue(cat, data["rows"], data.get("source", cat))
+    return row
 
 
 def _sort_key(v):
@@ -311,8 +341,9 @@ def _run(tasks: list, workers: int | None, scheduler: str | None):
             cluster.close()
 
 
-def _write_catalogue(out: Path, rows: list) -> None:
-    """catalogue.csv, catalogue.json and catalogue.pdf (each written whole, atomically)."""
+def _write_catalogue(out: Path, rows: list, source) -> None:
+    """catalogue.csv, catalogue.json (with ``source``, the scans' folder) and catalogue.pdf (each written whole,
+    atomically)."""
     from stoneline.io.writers import write_output
 
     out.mkdir(parents=True, exist_ok=True)
@@ -322,7 +353,8 @@ def _write_catalogue(out: Path, rows: list) -> None:
     for row in rows:
         w.writerow({k: ("" if row.get(k) is None else row.get(k)) for k in COLUMNS})
     write_output(out / "catalogue.csv", buf.getvalue())
-    write_output(out / "catalogue.json", json.dumps({"columns": list(COLUMNS), "rows": rows}, indent=2) + "\n")
+    write_output(out / "catalogue.json", json.dumps({"source": str(Path(source).resolve()), "columns": list(COLUMNS),
+                                                      "rows": rows}, indent=2) + "\n")
     write_output(out / "catalogue.pdf", _plates(out, rows))
 
 

@@ -11,6 +11,7 @@ and its files are written by :meth:`stoneline.app.Drawing.write`, as
 
 from __future__ import annotations
 
+import json
 import shutil
 import tempfile
 import threading
@@ -360,8 +361,11 @@ class Studio:
             job.files_version = job.version
         return out / name
 
-    def export(self, job: Job, folder: str) -> list[str]:
-        """Write the job's files into ``folder`` under the root, as ``draw --edits`` would; return their names."""
+    def export(self, job: Job, folder: str) -> tuple[list[str], dict | None]:
+        """Write the job's files into ``folder`` under the root, as ``draw --edits`` would; return their names,
+        and the row of the catalogue the folder is a find of, updated (None when it is none)."""
+        from stoneline.app.catalogue import update_find
+
         self._ready(job)
         target = self.resolve(folder)
         names = job.drawing.files()
@@ -370,7 +374,31 @@ class Studio:
         except StonelineError as exc:
             raise Refused(409, str(exc)) from None
         self._write(job, target)
-        return list(names)
+        return list(names), update_find(target)
+
+    def catalogues(self) -> list[dict]:
+        """Every catalogue under the root (a folder with catalogue.json): its finds, their status and folder,
+        and the scan each was drawn from where it lies under the root (to open it for review)."""
+        out = []
+        for j in sorted(self.root.rglob("catalogue.json")):
+            if any(part.startswith(".") for part in j.relative_to(self.root).parts):
+                continue
+            try:
+                data = json.loads(j.read_text())
+            except (OSError, ValueError):
+                continue
+            source = Path(data.get("source", ""))
+            cat = j.parent.relative_to(self.root).as_posix()
+            finds = []
+            for row in data.get("rows", []):
+                scan = (source / row["file"]).resolve()
+                finds.append({"file": row["file"], "status": row["status"], "error": row.get("error") or "",
+                              "scale": row.get("scale"), "units": row.get("units"), "edited": bool(row.get("edited")),
+                              "folder": (Path(cat) / Path(row["file"]).with_suffix("")).as_posix(),
+                              "scan": scan.relative_to(self.root).as_posix()
+                              if scan.is_file() and scan.is_relative_to(self.root) else None})
+            out.append({"folder": cat, "finds": finds})
+        return out
 
     def _write(self, job: Job, outdir: Path) -> dict:
         return job.drawing.write(outdir)

@@ -171,8 +171,12 @@ def make_app(studio: Studio) -> web.Application:
     async def export(request):
         job = s.job(request.match_info["id"])
         body = await _body(request)
-        names = await _in_thread(s.export, job, body.get("folder", ""))
-        return web.json_response({"folder": body.get("folder"), "files": names})
+        names, row = await _in_thread(s.export, job, body.get("folder", ""))
+        return web.json_response({"folder": body.get("folder"), "files": names, "catalogue_row": row})
+
+    @r.get("/api/catalogues")
+    async def catalogues(request):
+        return web.json_response(await _in_thread(s.catalogues))
 
     app.add_routes(r)
 

@@ -15,6 +15,7 @@ export function api(method, url, body) {
 
 function jobUrl(job, tail) { return "/api/jobs/" + job + (tail || ""); }
 
+export function catalogues() { return api("GET", "/api/catalogues"); }
 export function listFiles(dir) { return api("GET", "/api/files" + (dir ? "?dir=" + encodeURIComponent(dir) : "")); }
 export function createJob(body) { return api("POST", "/api/jobs", body); }
 export function allJobs() { return api("GET", "/api/jobs"); }

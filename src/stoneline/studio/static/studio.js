@@ -24,6 +24,30 @@ function listFiles(dir) {
     l.folders.slice(0, 20).forEach(function (d) { listFiles(d); });
   }).catch(function (e) { say(e.message); });
 }
+// the finds of the catalogues under the root: one opens its scan, and Export goes to its folder
+function listFinds() {
+  api.catalogues().then(function (cats) {
+    var sel = $("find");
+    while (sel.options.length > 1) { sel.remove(1); }
+    cats.forEach(function (c) {
+      c.finds.forEach(function (f) {
+        var o = document.createElement("option");
+        o.value = JSON.stringify(f);
+        o.disabled = !f.scan;
+        o.textContent = c.folder + ": " + f.file + " (" + f.status + (f.edited ? ", edited" : "") + ")";
+        sel.appendChild(o);
+      });
+    });
+  }).catch(function (e) { say(e.message); });
+}
+function openFind() {
+  if (!$("find").value) { return; }
+  var f = JSON.parse($("find").value);
+  $("folder").value = f.folder;
+  var o = options();
+  if (f.units) { o.units = f.units; }
+  openJob({path: f.scan, options: o});
+}
 function openJob(body) {
   say("");
   api.createJob(body).then(function (r) { attach(r.id); }).catch(function (e) { say(e.message); });
@@ -98,6 +122,10 @@ function exportFiles() {
         $("files").appendChild(document.createTextNode(" "));
       }
     });
+    if (r.catalogue_row) {  // a catalogue's find: its row now counts the corrected lines
+      $("files").appendChild(document.createTextNode(" — its catalogue row: " + r.catalogue_row.lines + " lines"));
+      listFinds();
+    }
   }).catch(function (e) { say(e.message); });
 }
 function initButtons() {
@@ -113,6 +141,7 @@ function initButtons() {
   });
   $("cancel").addEventListener("click", function () { api.cancelJob(state.job).then(poll); });
   $("export").addEventListener("click", exportFiles);
+  $("find").addEventListener("change", openFind);
 }
 
 // ------------------------------------------------------------------ start: the job in the address, or the newest
@@ -122,6 +151,7 @@ initEdits(ui);
 initSettings(applySettings);
 initButtons();
 listFiles("");
+listFinds();
 var m = /job=([0-9a-f]+)/.exec(location.hash);
 if (m) { attach(m[1]); } else {
   api.allJobs().then(function (all) { if (all.length) { attach(all[all.length - 1].id); } });
