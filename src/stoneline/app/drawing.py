@@ -73,16 +73,20 @@ def drawn_sheet(name, result, gparams, edits=None, ids=None) -> DrawnSheet:
         stats = {"removed": len(before) - len(lines), "retyped": retyped, "unknown": len(unknown)}
         ids = ids_kept
     meta = provenance(name, result, gparams)
+    rev = None
+    if gparams.vessel or gparams.unroll != "off":  # one axis serves the vessel and the rollout
+        from stoneline.geometry.revolution import fit_axis
+
+        rev = fit_axis(result.points.xyz)
     sheet, info = make_sheet(result.points, result.lines.polylines, gparams, title=Path(name).name, metadata=meta,
-                             ids=ids, source=str(name))
+                             ids=ids, source=str(name), revolution=rev)
     rollout = None
     if gparams.unroll != "off":
         from stoneline.drawing.make import make_rollout
 
         rollout, info["unroll"] = make_rollout(result.points, result.lines.polylines, gparams, units=info["units"],
                                                title=Path(name).name, metadata=meta, ids=ids, source=str(name),
-                                               revolution=info.pop("_revolution", None))
-    info.pop("_revolution", None)
+                                               revolution=rev)
     if stats is not None:
         info["edits"] = stats
     return DrawnSheet(result, sheet, info, meta, ids, rollout, time.perf_counter() - t)

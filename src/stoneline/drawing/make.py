@@ -33,14 +33,30 @@ def section_cuts(pts: np.ndarray, frame, spec: str, offset, spacing: float) -> l
     return out
 
 
+def _sheet_inputs(points: DrawPoints, params: DrawingParams, title: str) -> tuple:
+    """What every sheet of a run is laid out with: each point's splat radius (2 spacings where it has none),
+    the pens (the defaults under ``params.weights``) and the title block's fields (the title defaulting to
+    ``title``)."""
+    from stoneline.drawing.layout import TITLE_FIELDS
+    from stoneline.drawing.sheet import DEFAULT_WEIGHTS
+
+    local = np.asarray(points.local_spacing, dtype=np.float64)
+    local = np.where(np.isfinite(local), local, 2.0 * points.mean_spacing)
+    weights = {**DEFAULT_WEIGHTS, **dict(params.weights)}
+    block = {k: getattr(params, k) for k in TITLE_FIELDS}
+    block["title"] = block["title"] or title
+    return local, weights, block
+
+
 def make_sheet(points: DrawPoints, polylines: list, params: DrawingParams = DrawingParams(), *,
-               title: str = "", metadata: dict | None = None, ids=None, source: str = "points"):
+               title: str = "", metadata: dict | None = None, ids=None, source: str = "points", revolution=None):
     """The 2D drawing sheet of a run: its :class:`~stoneline.method.results.DrawPoints` and 3D lines.
 
     ``ids``: the id each stroke of a line names (default: the lines' own,
     :func:`stoneline.edits.line_ids`; an edited run gives the ids its lines
     had before they were re-typed).  ``source`` names the input in errors
-    (a vessel refused).
+    (a vessel refused); ``revolution`` is the axis already fitted to the
+    points for a vessel (default: fitted here).
 
     Returns
     -------
@@ -48,18 +64,16 @@ def make_sheet(points: DrawPoints, polylines: list, params: DrawingParams = Draw
     info : dict
         The resolved frame rule, units (and whether they were guessed), scale.
     """
-    from stoneline.drawing.layout import TITLE_FIELDS, compose_sheet, guess_units
-    from stoneline.drawing.sheet import DEFAULT_WEIGHTS
+    from stoneline.drawing.layout import compose_sheet, guess_units
     from stoneline.drawing.views import object_frame, parse_axis
 
     pts, spacing = points.xyz, points.mean_spacing
-    local = np.asarray(points.local_spacing, dtype=np.float64)
-    local = np.where(np.isfinite(local), local, 2.0 * spacing)
+    local, weights, block = _sheet_inputs(points, params, title)
     vessel = None
     if params.vessel:
         from stoneline.drawing.vessel import vessel_frame, vessel_of
 
-        vessel = vessel_of(pts, spacing, source)
+        vessel = vessel_of(pts, spacing, source, revolution)
         frame = vessel_frame(pts, vessel, params.profile_side)
     else:
         frame = object_frame(pts, up=None if params.up is None else parse_axis(params.up, "up"),
@@ -68,10 +82,6 @@ def make_sheet(points: DrawPoints, polylines: list, params: DrawingParams = Draw
                              relief=np.isin(points.labels, CREASES))
     extent = float(np.ptp(pts, axis=0).max())
     units = params.units or guess_units(extent)
-    weights = dict(DEFAULT_WEIGHTS)
-    weights.update(dict(params.weights))
-    block = {k: getattr(params, k) for k in TITLE_FIELDS}
-    block["title"] = block["title"] or title
     metadata = {**(metadata or {}), "title_block": {k: v for k, v in block.items() if v}}
     cuts = [] if vessel is not None else section_cuts(pts, frame, params.section, points.offset, spacing)
     sheet = compose_sheet(pts, polylines, frame, views=params.views, units=units, scale=params.scale,
@@ -92,7 +102,6 @@ def make_sheet(points: DrawPoints, polylines: list, params: DrawingParams = Draw
         entry = vessel.report()
         entry["axis_point"] = (np.asarray(vessel.revolution.point) + points.offset).tolist()
         info["vessel"] = {**entry, "units": units}
-        info["_revolution"] = vessel.revolution  # the rollout's axis (taken out of the info by the caller)
     return sheet, info
 
 
@@ -106,9 +115,8 @@ def make_rollout(points: DrawPoints, polylines: list, params: DrawingParams, *, 
     """
     from dataclasses import replace
 
-    from stoneline.drawing.layout import TITLE_FIELDS, compose_sheet
+    from stoneline.drawing.layout import compose_sheet
     from stoneline.drawing.rollout import MAX_UNROLL_RESIDUAL, fit_surface, seam_angle, unroll_lines, unroll_points
-    from stoneline.drawing.sheet import DEFAULT_WEIGHTS
     from stoneline.drawing.views import Frame
     from stoneline.edits import line_ids
     from stoneline.geometry.revolution import fit_axis
@@ -127,17 +135,13 @@ def make_rollout(points: DrawPoints, polylines: list, params: DrawingParams, *, 
         parts = unroll_lines([pl], surface, seam)
         lines += parts
         line_of += [i] * len(parts)
-    local = np.asarray(points.local_spacing, dtype=np.float64)[keep]
-    local = np.where(np.isfinite(local), local, 2.0 * spacing)
+    local, weights, block = _sheet_inputs(points, params, title)
+    block["title"] += " (rollout)"
     frame = Frame(right=np.array([1.0, 0.0, 0.0]), up=np.array([0.0, 1.0, 0.0]), toward=np.array([0.0, 0.0, 1.0]),
                   rule=f"the development of the {surface.kind}: u round the circumference, v along the "
                        f"{'axis' if surface.kind == 'cylinder' else 'slant'}")
-    weights = dict(DEFAULT_WEIGHTS)
-    weights.update(dict(params.weights))
-    block = {k: getattr(params, k) for k in TITLE_FIELDS}
-    block["title"] = f"{block['title'] or title} (rollout)"
     sheet = compose_sheet(uvd, lines, frame, views=("front",), units=units, scale=params.scale, paper=params.paper,
-                          spacing=spacing, local_spacing=local, weights=weights, title=title,
+                          spacing=spacing, local_spacing=local[keep], weights=weights, title=title,
                           metadata={**(metadata or {}), "rollout": True}, title_block=block, shading=params.shading,
                           relief=params.relief == "on", normals=nrm, line_ids=line_of)
     sheet.labels = [replace(lab, text=f"rollout of the {surface.kind}, seam at {seam:.0f} deg")

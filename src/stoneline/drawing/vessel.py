@@ -29,8 +29,10 @@ __all__ = ["MAX_RESIDUAL", "clip_side", "measure_rows", "vessel_frame", "vessel_
 MAX_RESIDUAL = 0.12
 
 
-def vessel_of(points: np.ndarray, spacing: float, source: str = "points"):
+def vessel_of(points: np.ndarray, spacing: float, source: str = "points", revolution=None):
     """The :class:`~stoneline.geometry.vessel.Vessel` of the points, or an error naming ``source``.
+
+    ``revolution``: the axis already fitted to the points (default: fitted here).
 
     Raises
     ------
@@ -40,7 +42,7 @@ def vessel_of(points: np.ndarray, spacing: float, source: str = "points"):
     from stoneline.geometry.revolution import fit_axis
     from stoneline.geometry.vessel import measure
 
-    rev = fit_axis(points)
+    rev = fit_axis(points) if revolution is None else revolution
     if not rev.residual <= MAX_RESIDUAL:
         raise InvalidInputError(f"{source}: not a vessel: the best axis leaves {100 * rev.residual:.0f} % of the "
                                 f"radius (a surface of revolution leaves under {100 * MAX_RESIDUAL:.0f} %)")
