@@ -30,6 +30,7 @@ import numpy as np
 
 from stoneline.errors import InvalidInputError
 from stoneline.geometry.lines import Polyline
+from stoneline.geometry.revolution import axis_frame, cylindrical, tukey_weights
 
 __all__ = ["Surface", "fit_surface", "unroll_points", "unroll_lines", "seam_angle", "MAX_UNROLL_RESIDUAL"]
 
@@ -105,8 +106,6 @@ def fit_surface(points: np.ndarray, rev, kind: str = "auto", source: str = "poin
     :class:`InvalidInputError` naming ``source``.  With outward ``normals``, only the points that face away
     from the axis are fitted (not a vessel's interior, not the end faces).
     """
-    from stoneline.geometry.revolution import cylindrical
-
     points = np.asarray(points, dtype=np.float64)
     if normals is not None:
         points = points[_outward(points, normals, rev.axis, rev.point)]
@@ -151,26 +150,15 @@ def _robust_line(z, r, sloped: bool, rounds: int = 5):
         else:
             a = float(np.sum(w * r) / max(np.sum(w), 1e-300))
         e = r - (a + b * z)
-        sigma = 1.4826 * np.median(np.abs(e)) + 1e-12
-        u = e / (4.685 * sigma)
-        w = np.where(np.abs(u) < 1, (1 - u * u) ** 2, 0.0)
+        w = tukey_weights(e, 1.4826 * np.median(np.abs(e)) + 1e-12)
     mean_r = float(a + b * np.median(z))
     return float(a), float(b), float(np.median(np.abs(r - (a + b * z))) / max(mean_r, 1e-12))
 
 
-def _frame(surface: Surface):
-    from stoneline.geometry.revolution import axis_frame
-
-    return axis_frame(surface.axis)
-
-
 def _polar(points: np.ndarray, surface: Surface, seam: float):
     """(theta from the seam in [0, 2 pi), z, r) of the points."""
-    e1, e2, a = _frame(surface)
-    q = np.asarray(points, dtype=np.float64) - surface.point
-    x, y, z = q @ e1, q @ e2, q @ a
-    theta = np.mod(np.arctan2(y, x) - np.radians(seam), 2 * np.pi)
-    return theta, z, np.hypot(x, y)
+    r, z, theta = cylindrical(points, surface.axis, surface.point)
+    return np.mod(theta - np.radians(seam), 2 * np.pi), z, r
 
 
 def _develop(theta, z, r, surface: Surface):
@@ -204,7 +192,7 @@ def unroll_points(points: np.ndarray, normals: np.ndarray | None, surface: Surfa
     uvd = _develop(theta[keep], z[keep], r[keep], surface)
     nrm = None
     if normals is not None:
-        e1, e2, a = _frame(surface)
+        e1, e2, a = axis_frame(surface.axis)
         n = np.asarray(normals, dtype=np.float64)[keep]
         t = theta[keep] + np.radians(seam)
         er = np.cos(t)[:, None] * e1 + np.sin(t)[:, None] * e2

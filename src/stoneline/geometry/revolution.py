@@ -49,7 +49,8 @@ import numpy as np
 
 from stoneline.errors import InvalidInputError, InvalidParameterError
 
-__all__ = ["Revolution", "arc_bins", "arc_share", "axis_frame", "cylindrical", "fit_axis", "line_complex_axis"]
+__all__ = ["Revolution", "arc_bins", "arc_share", "axis_frame", "cylindrical", "fit_axis", "line_complex_axis",
+           "occupied_bins", "tukey_weights"]
 
 #: The normals' neighbourhoods are taken among at most this many points (a seeded sample).
 NEIGHBOUR_POINTS = 100_000
@@ -160,13 +161,18 @@ def _miss(points, normals, a, q):
     return np.abs(np.einsum("ij,ij->i", points - q, c)) / np.maximum(s, 1e-12), s
 
 
+def tukey_weights(residuals: np.ndarray, sigma: float) -> np.ndarray:
+    """Tukey's biweights of ``residuals`` at the robust standard deviation ``sigma``: ``(1 - u^2)^2`` for
+    ``|u| < 1``, ``u = residual / (TUKEY_C sigma)``, and 0 beyond."""
+    u = np.asarray(residuals) / (TUKEY_C * sigma)
+    return np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
+
+
 def _robust_complex(p, n, rounds: int = ROUNDS):
     a, q, _ = line_complex_axis(p, n)
     for _ in range(rounds):
         d, s = _miss(p, n, a, q)
-        sigma = 1.4826 * np.median(d[s > _MIN_SIN]) + 1e-12
-        u = d / (TUKEY_C * sigma)
-        w = np.where(u < 1.0, (1.0 - u * u) ** 2, 0.0)
+        w = tukey_weights(d, 1.4826 * np.median(d[s > _MIN_SIN]) + 1e-12)
         if np.count_nonzero(w) < 10:
             break
         a, q, _ = line_complex_axis(p, n, w)
@@ -320,15 +326,17 @@ def arc_bins(radius: float, spacing: float) -> int:
     return int(np.clip(2 * np.pi * radius / (ARC_BIN * spacing), 12, 360))
 
 
+def occupied_bins(theta, bins: int) -> np.ndarray:
+    """Which of ``bins`` equal bins round the circle hold an angle of ``theta`` (radians, from -pi)."""
+    h = np.zeros(bins, dtype=bool)
+    h[((np.asarray(theta) + np.pi) / (2 * np.pi) * bins).astype(int) % bins] = True
+    return h
+
+
 def arc_share(theta_end, theta_all, bins: int = 360) -> float:
     """The share of the object's angular extent (``bins`` round the circle) that the end's points cover."""
-    def occupied(t):
-        h = np.zeros(bins, dtype=bool)
-        h[((t + np.pi) / (2 * np.pi) * bins).astype(int) % bins] = True
-        return h
-
-    allb = occupied(theta_all)
-    return float(np.count_nonzero(occupied(theta_end) & allb) / max(np.count_nonzero(allb), 1))
+    allb = occupied_bins(theta_all, bins)
+    return float(np.count_nonzero(occupied_bins(theta_end, bins) & allb) / max(np.count_nonzero(allb), 1))
 
 
 def fit_axis(points: np.ndarray, *, seed: int = 0) -> Revolution:

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from stoneline.geometry.chains import longest_paths
-from stoneline.geometry.revolution import END_SHARE, Revolution, arc_bins, arc_share, cylindrical
+from stoneline.geometry.revolution import END_SHARE, Revolution, arc_bins, arc_share, cylindrical, occupied_bins
 
 __all__ = ["Profile", "Vessel", "vessel_profile", "measure"]
 
@@ -304,9 +304,7 @@ def _circle_share(theta, r, spacing) -> float:
     """The share of the full circle the points cover, in bins about two spacings long on the circle."""
     radius = float(np.median(r))
     bins = int(np.clip(2 * np.pi * radius / (2.0 * spacing), 36, 3600))
-    h = np.zeros(bins, dtype=bool)
-    h[((theta + np.pi) / (2 * np.pi) * bins).astype(int) % bins] = True
-    return float(np.count_nonzero(h) / bins)
+    return float(np.count_nonzero(occupied_bins(theta, bins)) / bins)
 
 
 def _thickness(rz: np.ndarray, spacing: float):
