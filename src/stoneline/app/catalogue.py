@@ -173,6 +173,13 @@ def draw_find(path: str, folder: str, settings, key: str, digest: str, rel: str,
     return row
 
 
+def _line_totals(report: dict) -> dict:
+    """The row's ``lines`` and ``line_length``: a draw report's counts over every kind."""
+    counts = report["counts"]
+    return {"lines": int(sum(counts["lines"].values())),
+            "line_length": round(float(sum(counts["line_length"].values())), 6)}
+
+
 def _measures(drawing, report) -> dict:
     """The row's measurements of a drawn find (lengths in mm)."""
     from stoneline.drawing.layout import UNITS_MM
@@ -183,11 +190,9 @@ def _measures(drawing, report) -> dict:
     to_mm = UNITS_MM[units]
     pts = drawing.result.points.xyz
     dims = [float(np.ptp(pts @ np.asarray(info[k]))) * to_mm if len(pts) else 0.0 for k in ("right", "up", "toward")]
-    counts = report["counts"]
     out = {"object_id": drawing.settings.drawing.object_id or "", "points": report["points"], "units": units,
            "width": round(dims[0], 3), "height": round(dims[1], 3), "depth": round(dims[2], 3),
-           "scale": scale_text(drawing.sheet.scale), "lines": int(sum(counts["lines"].values())),
-           "line_length": round(float(sum(counts["line_length"].values())), 6)}
+           "scale": scale_text(drawing.sheet.scale), **_line_totals(report)}
     vessel = report.get("vessel")
     if vessel:
         out.update({k: vessel.get(k) for k in ("rim_diameter", "base_diameter", "max_diameter", "rim_fraction")})
@@ -198,8 +203,8 @@ def catalogue(root, out, settings, *, metadata: list[dict] | None = None, worker
               scheduler: str | None = None, sort: str | None = None, on_find=None, skip=()) -> tuple[list, list]:
     """Draw every scan under ``root`` into ``out`` (see the module docstring); ``(rows, warnings)``.
 
-    ``on_find(row)`` is called as each find is done (ok, error or skipped); ``skip``: paths under ``root``
-    that are no finds (the metadata CSV: .csv is also a scan format).
+    ``on_find(row)`` is called as each find is done (ok, error or skipped); ``skip``: a sequence of paths
+    under ``root`` that are no finds (the metadata CSV: .csv is also a scan format).
 
     Raises
     ------
@@ -212,7 +217,7 @@ def catalogue(root, out, settings, *, metadata: list[dict] | None = None, worker
     if sort is not None and sort not in COLUMNS and not (metadata and sort in metadata[0]):
         raise InvalidParameterError(f"sort must be one of the catalogue's columns ({', '.join(COLUMNS)}), "
                                     f"got {sort!r}", params=("sort",))
-    scans = find_scans(root, skip=[out, *([skip] if isinstance(skip, (str, Path)) else skip)])
+    scans = find_scans(root, skip=[out, *skip])
     if not scans:
         raise InvalidParameterError(f"catalogue: no scan under {str(root)!r}", params=("folder",))
     joined, warnings = _join(scans, root, metadata) if metadata else ({}, [])
@@ -298,9 +303,7 @@ def update_find(folder) -> dict | None:
     row = next((r for r in data.get("rows", []) if Path(r["file"]).with_suffix("").as_posix() == rel), None)
     if row is None:
         return None
-    counts = report["counts"]
-    row.update(lines=int(sum(counts["lines"].values())),
-               line_length=round(float(sum(counts["line_length"].values())), 6), edited=True)
+    row.update(_line_totals(report), edited=True)
     stamp = _stamp(folder)
     if stamp is not None:
         from stoneline.io.writers import write_output
